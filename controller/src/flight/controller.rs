@@ -1,0 +1,627 @@
+//! [`FlightController`]: the one flight step (DESIGN §3) that the server's real-time loop, batch
+//! experiments and tests all call.
+//!
+//! Per tick, in this order: consume the newest mocap frame → run both rate estimators (so either
+//! can be selected mid-flight) → failsafe checks → automatic phase changes → trajectory →
+//! position law (eq. 4) with the MRAC (eqs. 8–13) → desired attitude and ω_d → attitude law →
+//! mixer. Operator commands are separate methods that the caller applies at tick boundaries.
+//! Nothing here allocates after construction, except that `set_trajectory` and `set_config`
+//! hand back the replaced value so that a real-time caller can drop it elsewhere.
+
+use crate::control::attitude::{AttitudeState, desired_attitude};
+use crate::control::mixer::mix;
+use crate::control::mrac::{MracState, rbf_input};
+use crate::control::position::{PositionReference, PositionState};
+use crate::control::rbf::{RBF_CAPACITY, RbfFeatures};
+use crate::estimate::{
+    BodyRateFilter, DesiredRateFilter, QuaternionRate, UpdateOutcome, VectorDerivative,
+};
+use crate::math::quat::same_hemisphere;
+use crate::math::{Quat, Vec3, is_finite3};
+use crate::mocap::MocapFrame;
+use crate::trajectory::{BlendDuration, Setpoint, Trajectory, TrajectoryPlayer};
+use crate::vehicle::WING_COUNT;
+
+use super::config::{FailsafeAction, FlightConfig, Mode, PositionController, RateEstimator};
+use super::sample::{FlightSample, SaturationFlags};
+use super::supervisor::{FailsafeReason, FlightState, StateCommand, TransitionError, next_state};
+
+/// Height below which the vehicle counts as on the ground, m.
+const ON_GROUND_HEIGHT_M: f64 = 0.01;
+/// Open-loop failsafe descent (mocap lost): thrust ramps from this fraction of the weight to 0.
+const BLIND_DESCENT_THRUST_FRACTION: f64 = 0.9;
+/// Open-loop failsafe descent duration, s.
+const BLIND_DESCENT_DURATION_S: f64 = 3.0;
+
+/// The inputs of one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickInput {
+    /// Control tick index.
+    pub tick: u64,
+    /// Flight-clock time of the tick, s.
+    pub time_s: f64,
+    /// The newest mocap frame that arrived since the previous tick, if any.
+    pub mocap: Option<MocapFrame>,
+}
+
+/// Why an operator command was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum CommandError {
+    /// Not a valid transition from the current state.
+    #[error(transparent)]
+    Transition(#[from] TransitionError),
+    /// The vehicle is not ready (e.g. no fresh mocap or the estimator not warmed up).
+    #[error("not ready: {0}")]
+    NotReady(&'static str),
+}
+
+/// The complete flight-control state of one vehicle.
+#[derive(Debug, Clone)]
+pub struct FlightController {
+    config: FlightConfig,
+    mode: Mode,
+    state: FlightState,
+    failsafe: Option<FailsafeReason>,
+    failsafe_started_s: f64,
+    failsafe_blind: bool,
+    mission: Trajectory,
+    player: TrajectoryPlayer,
+    position: PositionState,
+    mrac: MracState,
+    attitude: AttitudeState,
+    ekf: BodyRateFilter,
+    ekf_desired: DesiredRateFilter,
+    velocity_lpf: VectorDerivative,
+    rate_lpf: QuaternionRate,
+    desired_lpf: QuaternionRate,
+    last_frame: Option<MocapFrame>,
+    last_torque_nm: Vec3,
+    realised_torque_nm: Vec3,
+    last_saturated: bool,
+    airborne: bool,
+    features: RbfFeatures,
+    time_s: f64,
+}
+
+impl FlightController {
+    /// A disarmed controller that will fly `mission` after take-off.
+    #[must_use]
+    pub fn new(config: FlightConfig, mode: Mode, mission: Trajectory) -> Self {
+        Self {
+            config,
+            mode,
+            state: FlightState::Disarmed,
+            failsafe: None,
+            failsafe_started_s: 0.0,
+            failsafe_blind: false,
+            player: TrajectoryPlayer::new(
+                Trajectory::Hover {
+                    position_m: Vec3::zeros(),
+                    yaw_rad: 0.0,
+                },
+                0.0,
+            ),
+            mission,
+            position: PositionState::default(),
+            mrac: MracState::default(),
+            attitude: AttitudeState::default(),
+            ekf: BodyRateFilter::new(),
+            ekf_desired: DesiredRateFilter::new(),
+            velocity_lpf: VectorDerivative::new(),
+            rate_lpf: QuaternionRate::new(),
+            desired_lpf: QuaternionRate::new(),
+            last_frame: None,
+            last_torque_nm: Vec3::zeros(),
+            realised_torque_nm: Vec3::zeros(),
+            last_saturated: false,
+            airborne: false,
+            features: [0.0; RBF_CAPACITY],
+            time_s: 0.0,
+        }
+    }
+
+    /// The flight state.
+    #[must_use]
+    pub fn state(&self) -> FlightState {
+        self.state
+    }
+
+    /// The controller/estimator combination.
+    #[must_use]
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The configuration in use.
+    #[must_use]
+    pub fn config(&self) -> &FlightConfig {
+        &self.config
+    }
+
+    /// The trajectory flown after take-off (and the one being flown while `Flying`).
+    #[must_use]
+    pub fn mission(&self) -> &Trajectory {
+        &self.mission
+    }
+
+    /// The MRAC state (weights, reference model), for inspection.
+    #[must_use]
+    pub fn mrac(&self) -> &MracState {
+        &self.mrac
+    }
+
+    /// The newest mocap frame consumed.
+    #[must_use]
+    pub fn last_frame(&self) -> Option<&MocapFrame> {
+        self.last_frame.as_ref()
+    }
+
+    fn on_ground(&self) -> bool {
+        self.last_frame
+            .is_none_or(|f| f.position_m.z < ON_GROUND_HEIGHT_M)
+    }
+
+    fn mocap_age_s(&self, time_s: f64) -> f64 {
+        self.last_frame
+            .map_or(f64::INFINITY, |f| time_s - f.arrival_time_s)
+    }
+
+    fn current_setpoint(&self, time_s: f64) -> Setpoint {
+        self.player.sample(time_s)
+    }
+
+    /// Applies an operator command at `time_s` (a tick boundary).
+    ///
+    /// # Errors
+    /// [`CommandError`] when the transition is invalid or the vehicle is not ready; nothing
+    /// changes then.
+    pub fn command(
+        &mut self,
+        command: StateCommand,
+        time_s: f64,
+    ) -> Result<FlightState, CommandError> {
+        let next = next_state(self.state, command, self.on_ground())?;
+        match command {
+            StateCommand::Arm | StateCommand::Takeoff => {
+                if self.mocap_age_s(time_s) > self.config.failsafe.mocap_stale_s {
+                    return Err(CommandError::NotReady("no fresh mocap frame"));
+                }
+                if !self.ekf.is_running() {
+                    return Err(CommandError::NotReady(
+                        "attitude estimator still initialising",
+                    ));
+                }
+            }
+            _ => {}
+        }
+        if command == StateCommand::Takeoff {
+            self.begin_takeoff(time_s);
+        }
+        if command == StateCommand::Land {
+            self.begin_landing(time_s);
+        }
+        if matches!(command, StateCommand::Reset) {
+            self.failsafe = None;
+        }
+        self.state = next;
+        Ok(next)
+    }
+
+    fn begin_takeoff(&mut self, time_s: f64) {
+        let ground = self.last_frame.map_or(Vec3::zeros(), |f| f.position_m);
+        let start = self.mission.sample(0.0);
+        let takeoff = Trajectory::vertical_takeoff(
+            ground,
+            start.position_m.z,
+            self.config.phases.takeoff_duration_s,
+            start.yaw_rad,
+        );
+        self.player = TrajectoryPlayer::new(takeoff, time_s);
+        self.position = PositionState::default();
+        self.attitude = AttitudeState::default();
+        let weights = std::mem::take(&mut self.mrac.weights);
+        self.mrac = MracState::default();
+        if !self.config.reset_weights_between_flights {
+            self.mrac.weights = weights;
+        }
+        self.airborne = false;
+    }
+
+    fn begin_landing(&mut self, time_s: f64) {
+        let sp = self.current_setpoint(time_s);
+        let landing = Trajectory::landing_to_ground(
+            sp.position_m,
+            self.config.phases.landing_duration_s,
+            sp.yaw_rad,
+        );
+        drop(
+            self.player
+                .switch_to(time_s, landing, self.config.phases.transfer),
+        );
+        self.resync_reference();
+    }
+
+    /// Replaces the mission trajectory (validated by the caller against
+    /// `config().trajectory_limits`). While flying the change takes effect at once with a smooth
+    /// blend; before, it is what the take-off leads to. Returns the replaced trajectory.
+    pub fn set_trajectory(&mut self, trajectory: Trajectory, time_s: f64) -> Trajectory {
+        if self.state == FlightState::Flying {
+            drop(
+                self.player
+                    .switch_to(time_s, trajectory.clone(), self.config.phases.transfer),
+            );
+            self.resync_reference();
+        }
+        std::mem::replace(&mut self.mission, trajectory)
+    }
+
+    /// Switches controller and/or estimator, bumplessly: the integrator absorbs the change of
+    /// f_ad so the commanded force does not step, and the MRAC reference model re-syncs.
+    pub fn set_mode(&mut self, mode: Mode) {
+        let was_mrac = self.mode.controller == PositionController::Mrac;
+        let is_mrac = mode.controller == PositionController::Mrac;
+        if was_mrac != is_mrac && self.mrac.engaged {
+            // f_d contains K_i ξ − f_ad: keep it constant across the switch.
+            let f_ad = self.mrac.last_force_n;
+            let ki = self.config.position.gains.ki_n_per_m_s;
+            let delta = if is_mrac { f_ad } else { -f_ad };
+            self.position.integral_m_s += delta.component_div(&ki);
+            self.resync_reference();
+        }
+        self.mode = mode;
+    }
+
+    /// Swaps in a new configuration at a tick boundary. A change of position gains is
+    /// bumpless: ξ is re-based so the commanded force is continuous. Returns the old one.
+    pub fn set_config(&mut self, config: FlightConfig) -> FlightConfig {
+        if config.position.gains != self.config.position.gains {
+            if let Some(frame) = self.last_frame {
+                let reference = reference_of(&self.current_setpoint(self.time_s));
+                let (r_e, v_e) = reference.errors(&frame.position_m, &self.velocity_lpf.output());
+                self.position.rebase_for_new_gains(
+                    &self.config.position.gains,
+                    &config.position.gains,
+                    &r_e,
+                    &v_e,
+                );
+            }
+            self.resync_reference();
+        }
+        std::mem::replace(&mut self.config, config)
+    }
+
+    fn resync_reference(&mut self) {
+        if self.config.mrac.params.resync_on_mode_change && self.mrac.engaged {
+            // The next adapt step re-syncs with the fresh error state.
+            self.mrac.engaged = false;
+            self.mrac.liftoff_timer_s = self.config.mrac.params.engage_hold_s;
+        }
+    }
+
+    fn ingest(&mut self, frame: Option<MocapFrame>) -> Option<MocapFrame> {
+        let frame = frame.filter(MocapFrame::is_well_formed)?;
+        if self
+            .last_frame
+            .is_some_and(|last| frame.sequence <= last.sequence)
+        {
+            return None;
+        }
+        self.last_frame = Some(frame);
+        Some(frame)
+    }
+
+    /// Runs one control tick.
+    #[expect(
+        clippy::too_many_lines,
+        reason = "the tick reads top to bottom in DESIGN §3 order"
+    )]
+    pub fn step(&mut self, input: &TickInput) -> FlightSample {
+        let t = input.time_s;
+        let dt = self.config.dt_s;
+        self.time_s = t;
+
+        // 1–2. Mocap and both estimators.
+        let new_frame = self.ingest(input.mocap);
+        let cfg = &self.config;
+        // The MEKF's torque input: τ_cmd through the nominal actuator lag (SPEC §1.1 τ_act), so
+        // that the filter does not believe in torque the wings have not produced yet — and zero
+        // until lift-off, while the legs' ground reaction (which the model lacks) cancels it.
+        let lag = cfg.ekf_actuator_lag_s;
+        self.realised_torque_nm = if !self.airborne {
+            Vec3::zeros()
+        } else if lag > 0.0 {
+            self.realised_torque_nm
+                + (self.last_torque_nm - self.realised_torque_nm) * (1.0 - (-dt / lag).exp())
+        } else {
+            self.last_torque_nm
+        };
+        let ekf_params = if self.airborne {
+            &cfg.ekf
+        } else {
+            &cfg.ekf_ground
+        };
+        let _ = self.ekf.predict(ekf_params, &self.realised_torque_nm, dt);
+        let _ = self.ekf_desired.predict(&cfg.ekf_desired, &(), dt);
+        let mut ekf_rejected = false;
+        if let Some(f) = new_frame {
+            let age = (t - f.arrival_time_s).max(0.0) + cfg.assumed_latency_s;
+            let ekf_params = if self.airborne {
+                &cfg.ekf
+            } else {
+                &cfg.ekf_ground
+            };
+            ekf_rejected = matches!(
+                self.ekf.update(ekf_params, &f.attitude, age),
+                UpdateOutcome::RejectedByGate { .. }
+            );
+            let _ = self
+                .rate_lpf
+                .push(&cfg.rate_filter, &f.attitude, f.capture_time_s);
+            let _ = self
+                .velocity_lpf
+                .push(&cfg.velocity_filter, &f.position_m, f.capture_time_s);
+        }
+        let frame = self.last_frame;
+        let position = frame.map_or(Vec3::zeros(), |f| f.position_m);
+        let velocity = self.velocity_lpf.output();
+        let measured_q = frame.map_or(Quat::identity(), |f| {
+            same_hemisphere(&f.attitude, &self.attitude.last_desired)
+        });
+        let use_ekf = self.mode.estimator == RateEstimator::Ekf && self.ekf.is_running();
+        let (q_hat, w_hat) = if use_ekf {
+            (self.ekf.attitude(), self.ekf.rate_rad_s())
+        } else {
+            (measured_q, self.rate_lpf.rate_rad_s())
+        };
+
+        // 3. Failsafe checks while powered.
+        if self.state.is_powered() && self.failsafe.is_none() {
+            let fs = &cfg.failsafe;
+            let reason = if self.mocap_age_s(t) > fs.mocap_stale_s {
+                Some(FailsafeReason::MocapStale)
+            } else if (0..3)
+                .any(|i| position[i] < fs.geofence_min_m[i] || position[i] > fs.geofence_max_m[i])
+            {
+                Some(FailsafeReason::Geofence)
+            } else if (q_hat * Vec3::z()).z < fs.tilt_limit_rad.cos() {
+                Some(FailsafeReason::Tilt)
+            } else if !(is_finite3(&position) && is_finite3(&velocity) && is_finite3(&w_hat)) {
+                Some(FailsafeReason::NonFinite)
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                self.enter_failsafe(reason, t, &position);
+            }
+        }
+        let cfg = &self.config;
+
+        // 4. Automatic phase changes.
+        if self.state == FlightState::TakingOff && self.player.is_finished(t) {
+            self.state = FlightState::Flying;
+            drop(
+                self.player
+                    .switch_to(t, self.mission.clone(), cfg.phases.transfer),
+            );
+        } else if self.state == FlightState::Landing && self.player.is_finished(t) {
+            self.state = FlightState::Landed;
+        }
+        let descent_over = self.state == FlightState::Failsafe
+            && if self.failsafe_blind {
+                t - self.failsafe_started_s >= BLIND_DESCENT_DURATION_S
+            } else {
+                self.player.is_finished(t)
+            };
+
+        let setpoint = self.player.sample(t);
+        let mut sample = FlightSample {
+            tick: input.tick,
+            time_s: t,
+            state: self.state,
+            failsafe: self.failsafe,
+            mode: self.mode,
+            setpoint,
+            trajectory_time_s: t - self.player.start_time_s(),
+            blending: self.player.is_blending(t),
+            new_frame: new_frame.is_some(),
+            mocap_age_s: self.mocap_age_s(t),
+            position_m: position,
+            velocity_m_s: velocity,
+            attitude: q_hat,
+            rate_rad_s: w_hat,
+            desired_attitude: self.attitude.last_desired,
+            desired_rate_rad_s: Vec3::zeros(),
+            ekf_rate_rad_s: self.ekf.rate_rad_s(),
+            lpf_rate_rad_s: self.rate_lpf.rate_rad_s(),
+            desired_force_n: Vec3::zeros(),
+            adaptive_force_n: Vec3::zeros(),
+            mrac_error: self.mrac.last_error,
+            mrac_weight_norms_n: self.mrac.weight_norms(),
+            mrac_engaged: self.mrac.engaged,
+            position_integral_m_s: self.position.integral_m_s,
+            thrust_n: 0.0,
+            torque_nm: Vec3::zeros(),
+            voltages_v: [0.0; WING_COUNT],
+            saturation: SaturationFlags::default(),
+            ekf_running: self.ekf.is_running(),
+            ekf_rejected,
+        };
+        if !self.state.is_powered() || descent_over {
+            self.last_torque_nm = Vec3::zeros();
+            return sample;
+        }
+        let cfg = &self.config;
+
+        // 5. Position law with the MRAC.
+        let reference = reference_of(&setpoint);
+        cfg.mrac
+            .network
+            .evaluate(&rbf_input(&position, &velocity), &mut self.features);
+        let mrac_on = self.mode.controller == PositionController::Mrac;
+        let f_ad = if mrac_on {
+            self.mrac.force(&cfg.mrac, &self.features)
+        } else {
+            Vec3::zeros()
+        };
+        let frozen = cfg.anti_windup && self.last_saturated;
+        let out = self.position.step(
+            &cfg.position,
+            &reference,
+            &position,
+            &velocity,
+            &f_ad,
+            self.airborne && !frozen,
+            dt,
+        );
+        let weight = cfg.vehicle.weight_n();
+        let thrust_estimate = out.desired_force_n.dot(&(q_hat * Vec3::z()));
+        let mp = &cfg.mrac.params;
+        if !self.mrac.engaged
+            && self.mrac.detect_liftoff(
+                &cfg.mrac,
+                position.z,
+                thrust_estimate,
+                weight,
+                &out.error_state,
+                dt,
+            )
+        {
+            self.airborne = true;
+        }
+        if mrac_on {
+            let landing_low =
+                self.state == FlightState::Landing && position.z < mp.landing_freeze_height_m;
+            let saturated = mp.freeze_on_saturation && self.last_saturated;
+            let allow =
+                self.airborne && !landing_low && !saturated && self.state != FlightState::Failsafe;
+            self.mrac.adapt(
+                &cfg.mrac,
+                &cfg.position,
+                &self.features,
+                &out.error_state,
+                allow,
+                dt,
+            );
+        }
+
+        // 6. Desired attitude and its rate.
+        let (blind, f_d) = if self.state == FlightState::Failsafe && self.failsafe_blind {
+            let left = 1.0 - (t - self.failsafe_started_s) / BLIND_DESCENT_DURATION_S;
+            (
+                true,
+                Vec3::new(
+                    0.0,
+                    0.0,
+                    BLIND_DESCENT_THRUST_FRACTION * weight * left.max(0.0),
+                ),
+            )
+        } else {
+            (false, out.desired_force_n)
+        };
+        let desired = desired_attitude(
+            &cfg.attitude,
+            &f_d,
+            setpoint.yaw_rad,
+            &self.attitude.last_desired,
+        );
+        if new_frame.is_some() {
+            let _ = self
+                .ekf_desired
+                .update(&cfg.ekf_desired, &desired.attitude, 0.0);
+            let _ = self
+                .desired_lpf
+                .push(&cfg.desired_rate_filter, &desired.attitude, t);
+        }
+        let w_d = if blind {
+            Vec3::zeros()
+        } else if use_ekf && self.ekf_desired.is_running() {
+            self.ekf_desired.rate_rad_s()
+        } else {
+            self.desired_lpf.rate_rad_s()
+        };
+
+        // 7. Attitude law and mixer.
+        let att = self.attitude.step(
+            &cfg.attitude,
+            &f_d,
+            &q_hat,
+            &w_hat,
+            &desired.attitude,
+            &w_d,
+            self.airborne,
+            dt,
+        );
+        let mixed = mix(&cfg.mixer, att.thrust_n, &att.torque_nm);
+        let saturation = SaturationFlags {
+            thrust: att.thrust_saturated,
+            torque: att.torque_saturated,
+            tilt: desired.tilt_limited,
+            mixer: mixed.saturation.active(),
+        };
+        self.last_saturated = saturation.any();
+        if mixed.voltages_v.iter().any(|v| !v.is_finite()) {
+            self.state = FlightState::Killed;
+            self.last_torque_nm = Vec3::zeros();
+            sample.state = FlightState::Killed;
+            return sample;
+        }
+        // The MEKF is driven by the torque the mixer could actually realise.
+        self.last_torque_nm = mixed.torque_nm;
+
+        sample.desired_attitude = desired.attitude;
+        sample.desired_rate_rad_s = w_d;
+        sample.desired_force_n = f_d;
+        sample.adaptive_force_n = f_ad;
+        sample.mrac_error = self.mrac.last_error;
+        sample.mrac_weight_norms_n = self.mrac.weight_norms();
+        sample.mrac_engaged = self.mrac.engaged;
+        sample.position_integral_m_s = self.position.integral_m_s;
+        sample.thrust_n = att.thrust_n;
+        sample.torque_nm = att.torque_nm;
+        sample.voltages_v = mixed.voltages_v;
+        sample.saturation = saturation;
+        sample
+    }
+
+    fn enter_failsafe(&mut self, reason: FailsafeReason, time_s: f64, position: &Vec3) {
+        self.failsafe = Some(reason);
+        self.failsafe_started_s = time_s;
+        if self.config.failsafe.action == FailsafeAction::Kill
+            || reason == FailsafeReason::NonFinite
+        {
+            self.state = FlightState::Killed;
+            return;
+        }
+        self.state = FlightState::Failsafe;
+        self.failsafe_blind = reason == FailsafeReason::MocapStale;
+        if !self.failsafe_blind {
+            let yaw = self.current_setpoint(time_s).yaw_rad;
+            let height = (position.z + crate::trajectory::LANDING_SINK_M).max(0.0);
+            let duration = (height / self.config.failsafe.descent_rate_m_s).max(0.5);
+            let start = Vec3::new(position.x, position.y, position.z);
+            let descent = Trajectory::landing_to_ground(start, duration, yaw);
+            drop(
+                self.player
+                    .switch_to(time_s, descent, BlendDurationExt::short()),
+            );
+        }
+    }
+}
+
+/// The translational part of a setpoint.
+fn reference_of(sp: &Setpoint) -> PositionReference {
+    PositionReference {
+        position_m: sp.position_m,
+        velocity_m_s: sp.velocity_m_s,
+        acceleration_m_s2: sp.acceleration_m_s2,
+    }
+}
+
+/// The blend used when a failsafe takes over the reference.
+struct BlendDurationExt;
+
+impl BlendDurationExt {
+    fn short() -> BlendDuration {
+        BlendDuration::new(0.5).unwrap_or_else(|_| unreachable!("0.5 s is a valid blend"))
+    }
+}

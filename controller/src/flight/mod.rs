@@ -1,0 +1,14 @@
+//! The flight step (DESIGN §3): estimators → trajectory → position law → attitude law → mixer,
+//! with the supervisor's flight states and failsafes, and its validated configuration.
+
+pub mod config;
+pub mod controller;
+pub mod sample;
+pub mod supervisor;
+
+pub use config::{
+    CONTROL_PERIOD_S, FailsafeAction, FlightConfig, Mode, PositionController, RateEstimator,
+};
+pub use controller::{CommandError, FlightController, TickInput};
+pub use sample::{FlightSample, SaturationFlags};
+pub use supervisor::{FailsafeReason, FlightState, StateCommand, TransitionError};

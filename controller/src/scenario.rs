@@ -1,0 +1,275 @@
+//! Scenario: which disturbances of SPEC §5 (D1–D10) act on the simulated Bee++, how strong they
+//! are, and the plant's timing (SPEC §0: 500 Hz mocap, physics substeps of the 2 kHz tick) and
+//! ground contact (SPEC §1.5).
+//!
+//! Every section has its own `enabled` flag and SPEC-nominal magnitudes as defaults, so
+//! `Scenario::default()` is [`Scenario::calm`] (everything off) and a scenario file only names
+//! what it changes: `{"wind": {"enabled": true}}` is calm plus indoor wind. Unknown fields are
+//! rejected. [`Scenario::validate`] rejects non-finite and out-of-range values, naming the field.
+//! Per-flight random draws are made by [`crate::plant::Plant::new`] from its seed, not here.
+//!
+//! Sections: [`environment`] (contact, D1, D2, D10), [`truth`] (D3, D4, D5, D6, D9) and
+//! [`sensing`] (mocap format, D7, D8), all re-exported here.
+
+pub mod environment;
+pub mod sensing;
+pub mod truth;
+
+use serde::{Deserialize, Serialize};
+
+use crate::math::Vec3;
+
+pub use environment::{
+    GroundConfig, GroundEffectConfig, TetherConfig, WindConfig, WindGust, WindStep,
+};
+pub use sensing::{MocapConfig, MocapLinkConfig, MocapNoiseConfig};
+pub use truth::{
+    ActuatorDynamicsConfig, ActuatorMapConfig, BiasConfig, MassPropertiesConfig, VibrationConfig,
+};
+
+/// Why a scenario (or the nominal vehicle handed to the plant) was rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    /// A value is NaN or infinite.
+    #[error("`{field}` = {value} is not finite")]
+    NonFinite {
+        /// Dotted path of the field, e.g. `mocap_noise.position_std_m`.
+        field: String,
+        /// The rejected value.
+        value: f64,
+    },
+    /// A value lies outside its allowed range.
+    #[error("`{field}` = {value} is out of range: must be {bound}")]
+    OutOfRange {
+        /// Dotted path of the field, e.g. `wind.std_m_s[2]`.
+        field: String,
+        /// The rejected value.
+        value: f64,
+        /// The violated bound, e.g. `in [0, 10]`.
+        bound: String,
+    },
+}
+
+/// An allowed range: closed `[lo, hi]` or half-open `(lo, hi]`.
+#[derive(Debug, Clone, Copy)]
+enum Bound {
+    Closed(f64, f64),
+    AboveUpTo(f64, f64),
+}
+
+impl std::fmt::Display for Bound {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Closed(lo, hi) => write!(f, "in [{lo}, {hi}]"),
+            Self::AboveUpTo(lo, hi) => write!(f, "in ({lo}, {hi}]"),
+        }
+    }
+}
+
+/// Checks one scalar; `path` is the dotted field path used in the error.
+pub(crate) fn check(path: &str, value: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+    check_bound(path, value, Bound::Closed(lo, hi))
+}
+
+/// Checks one scalar that must be strictly above `lo`.
+pub(crate) fn check_positive(path: &str, value: f64, hi: f64) -> Result<(), ScenarioError> {
+    check_bound(path, value, Bound::AboveUpTo(0.0, hi))
+}
+
+fn check_bound(path: &str, value: f64, bound: Bound) -> Result<(), ScenarioError> {
+    if !value.is_finite() {
+        return Err(ScenarioError::NonFinite {
+            field: path.to_owned(),
+            value,
+        });
+    }
+    let ok = match bound {
+        Bound::Closed(lo, hi) => (lo..=hi).contains(&value),
+        Bound::AboveUpTo(lo, hi) => value > lo && value <= hi,
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(ScenarioError::OutOfRange {
+            field: path.to_owned(),
+            value,
+            bound: bound.to_string(),
+        })
+    }
+}
+
+/// Checks every component of a vector against `[lo, hi]`; errors name `path[i]`.
+pub(crate) fn check3(path: &str, v: &Vec3, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+    for (i, c) in v.iter().enumerate() {
+        check(&format!("{path}[{i}]"), *c, lo, hi)?;
+    }
+    Ok(())
+}
+
+/// Physics integration settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PhysicsConfig {
+    /// Rigid-body substeps per control tick (10 at a 0.5 ms tick → 50 µs; SPEC §1.2: ≤ 0.1 ms).
+    pub substeps_per_tick: u32,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self {
+            substeps_per_tick: 10,
+        }
+    }
+}
+
+/// A complete simulated-flight environment: plant timing, contact and disturbances D1–D10.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// Physics integration settings.
+    pub physics: PhysicsConfig,
+    /// Mocap rate and quaternion sign.
+    pub mocap: MocapConfig,
+    /// Leg-tip ground contact (SPEC §1.5).
+    pub ground: GroundConfig,
+    /// D1 power tether.
+    pub tether: TetherConfig,
+    /// D2 wind.
+    pub wind: WindConfig,
+    /// D3 torque bias and lift offsets.
+    pub bias: BiasConfig,
+    /// D4 actuator-map uncertainty.
+    pub actuator_map: ActuatorMapConfig,
+    /// D5 inertia and mass uncertainty.
+    pub mass_properties: MassPropertiesConfig,
+    /// D6 flapping vibration.
+    pub vibration: VibrationConfig,
+    /// D7 mocap noise.
+    pub mocap_noise: MocapNoiseConfig,
+    /// D8 mocap latency and dropouts.
+    pub mocap_link: MocapLinkConfig,
+    /// D9 actuator lag and quantization.
+    pub actuator_dynamics: ActuatorDynamicsConfig,
+    /// D10 ground effect.
+    pub ground_effect: GroundEffectConfig,
+}
+
+impl Scenario {
+    /// Names accepted by [`Scenario::by_name`].
+    pub const BUILT_IN_NAMES: [&'static str; 3] = ["calm", "nominal", "paper"];
+
+    /// Everything off: the nominal vehicle, noiseless zero-latency mocap at 500 Hz.
+    #[must_use]
+    pub fn calm() -> Self {
+        Self::default()
+    }
+
+    /// A realistic sensor and actuator only: D7 noise, D8 latency and jitter without dropouts or
+    /// outliers, D9 lag and quantization, random quaternion sign; no external disturbances.
+    #[must_use]
+    pub fn nominal() -> Self {
+        let mut s = Self::default();
+        s.mocap.random_hemisphere = true;
+        s.mocap_noise.enabled = true;
+        s.mocap_link.enabled = true;
+        s.mocap_link.dropout_start_prob = 0.0;
+        s.mocap_link.outlier_flip_prob = 0.0;
+        s.actuator_dynamics.enabled = true;
+        s
+    }
+
+    /// The reference-paper-like scenario of SPEC §5: D1, D2 (indoor), D3, D4, D7 and D8 on, plus
+    /// D9 so that it contains [`Scenario::nominal`]. Magnitudes are a first guess (SPEC §6).
+    #[must_use]
+    pub fn paper() -> Self {
+        let mut s = Self::nominal();
+        // SPEC §5's D8 burst statistics (0.5 %/frame, 10-frame bursts) make a ≥ 50 ms gap — the
+        // TRACKING_LOST failsafe — happen every few seconds, which no 20-s flight of the paper
+        // survived; a well-tuned Vicon drops far less. Rarer, shorter bursts keep dropouts in
+        // the scenario without making the protocol unflyable.
+        s.mocap_link = MocapLinkConfig {
+            enabled: true,
+            dropout_start_prob: 1e-3,
+            dropout_mean_burst_frames: 4.0,
+            ..MocapLinkConfig::default()
+        };
+        s.tether.enabled = true;
+        s.wind.enabled = true;
+        s.bias.enabled = true;
+        s.actuator_map.enabled = true;
+        s
+    }
+
+    /// A built-in scenario by name (`calm`, `nominal`, `paper`).
+    #[must_use]
+    pub fn by_name(name: &str) -> Option<Self> {
+        match name {
+            "calm" => Some(Self::calm()),
+            "nominal" => Some(Self::nominal()),
+            "paper" => Some(Self::paper()),
+            _ => None,
+        }
+    }
+
+    /// Rejects non-finite or out-of-range values; the error names the field, value and bound.
+    ///
+    /// # Errors
+    /// [`ScenarioError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let substeps = f64::from(self.physics.substeps_per_tick);
+        check("physics.substeps_per_tick", substeps, 1.0, 1000.0)?;
+        self.mocap.validate()?;
+        self.ground.validate()?;
+        self.tether.validate()?;
+        self.wind.validate()?;
+        self.bias.validate()?;
+        self.actuator_map.validate()?;
+        self.mass_properties.validate()?;
+        self.vibration.validate()?;
+        self.mocap_noise.validate()?;
+        self.mocap_link.validate()?;
+        self.actuator_dynamics.validate()?;
+        self.ground_effect.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn built_ins_are_valid_and_found_by_name() {
+        for name in Scenario::BUILT_IN_NAMES {
+            let s = Scenario::by_name(name).expect("built-in");
+            s.validate().expect("valid");
+        }
+        assert!(Scenario::by_name("windy-mars").is_none());
+    }
+
+    #[test]
+    fn paper_contains_the_spec_disturbances() {
+        let s = Scenario::paper();
+        assert!(s.tether.enabled && s.wind.enabled && s.bias.enabled && s.actuator_map.enabled);
+        assert!(s.mocap_noise.enabled && s.mocap_link.enabled);
+        assert!(!s.mass_properties.enabled && !s.vibration.enabled && !s.ground_effect.enabled);
+        assert!(s.mocap_link.dropout_start_prob > 0.0);
+    }
+
+    #[test]
+    fn jitter_larger_than_latency_is_rejected() {
+        let mut s = Scenario::nominal();
+        s.mocap_link.jitter_s = 5e-3;
+        let err = s.validate().expect_err("jitter > latency");
+        assert!(err.to_string().contains("mocap_link.jitter_s"), "{err}");
+    }
+
+    #[test]
+    fn nan_is_reported_as_non_finite() {
+        let mut s = Scenario::calm();
+        s.wind.std_m_s.y = f64::NAN;
+        let err = s.validate().expect_err("NaN");
+        assert!(
+            matches!(err, ScenarioError::NonFinite { ref field, .. } if field == "wind.std_m_s[1]")
+        );
+    }
+}

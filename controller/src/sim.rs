@@ -1,0 +1,289 @@
+//! The closed loop of the simulated Bee++ and the flight step, for batch runs and tests.
+//!
+//! Each control tick `k` at `t_k = k·T_s`: the newest mocap frame that has arrived by `t_k` is
+//! handed to [`FlightController::step`], and the plant integrates the commanded voltages over
+//! `[t_k, t_{k+1})` with its substeps. Unpaced and deterministic: the same configuration,
+//! scenario and seed give bit-identical flights.
+
+use crate::flight::{
+    CommandError, FlightConfig, FlightController, FlightSample, FlightState, Mode, StateCommand,
+    TickInput,
+};
+use crate::math::Vec3;
+use crate::plant::{Plant, RigidBodyState};
+use crate::scenario::{Scenario, ScenarioError};
+use crate::trajectory::Trajectory;
+
+/// One tick of a simulated flight: the flight step's record and the plant's true state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimSample {
+    /// What the flight step saw and did.
+    pub flight: FlightSample,
+    /// The true rigid-body state at the tick (before the plant advanced).
+    pub truth: RigidBodyState,
+    /// True wind velocity at the tick, 𝒩, m/s.
+    pub wind_m_s: Vec3,
+}
+
+impl SimSample {
+    /// True position error r_d − r, m.
+    #[must_use]
+    pub fn position_error_m(&self) -> Vec3 {
+        self.flight.setpoint.position_m - self.truth.position_m
+    }
+}
+
+/// A simulated vehicle and its flight controller.
+#[derive(Debug)]
+pub struct Simulation {
+    plant: Plant,
+    flight: FlightController,
+    tick: u64,
+    mocap_blocked: bool,
+}
+
+impl Simulation {
+    /// A vehicle on the ground at the origin, disarmed, that will fly `mission`.
+    ///
+    /// # Errors
+    /// [`ScenarioError`] when the scenario is invalid.
+    pub fn new(
+        config: FlightConfig,
+        mode: Mode,
+        mission: Trajectory,
+        scenario: &Scenario,
+        seed: u64,
+    ) -> Result<Self, ScenarioError> {
+        let plant = Plant::new(&config.vehicle, scenario, seed)?;
+        Ok(Self {
+            plant,
+            flight: FlightController::new(config, mode, mission),
+            tick: 0,
+            mocap_blocked: false,
+        })
+    }
+
+    /// Flight-clock time of the next tick, s.
+    #[must_use]
+    pub fn time_s(&self) -> f64 {
+        self.tick as f64 * self.flight.config().dt_s
+    }
+
+    /// The flight controller.
+    #[must_use]
+    pub fn flight(&self) -> &FlightController {
+        &self.flight
+    }
+
+    /// The flight controller, for operator commands between ticks.
+    pub fn flight_mut(&mut self) -> &mut FlightController {
+        &mut self.flight
+    }
+
+    /// The plant.
+    #[must_use]
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The plant, for tests that push it around.
+    pub fn plant_mut(&mut self) -> &mut Plant {
+        &mut self.plant
+    }
+
+    /// Stops (or restores) the delivery of mocap frames to the flight step, as when the
+    /// tracking system loses the vehicle.
+    pub fn set_mocap_blocked(&mut self, blocked: bool) {
+        self.mocap_blocked = blocked;
+    }
+
+    /// Applies an operator command before the next tick.
+    ///
+    /// # Errors
+    /// As [`FlightController::command`].
+    pub fn command(&mut self, command: StateCommand) -> Result<FlightState, CommandError> {
+        let t = self.time_s();
+        self.flight.command(command, t)
+    }
+
+    /// Runs one control tick.
+    pub fn step(&mut self) -> SimSample {
+        let t = self.time_s();
+        let truth = *self.plant.state();
+        let wind_m_s = self.plant.wind_m_s();
+        let mocap = self.plant.poll_mocap().filter(|_| !self.mocap_blocked);
+        let flight = self.flight.step(&TickInput {
+            tick: self.tick,
+            time_s: t,
+            mocap,
+        });
+        self.plant
+            .step(&flight.voltages_v, self.flight.config().dt_s);
+        self.tick += 1;
+        SimSample {
+            flight,
+            truth,
+            wind_m_s,
+        }
+    }
+}
+
+/// A scripted flight: wait on the ground, take off, fly the mission for a while, land.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlightPlan {
+    /// The trajectory flown after take-off.
+    pub mission: Trajectory,
+    /// Time on the ground before arming (the estimators warm up), s.
+    pub settle_s: f64,
+    /// How long the mission is flown after the take-off and the transfer blend, s.
+    pub mission_s: f64,
+    /// Land at the end (else the log stops in flight).
+    pub land: bool,
+    /// Give up waiting for a phase after this long, s.
+    pub timeout_s: f64,
+}
+
+impl FlightPlan {
+    /// The paper's protocol for one run: `mission_s` of `mission`, with take-off and landing.
+    #[must_use]
+    pub fn paper(mission: Trajectory, mission_s: f64) -> Self {
+        Self {
+            mission,
+            settle_s: 0.2,
+            mission_s,
+            land: true,
+            timeout_s: 30.0,
+        }
+    }
+}
+
+/// When the phases of a scripted flight happened (flight clock, s).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PhaseTimes {
+    /// Take-off commanded.
+    pub takeoff_s: f64,
+    /// Take-off ramp over; the transfer to the mission started.
+    pub flying_s: f64,
+    /// The measurement window starts (transfer blend over).
+    pub window_start_s: f64,
+    /// The measurement window ends (landing commanded).
+    pub window_end_s: f64,
+    /// Landed (or the log's end when not landing).
+    pub end_s: f64,
+}
+
+/// Why a scripted flight could not be flown to its end.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FlightError {
+    /// The scenario is invalid.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// An operator command was refused.
+    #[error("command refused at t = {time_s:.3} s: {error}")]
+    Command {
+        /// When.
+        time_s: f64,
+        /// Why.
+        error: CommandError,
+    },
+    /// The vehicle left the scripted phases (failsafe, kill) or a phase timed out.
+    #[error("flight ended in {state:?} at t = {time_s:.3} s ({why})")]
+    Aborted {
+        /// The state it ended in.
+        state: FlightState,
+        /// When.
+        time_s: f64,
+        /// What was being waited for.
+        why: &'static str,
+    },
+}
+
+fn run_until(
+    sim: &mut Simulation,
+    on_sample: &mut impl FnMut(&SimSample),
+    until: impl Fn(&SimSample) -> bool,
+    timeout_s: f64,
+    why: &'static str,
+) -> Result<SimSample, FlightError> {
+    let deadline = sim.time_s() + timeout_s;
+    loop {
+        let s = sim.step();
+        on_sample(&s);
+        if until(&s) {
+            return Ok(s);
+        }
+        let bad = matches!(s.flight.state, FlightState::Killed | FlightState::Failsafe);
+        if bad || s.flight.time_s > deadline {
+            return Err(FlightError::Aborted {
+                state: s.flight.state,
+                time_s: s.flight.time_s,
+                why,
+            });
+        }
+    }
+}
+
+/// Flies `plan` on a new simulation, calling `on_sample` for every tick.
+///
+/// # Errors
+/// [`FlightError`] when the scenario is invalid, a command is refused or the flight aborts.
+pub fn fly(
+    config: FlightConfig,
+    mode: Mode,
+    plan: &FlightPlan,
+    scenario: &Scenario,
+    seed: u64,
+    mut on_sample: impl FnMut(&SimSample),
+) -> Result<PhaseTimes, FlightError> {
+    let mut sim = Simulation::new(config, mode, plan.mission.clone(), scenario, seed)?;
+    let blend_s = sim.flight().config().phases.transfer.seconds();
+    let mut times = PhaseTimes::default();
+    let settle_until = plan.settle_s;
+    run_until(
+        &mut sim,
+        &mut on_sample,
+        |s| s.flight.time_s >= settle_until && s.flight.ekf_running,
+        plan.timeout_s,
+        "estimator warm-up",
+    )?;
+    for command in [StateCommand::Arm, StateCommand::Takeoff] {
+        let time_s = sim.time_s();
+        sim.command(command)
+            .map_err(|error| FlightError::Command { time_s, error })?;
+    }
+    times.takeoff_s = sim.time_s();
+    let flying = run_until(
+        &mut sim,
+        &mut on_sample,
+        |s| s.flight.state == FlightState::Flying,
+        plan.timeout_s,
+        "take-off",
+    )?;
+    times.flying_s = flying.flight.time_s;
+    times.window_start_s = times.flying_s + blend_s;
+    times.window_end_s = times.window_start_s + plan.mission_s;
+    let end = times.window_end_s;
+    run_until(
+        &mut sim,
+        &mut on_sample,
+        |s| s.flight.time_s + 0.5 * s.flight.time_s.max(1.0) * f64::EPSILON >= end,
+        plan.mission_s + blend_s + 1.0,
+        "mission",
+    )?;
+    if plan.land {
+        let time_s = sim.time_s();
+        sim.command(StateCommand::Land)
+            .map_err(|error| FlightError::Command { time_s, error })?;
+        let landed = run_until(
+            &mut sim,
+            &mut on_sample,
+            |s| s.flight.state == FlightState::Landed,
+            plan.timeout_s,
+            "landing",
+        )?;
+        times.end_s = landed.flight.time_s;
+    } else {
+        times.end_s = sim.time_s();
+    }
+    Ok(times)
+}

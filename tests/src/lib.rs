@@ -1,0 +1,1 @@
+//! Shared helpers for Beeline's end-to-end tests (see `tests/tests/`).
