@@ -1,2 +1,135 @@
-//! Criterion benchmarks (filled in below).
-fn main() {}
+//! Criterion benchmarks of the two hot paths (issue: control tick ≤ 2 µs, plant tick ≤ 3 µs
+//! median on the 2-core CI machine):
+//!
+//! * `control_tick`: one `FlightController::step` while hovering with the MRAC (40 RBFs), both
+//!   rate filters, the attitude law and the mixer; a mocap frame arrives every 4th tick (500 Hz).
+//! * `plant_tick`: one control period of the simulated Bee++ in free flight in the `paper`
+//!   scenario (5 RK4 substeps, every disturbance of the scenario on, mocap model included).
+
+use std::hint::black_box;
+
+use controller::flight::{
+    FlightConfig, FlightController, FlightState, Mode, StateCommand, TickInput,
+};
+use controller::math::Vec3;
+use controller::mocap::MocapFrame;
+use controller::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
+use controller::scenario::Scenario;
+use controller::sim::Simulation;
+use controller::trajectory::Trajectory;
+use controller::vehicle::VehicleParams;
+use criterion::{Criterion, criterion_group, criterion_main};
+
+/// A controller that is flying a hover, and the tick it is at.
+fn hovering_controller() -> (FlightController, u64, MocapFrame) {
+    let mut sim = Simulation::new(
+        FlightConfig::paper(),
+        Mode::PAPER,
+        Trajectory::paper_hover(),
+        &Scenario::nominal(),
+        1,
+    )
+    .expect("nominal scenario");
+    while !sim.step().flight.ekf_running {}
+    sim.command(StateCommand::Arm).expect("arm");
+    sim.command(StateCommand::Takeoff).expect("take off");
+    let mut last = sim.step();
+    while sim.time_s() < 5.0 {
+        last = sim.step();
+    }
+    assert_eq!(last.flight.state, FlightState::Flying);
+    let frame = *sim.flight().last_frame().expect("mocap frames");
+    (sim.flight().clone(), last.flight.tick + 1, frame)
+}
+
+fn control_tick(c: &mut Criterion) {
+    let (mut flight, mut tick, template) = hovering_controller();
+    let dt = flight.config().dt_s;
+    let mut sequence = template.sequence;
+    c.bench_function("control_tick", |b| {
+        b.iter(|| {
+            let time_s = tick as f64 * dt;
+            let mocap = (tick % 4 == 0).then(|| {
+                sequence += 1;
+                MocapFrame {
+                    sequence,
+                    capture_time_s: time_s - 4e-3,
+                    arrival_time_s: time_s,
+                    ..template
+                }
+            });
+            let sample = flight.step(&TickInput {
+                tick,
+                time_s,
+                mocap,
+            });
+            tick += 1;
+            black_box(sample.voltages_v)
+        });
+    });
+}
+
+fn plant_tick(c: &mut Criterion) {
+    let vehicle = VehicleParams::bee_plus_plus();
+    let hover = RigidBodyState::at_rest(Vec3::new(0.0, 0.0, 0.1));
+    let mut plant = Plant::new(&vehicle, &Scenario::paper(), 1)
+        .expect("paper scenario")
+        .with_initial_state(hover);
+    let v = nominal_hover_voltage_v(&vehicle);
+    c.bench_function("plant_tick", |b| {
+        b.iter(|| {
+            plant.step(black_box(&[v; 4]), 5e-4);
+            // Open loop the vehicle drifts away; put it back to keep measuring free flight.
+            let z = plant.state().position_m.z;
+            if !(0.05..0.15).contains(&z) || plant.diverged() {
+                plant.set_state(hover);
+            }
+            black_box(plant.poll_mocap())
+        });
+    });
+}
+
+fn control_tick_without_replay(c: &mut Criterion) {
+    let (flight, mut tick, template) = hovering_controller();
+    let p = controller::params::ParamSet::defaults()
+        .with(
+            "ekf.latency_mode",
+            controller::params::ParamValue::Text("none".into()),
+        )
+        .expect("valid");
+    let cfg =
+        FlightConfig::from_params(&p, &VehicleParams::bee_plus_plus(), 5e-4).expect("certifies");
+    let mut flight = flight;
+    drop(flight.set_config(cfg));
+    let dt = flight.config().dt_s;
+    let mut sequence = template.sequence;
+    c.bench_function("control_tick_no_replay", |b| {
+        b.iter(|| {
+            let time_s = tick as f64 * dt;
+            let mocap = (tick % 4 == 0).then(|| {
+                sequence += 1;
+                MocapFrame {
+                    sequence,
+                    capture_time_s: time_s - 4e-3,
+                    arrival_time_s: time_s,
+                    ..template
+                }
+            });
+            let sample = flight.step(&TickInput {
+                tick,
+                time_s,
+                mocap,
+            });
+            tick += 1;
+            black_box(sample.voltages_v)
+        });
+    });
+}
+
+criterion_group!(
+    benches,
+    control_tick,
+    control_tick_without_replay,
+    plant_tick
+);
+criterion_main!(benches);

@@ -110,14 +110,15 @@ pub(crate) fn check3(path: &str, v: &Vec3, lo: f64, hi: f64) -> Result<(), Scena
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PhysicsConfig {
-    /// Rigid-body substeps per control tick (10 at a 0.5 ms tick → 50 µs; SPEC §1.2: ≤ 0.1 ms).
+    /// Rigid-body RK4 substeps per control tick: 5 at a 0.5 ms tick → 0.1 ms, SPEC §1.2's bound
+    /// and 1/33 of the 300-Hz flapping-vibration period (SPEC §0 asks ≤ 1/20).
     pub substeps_per_tick: u32,
 }
 
 impl Default for PhysicsConfig {
     fn default() -> Self {
         Self {
-            substeps_per_tick: 10,
+            substeps_per_tick: 5,
         }
     }
 }

@@ -268,3 +268,34 @@ fn sigma_modification_leaks_weights_towards_zero() {
     let (leaky, _, _) = fly_point_mass(d, Modification::Sigma { sigma: 200.0 }, 10.0);
     assert!(leaky.weight_norms().z < 0.8 * ideal.weight_norms().z);
 }
+
+#[test]
+fn per_axis_blocks_reproduce_the_full_reference_model_and_pb() {
+    let c = certify(
+        &PositionGains::paper(),
+        MASS_KG,
+        &LyapunovWeights::paper(),
+        DT_S,
+    )
+    .unwrap();
+    let z = controller::control::position::Vec9::from_fn(|i, _| (i as f64 - 4.0) * 1e-3);
+    let full_next = c.transition * z;
+    let full_e = c.pb.transpose() * z;
+    for axis in 0..3 {
+        let za = Vec3::new(z[axis], z[3 + axis], z[6 + axis]);
+        let next = c.axis_transition[axis] * za;
+        assert!(
+            (next - Vec3::new(full_next[axis], full_next[3 + axis], full_next[6 + axis])).norm()
+                < 1e-18
+        );
+        assert!((c.axis_pb[axis].dot(&za) - full_e[axis]).abs() < 1e-15);
+    }
+    // And the off-axis couplings of Φ really are zero.
+    for i in 0..9 {
+        for j in 0..9 {
+            if i % 3 != j % 3 {
+                assert_eq!(c.transition[(i, j)].to_bits(), 0);
+            }
+        }
+    }
+}

@@ -225,12 +225,23 @@ impl MracState {
             return;
         }
         let z_tilde = self.reference_state - error_state;
-        let e: Vec3 = gains.pb.transpose() * z_tilde;
+        // e = (PB)ᵀ z̃ and z_r ← Φ z_r, axis by axis (PB and Φ are block-diagonal per axis).
+        let mut e = Vec3::zeros();
+        for axis in 0..3 {
+            let zt = Vec3::new(z_tilde[axis], z_tilde[3 + axis], z_tilde[6 + axis]);
+            e[axis] = gains.axis_pb[axis].dot(&zt);
+        }
         self.last_error = e;
         if allow {
             self.adapted = self.apply_update(config, phi, &e, dt_s);
         }
-        self.reference_state = gains.transition * self.reference_state;
+        for axis in 0..3 {
+            let r = &mut self.reference_state;
+            let zr = gains.axis_transition[axis] * Vec3::new(r[axis], r[3 + axis], r[6 + axis]);
+            r[axis] = zr.x;
+            r[3 + axis] = zr.y;
+            r[6 + axis] = zr.z;
+        }
     }
 
     fn apply_update(

@@ -138,6 +138,11 @@ pub struct CertifiedPositionGains {
     pub transition: Mat9,
     /// The control period Φ was computed for, s.
     pub dt_s: f64,
+    /// Φ restricted to each axis's (ξ, r_e, ṙ_e): the axes are decoupled (diagonal gains), so
+    /// the loop propagates three 3×3 blocks instead of the 9×9 matrix.
+    pub axis_transition: [Matrix3<f64>; 3],
+    /// P·B restricted to each axis: column `axis` of P·B at rows (axis, 3+axis, 6+axis).
+    pub axis_pb: [Vector3<f64>; 3],
     /// Closed-loop poles per axis (x, y, z), rad/s, as (re, im).
     pub poles: [[(f64, f64); 3]; 3],
     /// Eigenvalue range of P, (min, max).
@@ -256,6 +261,13 @@ pub fn certify(
     }
     let pb = p * b;
     let transition = (a * dt_s).exp();
+    let axis_transition: [Matrix3<f64>; 3] = std::array::from_fn(|axis| {
+        let idx = [axis, 3 + axis, 6 + axis];
+        Matrix3::from_fn(|i, j| transition[(idx[i], idx[j])])
+    });
+    let axis_pb: [Vector3<f64>; 3] = std::array::from_fn(|axis| {
+        Vector3::new(pb[(axis, axis)], pb[(3 + axis, axis)], pb[(6 + axis, axis)])
+    });
     Ok(CertifiedPositionGains {
         gains: *gains,
         mass_kg,
@@ -266,6 +278,8 @@ pub fn certify(
         pb,
         transition,
         dt_s,
+        axis_transition,
+        axis_pb,
         poles,
         p_eigenvalue_range: (min_e, max_e),
     })

@@ -35,14 +35,6 @@ impl Estimate {
         s.rate_rad_s = self.rate_rad_s;
         s.covariance = self.covariance;
     }
-
-    fn nominal_is_finite(&self) -> bool {
-        self.attitude
-            .coords
-            .iter()
-            .chain(self.rate_rad_s.iter())
-            .all(|x| x.is_finite())
-    }
 }
 
 fn symmetrised(p: &Mat6) -> Mat6 {
@@ -54,13 +46,26 @@ pub(crate) fn covariance_is_sane(p: &Mat6) -> bool {
     p.iter().all(|x| x.is_finite()) && (0..6).all(|i| p[(i, i)] > 0.0)
 }
 
-/// One prediction step; `None` when the nominal state would become non-finite.
-pub(crate) fn propagated<M: ProcessModel>(
+/// The linearised step of one prediction, `Φ` and `Q_d` in 3×3 blocks (`Φ₂₁ = 0`, `Q_d`
+/// symmetric).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Transition {
+    phi11: Mat3,
+    phi12: Mat3,
+    phi22: Mat3,
+    q11: Mat3,
+    q12: Mat3,
+    q22: Mat3,
+}
+
+/// The nominal state one step ahead (Heun on ω, exponential map on q), or `None` when it would
+/// become non-finite.
+fn propagated_nominal<M: ProcessModel>(
     vp: &ValidParams<M>,
     est: &Estimate,
     input: &M::Input,
     dt_s: f64,
-) -> Option<Estimate> {
+) -> Option<(Quat, Vec3)> {
     let model = vp.model();
     let w0 = est.rate_rad_s;
     let k1 = model.rate_derivative(&w0, input);
@@ -68,20 +73,97 @@ pub(crate) fn propagated<M: ProcessModel>(
     let w1 = w0 + (k1 + k2) * (0.5 * dt_s);
     let mut attitude = est.attitude * exp_map(&((w0 + w1) * (0.5 * dt_s)));
     attitude.renormalize();
-    let fdt = model.jacobian(&w0, input) * dt_s;
-    let phi = Mat6::identity() + fdt + fdt * fdt * 0.5;
-    // Van Loan's Q_d = ∫Φ(s)GQ_cGᵀΦ(s)ᵀds to third order in dt. The first-order `GQ_cGᵀ dt`
-    // drops the ½ q dt² attitude–rate cross term and leaves P_ωω ≈ 4 % too large (NEES 5.7).
-    let qc_dt = vp.noise_density() * dt_s;
-    let fq = fdt * qc_dt;
-    let q_d = qc_dt + (fq + fq.transpose()) * 0.5 + fdt * qc_dt * fdt.transpose() / 3.0;
-    let covariance = phi * est.covariance * phi.transpose() + q_d;
-    let next = Estimate {
+    let finite = attitude
+        .coords
+        .iter()
+        .chain(w1.iter())
+        .all(|x| x.is_finite());
+    finite.then_some((attitude, w1))
+}
+
+/// One prediction step; `None` when the nominal state would become non-finite.
+pub(crate) fn propagated<M: ProcessModel>(
+    vp: &ValidParams<M>,
+    est: &Estimate,
+    input: &M::Input,
+    dt_s: f64,
+) -> Option<Estimate> {
+    let (attitude, rate_rad_s) = propagated_nominal(vp, est, input, dt_s)?;
+    let fdt = vp.model().jacobian(&est.rate_rad_s, input) * dt_s;
+    let transition = Transition::new(&fdt, &(vp.noise_density() * dt_s));
+    Some(Estimate {
         attitude,
-        rate_rad_s: w1,
-        covariance: symmetrised(&covariance),
-    };
-    next.nominal_is_finite().then_some(next)
+        rate_rad_s,
+        covariance: transition.apply(&est.covariance),
+    })
+}
+
+fn block(m: &Mat6, row: usize, col: usize) -> Mat3 {
+    m.fixed_view::<3, 3>(row, col).into_owned()
+}
+
+impl Transition {
+    /// `Φ = I + A + ½A²` (`A = F·dt`) and Van Loan's `Q_d = S + ½(AS + (AS)ᵀ) + ASAᵀ/3`
+    /// (`S = GQ_cGᵀ·dt`), to third order in dt. The first-order `Q_d = S` drops the ½ q dt²
+    /// attitude–rate cross term and leaves P_ωω ≈ 4 % too large (NEES 5.7). Computed on 3×3
+    /// blocks using the structure both process models share — `A = [[A₁₁, dt·I], [0, A₂₂]]` and
+    /// block-diagonal `S` — which is 2–3× cheaper than 6×6 products on the 2 kHz path;
+    /// [`propagated_covariance_dense`] is the reference it is tested against.
+    fn new(a: &Mat6, s: &Mat6) -> Self {
+        let dt = a[(0, 3)];
+        debug_assert!(block(a, 3, 0).iter().all(|x| *x == 0.0), "F₂₁ must be zero");
+        debug_assert!(
+            (block(a, 0, 3) - Mat3::identity() * dt)
+                .iter()
+                .all(|x| *x == 0.0),
+            "A₁₂ must be dt·I"
+        );
+        debug_assert!(
+            block(s, 0, 3).iter().all(|x| *x == 0.0),
+            "S must be block-diagonal"
+        );
+        let (a11, a22) = (block(a, 0, 0), block(a, 3, 3));
+        let (s11, s22) = (block(s, 0, 0), block(s, 3, 3));
+        let i3 = Mat3::identity();
+        let a12_s22 = s22 * dt;
+        let a22_s22 = a22 * s22;
+        let m11 = a11 * s11;
+        Self {
+            phi11: i3 + a11 + a11 * a11 * 0.5,
+            phi12: i3 * dt + (a11 + a22) * (0.5 * dt),
+            phi22: i3 + a22 + a22 * a22 * 0.5,
+            q11: s11 + (m11 + m11.transpose()) * 0.5 + (m11 * a11.transpose() + a12_s22 * dt) / 3.0,
+            q12: a12_s22 * 0.5 + a12_s22 * a22.transpose() / 3.0,
+            q22: s22 + (a22_s22 + a22_s22.transpose()) * 0.5 + a22_s22 * a22.transpose() / 3.0,
+        }
+    }
+
+    /// `Φ P Φᵀ + Q_d`, exactly symmetric.
+    fn apply(&self, p: &Mat6) -> Mat6 {
+        let (p11, p12, p22) = (block(p, 0, 0), block(p, 0, 3), block(p, 3, 3));
+        let top_left = self.phi11 * p11 + self.phi12 * p12.transpose();
+        let top_right = self.phi11 * p12 + self.phi12 * p22;
+        let c11 = top_left * self.phi11.transpose() + top_right * self.phi12.transpose() + self.q11;
+        let c12 = top_right * self.phi22.transpose() + self.q12;
+        let c22 = self.phi22 * p22 * self.phi22.transpose() + self.q22;
+        let mut out = Mat6::zeros();
+        out.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&((c11 + c11.transpose()) * 0.5));
+        out.fixed_view_mut::<3, 3>(0, 3).copy_from(&c12);
+        out.fixed_view_mut::<3, 3>(3, 0).copy_from(&c12.transpose());
+        out.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&((c22 + c22.transpose()) * 0.5));
+        out
+    }
+}
+
+/// The dense 6×6 form of [`Transition::apply`] (tests only).
+#[cfg(test)]
+fn propagated_covariance_dense(a: &Mat6, p: &Mat6, s: &Mat6) -> Mat6 {
+    let phi = Mat6::identity() + a + a * a * 0.5;
+    let fq = a * s;
+    let q_d = s + (fq + fq.transpose()) * 0.5 + a * s * a.transpose() / 3.0;
+    symmetrised(&(phi * p * phi.transpose() + q_d))
 }
 
 #[expect(
@@ -133,5 +215,46 @@ pub(crate) fn corrected(
             rate_rad_s: prior.rate_rad_s + dx.fixed_rows::<3>(3),
             covariance: symmetrised(&(reset * joseph * reset.transpose())),
         },
+    }
+}
+
+#[cfg(test)]
+mod block_tests {
+    use super::*;
+
+    #[test]
+    fn block_propagation_equals_the_dense_products() {
+        let w = Vec3::new(3.0, -7.0, 11.0);
+        let j = Mat3::new(2.2e-9, 1e-11, 0.0, 1e-11, 2.3e-9, 0.0, 0.0, 0.0, 1.6e-9);
+        let h = j * w;
+        let f_ww = j.try_inverse().unwrap() * (skew(&h) - skew(&w) * j);
+        let mut a = Mat6::zeros();
+        a.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&w)));
+        a.fixed_view_mut::<3, 3>(0, 3).copy_from(&Mat3::identity());
+        a.fixed_view_mut::<3, 3>(3, 3).copy_from(&f_ww);
+        a *= 5e-4;
+        let mut s = Mat6::zeros();
+        s.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Mat3::identity() * 1e-8));
+        s.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&Mat3::new(100.0, 3.0, 0.0, 3.0, 90.0, 1.0, 0.0, 1.0, 80.0));
+        s *= 5e-4;
+        let l = Mat6::from_fn(|r, c| {
+            if c <= r {
+                0.1 + 0.01 * (r + 2 * c) as f64
+            } else {
+                0.0
+            }
+        });
+        let p = l * l.transpose();
+        let (fast, dense) = (
+            Transition::new(&a, &s).apply(&p),
+            propagated_covariance_dense(&a, &p, &s),
+        );
+        assert!(
+            (fast - dense).norm() < 1e-14 * dense.norm(),
+            "{}",
+            (fast - dense).norm()
+        );
     }
 }

@@ -30,6 +30,9 @@ use super::supervisor::{FailsafeReason, FlightState, StateCommand, TransitionErr
 const ON_GROUND_HEIGHT_M: f64 = 0.01;
 /// Open-loop failsafe descent (mocap lost): thrust ramps from this fraction of the weight to 0.
 const BLIND_DESCENT_THRUST_FRACTION: f64 = 0.9;
+/// Longest gap between q_d samples the desired-rate filter predicts over; after a longer one
+/// (the vehicle was on the ground, or blind) it starts afresh, s.
+const DESIRED_FILTER_MAX_GAP_S: f64 = 0.05;
 /// Open-loop failsafe descent duration, s.
 const BLIND_DESCENT_DURATION_S: f64 = 3.0;
 
@@ -56,6 +59,10 @@ pub enum CommandError {
 }
 
 /// The complete flight-control state of one vehicle.
+#[expect(
+    clippy::struct_excessive_bools,
+    reason = "independent latches of the flight step"
+)]
 #[derive(Debug, Clone)]
 pub struct FlightController {
     config: FlightConfig,
@@ -80,6 +87,8 @@ pub struct FlightController {
     last_saturated: bool,
     airborne: bool,
     features: RbfFeatures,
+    features_ready: bool,
+    desired_filter_time_s: Option<f64>,
     time_s: f64,
 }
 
@@ -116,6 +125,8 @@ impl FlightController {
             last_saturated: false,
             airborne: false,
             features: [0.0; RBF_CAPACITY],
+            features_ready: false,
+            desired_filter_time_s: None,
             time_s: 0.0,
         }
     }
@@ -287,6 +298,7 @@ impl FlightController {
             }
             self.resync_reference();
         }
+        self.features_ready = false;
         std::mem::replace(&mut self.config, config)
     }
 
@@ -341,7 +353,6 @@ impl FlightController {
             &cfg.ekf_ground
         };
         let _ = self.ekf.predict(ekf_params, &self.realised_torque_nm, dt);
-        let _ = self.ekf_desired.predict(&cfg.ekf_desired, &(), dt);
         let mut ekf_rejected = false;
         if let Some(f) = new_frame {
             let age = (t - f.arrival_time_s).max(0.0) + cfg.assumed_latency_s;
@@ -436,7 +447,7 @@ impl FlightController {
             desired_force_n: Vec3::zeros(),
             adaptive_force_n: Vec3::zeros(),
             mrac_error: self.mrac.last_error,
-            mrac_weight_norms_n: self.mrac.weight_norms(),
+            mrac_weight_norms_n: Vec3::zeros(),
             mrac_engaged: self.mrac.engaged,
             position_integral_m_s: self.position.integral_m_s,
             thrust_n: 0.0,
@@ -447,6 +458,7 @@ impl FlightController {
             ekf_rejected,
         };
         if !self.state.is_powered() || descent_over {
+            sample.mrac_weight_norms_n = self.mrac.weight_norms();
             self.last_torque_nm = Vec3::zeros();
             return sample;
         }
@@ -454,9 +466,13 @@ impl FlightController {
 
         // 5. Position law with the MRAC.
         let reference = reference_of(&setpoint);
-        cfg.mrac
-            .network
-            .evaluate(&rbf_input(&position, &velocity), &mut self.features);
+        // x = [r; ṙ] only changes when a frame arrives: evaluate the 40 Gaussians at 500 Hz.
+        if new_frame.is_some() || !self.features_ready {
+            cfg.mrac
+                .network
+                .evaluate(&rbf_input(&position, &velocity), &mut self.features);
+            self.features_ready = true;
+        }
         let mrac_on = self.mode.controller == PositionController::Mrac;
         let f_ad = if mrac_on {
             self.mrac.force(&cfg.mrac, &self.features)
@@ -525,9 +541,19 @@ impl FlightController {
             &self.attitude.last_desired,
         );
         if new_frame.is_some() {
+            // The constant-rate model keeps ω̂_d constant between its 500-Hz updates, so one
+            // prediction per frame over the whole interval is the same as four at 2 kHz.
+            match self.desired_filter_time_s.map(|t0| t - t0) {
+                Some(gap_s) if gap_s > 0.0 && gap_s <= DESIRED_FILTER_MAX_GAP_S => {
+                    let _ = self.ekf_desired.predict(&cfg.ekf_desired, &(), gap_s);
+                }
+                Some(_) => self.ekf_desired.reset(),
+                None => {}
+            }
             let _ = self
                 .ekf_desired
                 .update(&cfg.ekf_desired, &desired.attitude, 0.0);
+            self.desired_filter_time_s = Some(t);
             let _ = self
                 .desired_lpf
                 .push(&cfg.desired_rate_filter, &desired.attitude, t);

@@ -38,6 +38,18 @@ pub struct GroundParams {
 }
 
 impl GroundParams {
+    /// False when no leg tip can reach the ground from this CoM position (m), whatever the
+    /// attitude: the cheap test that keeps contact out of the hot path in flight.
+    #[must_use]
+    pub fn may_touch(&self, position_m: &Vec3) -> bool {
+        let reach_m = self
+            .leg_tips_body_m
+            .iter()
+            .map(nalgebra::Matrix::norm)
+            .fold(0.0, f64::max);
+        position_m.z <= reach_m
+    }
+
     /// Parameters from the scenario's contact settings and the true mass (kg).
     #[must_use]
     pub fn new(config: &GroundConfig, mass_kg: f64) -> Self {
@@ -108,6 +120,9 @@ pub fn contact_loads(
     body_rate_rad_s: &Vec3,
 ) -> ContactLoads {
     let mut out = ContactLoads::default();
+    if !params.may_touch(position_m) {
+        return out;
+    }
     for (tip_b, anchor) in params.leg_tips_body_m.iter().zip(&state.anchors_m) {
         let (p, v) = tip_kinematics(tip_b, rotation, position_m, velocity_m_s, body_rate_rad_s);
         let n = normal_force(params, p.z, v.z);
@@ -141,6 +156,10 @@ pub fn update_anchors(
     body_rate_rad_s: &Vec3,
 ) -> usize {
     let mut count = 0;
+    if !params.may_touch(position_m) {
+        state.anchors_m = [None; LEG_COUNT];
+        return 0;
+    }
     for (tip_b, anchor) in params
         .leg_tips_body_m
         .iter()
