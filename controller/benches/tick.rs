@@ -13,6 +13,7 @@ use controller::flight::{
 };
 use controller::math::Vec3;
 use controller::mocap::MocapFrame;
+use controller::params::{ParamSet, ParamValue};
 use controller::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
 use controller::scenario::Scenario;
 use controller::sim::Simulation;
@@ -42,14 +43,21 @@ fn hovering_controller() -> (FlightController, u64, MocapFrame) {
     (sim.flight().clone(), last.flight.tick + 1, frame)
 }
 
-fn control_tick(c: &mut Criterion) {
-    let (mut flight, mut tick, template) = hovering_controller();
+/// Benchmarks `flight.step` hovering, with a synthetic 500-Hz frame stream continuing the
+/// recorded one.
+fn bench_hover(
+    c: &mut Criterion,
+    name: &str,
+    mut flight: FlightController,
+    mut tick: u64,
+    template: MocapFrame,
+) {
     let dt = flight.config().dt_s;
     let mut sequence = template.sequence;
-    c.bench_function("control_tick", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             let time_s = tick as f64 * dt;
-            let mocap = (tick % 4 == 0).then(|| {
+            let mocap = tick.is_multiple_of(4).then(|| {
                 sequence += 1;
                 MocapFrame {
                     sequence,
@@ -67,6 +75,23 @@ fn control_tick(c: &mut Criterion) {
             black_box(sample.voltages_v)
         });
     });
+}
+
+fn control_tick(c: &mut Criterion) {
+    let (flight, tick, template) = hovering_controller();
+    bench_hover(c, "control_tick", flight, tick, template);
+}
+
+/// The same tick without latency replay, to show what the 4-ms replay costs.
+fn control_tick_without_replay(c: &mut Criterion) {
+    let (mut flight, tick, template) = hovering_controller();
+    let p = ParamSet::defaults()
+        .with("ekf.latency_mode", ParamValue::Text("none".into()))
+        .expect("valid");
+    let cfg =
+        FlightConfig::from_params(&p, &VehicleParams::bee_plus_plus(), 5e-4).expect("certifies");
+    drop(flight.set_config(cfg));
+    bench_hover(c, "control_tick_no_replay", flight, tick, template);
 }
 
 fn plant_tick(c: &mut Criterion) {
@@ -85,43 +110,6 @@ fn plant_tick(c: &mut Criterion) {
                 plant.set_state(hover);
             }
             black_box(plant.poll_mocap())
-        });
-    });
-}
-
-fn control_tick_without_replay(c: &mut Criterion) {
-    let (flight, mut tick, template) = hovering_controller();
-    let p = controller::params::ParamSet::defaults()
-        .with(
-            "ekf.latency_mode",
-            controller::params::ParamValue::Text("none".into()),
-        )
-        .expect("valid");
-    let cfg =
-        FlightConfig::from_params(&p, &VehicleParams::bee_plus_plus(), 5e-4).expect("certifies");
-    let mut flight = flight;
-    drop(flight.set_config(cfg));
-    let dt = flight.config().dt_s;
-    let mut sequence = template.sequence;
-    c.bench_function("control_tick_no_replay", |b| {
-        b.iter(|| {
-            let time_s = tick as f64 * dt;
-            let mocap = (tick % 4 == 0).then(|| {
-                sequence += 1;
-                MocapFrame {
-                    sequence,
-                    capture_time_s: time_s - 4e-3,
-                    arrival_time_s: time_s,
-                    ..template
-                }
-            });
-            let sample = flight.step(&TickInput {
-                tick,
-                time_s,
-                mocap,
-            });
-            tick += 1;
-            black_box(sample.voltages_v)
         });
     });
 }

@@ -109,8 +109,9 @@ impl MracConfig {
 /// Adaptive state: weights, reference model and engagement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MracState {
-    /// Ŵ, n×3 (rows beyond the network size stay 0), N.
-    pub weights: Vec<[f64; 3]>,
+    /// Ŵ (n×3) by columns: `weights[j][i]` = Ŵ_ij, one column per axis of 𝒩 (rows beyond the
+    /// network size stay 0), N. Column-major so the per-axis loops vectorise.
+    pub weights: [Vec<f64>; 3],
     /// Reference-model state z_r.
     pub reference_state: Vec9,
     /// True once lift-off was detected and the reference model initialised.
@@ -128,7 +129,7 @@ pub struct MracState {
 impl Default for MracState {
     fn default() -> Self {
         Self {
-            weights: vec![[0.0; 3]; RBF_CAPACITY],
+            weights: std::array::from_fn(|_| vec![0.0; RBF_CAPACITY]),
             reference_state: Vec9::zeros(),
             engaged: false,
             liftoff_timer_s: 0.0,
@@ -158,13 +159,9 @@ impl MracState {
     pub fn force(&mut self, config: &MracConfig, phi: &RbfFeatures) -> Vec3 {
         let mut f = Vec3::zeros();
         if self.engaged {
-            for (w, p) in self
-                .weights
-                .iter()
-                .zip(phi.iter())
-                .take(config.network.count())
-            {
-                f += Vec3::new(w[0], w[1], w[2]) * *p;
+            let n = config.network.count();
+            for (axis, column) in self.weights.iter().enumerate() {
+                f[axis] = column.iter().zip(&phi[..n]).map(|(w, p)| w * p).sum();
             }
             let limit = config.params.force_limit_n;
             if limit > 0.0 {
@@ -260,21 +257,23 @@ impl MracState {
                 continue;
             }
             any = true;
-            let rows = self.weights.iter_mut().zip(phi.iter()).take(n);
+            let rows = self.weights[axis].iter_mut().zip(&phi[..n]);
+            let step = dt_s * p.gamma;
             match p.modification {
                 Modification::None => {
+                    let k = step * e[axis];
                     for (w, f) in rows {
-                        w[axis] -= dt_s * p.gamma * f * e[axis];
+                        *w -= k * f;
                     }
                 }
                 Modification::Sigma { sigma } => {
                     for (w, f) in rows {
-                        w[axis] -= dt_s * p.gamma * (f * e[axis] + sigma * w[axis]);
+                        *w -= step * (f * e[axis] + sigma * *w);
                     }
                 }
                 Modification::EMod { mu } => {
                     for (w, f) in rows {
-                        w[axis] -= dt_s * p.gamma * (f * e[axis] + mu * e_norm * w[axis]);
+                        *w -= step * (f * e[axis] + mu * e_norm * *w);
                     }
                 }
                 Modification::Projection {
@@ -312,9 +311,9 @@ impl MracState {
     ) {
         let mut theta2 = 0.0;
         let mut grad_dot_y = 0.0;
-        for (w, f) in self.weights.iter().zip(phi.iter()).take(n) {
-            theta2 += w[axis] * w[axis];
-            grad_dot_y += w[axis] * scale * f;
+        for (w, f) in self.weights[axis].iter().zip(&phi[..n]) {
+            theta2 += w * w;
+            grad_dot_y += w * scale * f;
         }
         let t2 = theta_max * theta_max;
         let f = ((1.0 + eps) * theta2 - t2) / (eps * t2);
@@ -324,26 +323,22 @@ impl MracState {
         } else {
             0.0
         };
-        for (w, f) in self.weights.iter_mut().zip(phi.iter()).take(n) {
-            let y = scale * f - correction * w[axis];
-            w[axis] += dt_s * y;
+        for (w, f) in self.weights[axis].iter_mut().zip(&phi[..n]) {
+            let y = scale * f - correction * *w;
+            *w += dt_s * y;
         }
     }
 
     /// Column norms ‖Ŵ_{:,j}‖ (N), for telemetry and tests.
     #[must_use]
     pub fn weight_norms(&self) -> Vec3 {
-        let mut s = Vec3::zeros();
-        for w in &self.weights {
-            s += Vec3::new(w[0] * w[0], w[1] * w[1], w[2] * w[2]);
-        }
-        s.map(f64::sqrt)
+        Vec3::from_fn(|axis, _| self.weights[axis].iter().map(|w| w * w).sum::<f64>().sqrt())
     }
 
     /// Forgets the learned weights (between flights, when configured).
     pub fn reset_weights(&mut self) {
-        for w in &mut self.weights {
-            *w = [0.0; 3];
+        for column in &mut self.weights {
+            column.fill(0.0);
         }
     }
 }

@@ -415,8 +415,9 @@ impl<M: ProcessModel> Mekf<M> {
         }
         posterior.store(self.history.back_mut(back - 1));
         for b in (0..back).rev() {
-            let s = *self.history.back(b);
-            let Some(next) = self.step(params, &Estimate::of(&s), &s.input, s.dt_s) else {
+            let s = self.history.back(b);
+            let (start, input, dt_s) = (Estimate::of(s), s.input, s.dt_s);
+            let Some(next) = self.step(params, &start, &input, dt_s) else {
                 self.fail_numerically();
                 return;
             };
