@@ -220,15 +220,17 @@ fn weighted(e: &Vec6, p: &Mat6, from: usize) -> f64 {
     )
 }
 
-/// Mean NEES (total, attitude block, rate block) over `runs` flights of 0.4 s, sampled every
-/// tick over t ∈ [0.1, 0.4) s.
+/// Mean NEES (total, attitude block, rate block) of the current estimate against its current
+/// covariance over `runs` flights of 0.4 s, sampled every tick over t ∈ [0.1, 0.4) s. (With
+/// `Replay`, `covariance()` is P at the fusion horizon, the capture time of the last frame;
+/// `current_covariance` is P of the current estimate.)
 fn mean_nees(vp: &ValidParams<Dynamic>, runs: u64, latency_ticks: usize) -> (f64, f64, f64) {
     let (mut total, mut att, mut rate, mut n) = (0.0, 0.0, 0.0, 0.0);
     for run in 0..runs {
         let mut flight = Flight::new(vp, consistent_truth(1000 + run, 1.0), latency_ticks);
         flight.run(800, &mut |fl| {
             if fl.tick >= 200 {
-                let (e, p) = (fl.error(), fl.filter.covariance());
+                let (e, p) = (fl.error(), &fl.filter.current_covariance(&fl.vp));
                 total += e.dot(&p.cholesky().expect("P is SPD").solve(&e));
                 att += weighted(&e, p, 0);
                 rate += weighted(&e, p, 3);
@@ -294,6 +296,10 @@ fn a_180_degree_flipped_measurement_is_rejected_and_changes_nothing() {
     );
     assert_eq!(flight.filter.rate_rad_s(), twin.filter.rate_rad_s());
     assert_eq!(flight.filter.covariance(), twin.filter.covariance());
+    assert_eq!(
+        flight.filter.current_covariance(&vp),
+        twin.filter.current_covariance(&vp)
+    );
     assert!(flight.filter.health().innovation_rejected);
     assert_eq!(flight.filter.health().gate_rejections, 1);
     // Nothing hidden changed either (replay buffer, counters of consecutive samples): the two
@@ -323,27 +329,43 @@ fn a_180_degree_flipped_measurement_is_rejected_and_changes_nothing() {
 #[test]
 fn replay_equals_the_on_time_filter_predicted_over_the_latency() {
     // The best any estimator can do with 4-ms-old frames is the zero-latency posterior at the
-    // capture time, predicted to now with the known torques. Replay must be exactly that.
+    // capture time, predicted to now with the known torques. Replay must be exactly that: its
+    // fusion horizon (`covariance()`, and the state the gate and gain see) is the on-time
+    // filter at the capture time of the last fused frame, and its current estimate (and
+    // `current_covariance`) is that posterior predicted to now.
     let truth = consistent_truth(21, 1.0);
     let mut on_time = Flight::new(&body_params(LatencyMode::None), truth.clone(), 0);
     let mut late = Flight::new(&body_params(LatencyMode::Replay), truth, 8);
+    // On-time filters after their tick's update, newest last: past[past.len() − 1 − k] is k
+    // ticks before now.
     let mut past: std::collections::VecDeque<BodyRateFilter> = std::collections::VecDeque::new();
-    let (mut worst_angle, mut worst_rate) = (0.0_f64, 0.0_f64);
+    let (mut worst_angle, mut worst_rate, mut worst_horizon) = (0.0_f64, 0.0_f64, 0.0_f64);
     for tick in 0..1600 {
         on_time.deliver();
         late.deliver();
         past.push_back(on_time.filter.clone());
-        if past.len() > 9 {
+        if past.len() > 12 {
             past.pop_front();
         }
         if tick >= 1000 {
-            let mut predicted = past[0].clone();
+            // The horizon is the last fused capture: 8 to 11 ticks back.
+            let horizon_ticks = 8 + tick % TICKS_PER_FRAME;
+            let horizon_age_s = late.filter.horizon_age_s();
+            assert!(
+                (horizon_age_s - horizon_ticks as f64 * DT_S).abs() < 1e-12,
+                "tick {tick}: horizon {horizon_age_s} s"
+            );
+            let at_capture = &past[past.len() - 1 - horizon_ticks];
+            let dp = (at_capture.covariance() - late.filter.covariance()).amax();
+            worst_horizon = worst_horizon.max(dp / at_capture.covariance().amax());
+            let mut predicted = past[past.len() - 9].clone();
             for k in tick - 8..tick {
                 predicted.predict(&on_time.vp, &on_time.torque(k), DT_S);
             }
             worst_angle = worst_angle.max(predicted.attitude().angle_to(&late.filter.attitude()));
             worst_rate = worst_rate.max((predicted.rate_rad_s() - late.filter.rate_rad_s()).norm());
-            let dp = (predicted.covariance() - late.filter.covariance()).amax();
+            let now = late.filter.current_covariance(&late.vp);
+            let dp = (predicted.covariance() - now).amax();
             assert!(
                 dp < 1e-9 * predicted.covariance().amax(),
                 "tick {tick}: ΔP {dp}"
@@ -352,11 +374,15 @@ fn replay_equals_the_on_time_filter_predicted_over_the_latency() {
         on_time.advance();
         late.advance();
     }
-    println!("replay vs on-time-and-predicted: {worst_angle:.1e} rad, {worst_rate:.1e} rad/s");
+    println!(
+        "replay vs on-time-and-predicted: {worst_angle:.1e} rad, {worst_rate:.1e} rad/s; \
+         horizon P vs on-time P at capture: {worst_horizon:.1e} (relative)"
+    );
     assert!(
         worst_angle < 1e-10 && worst_rate < 1e-8,
         "{worst_angle} {worst_rate}"
     );
+    assert!(worst_horizon < 1e-12, "{worst_horizon}");
 }
 
 /// Steady-state RMS error norms, attitude (rad) and rate (rad/s), over t ∈ [0.2, 1.0) s.
@@ -456,6 +482,10 @@ fn quaternion_and_its_negative_give_identical_updates() {
             );
             assert_eq!(plain.rate_rad_s(), signed.rate_rad_s());
             assert_eq!(plain.covariance(), signed.covariance());
+            assert_eq!(
+                plain.current_covariance(&vp),
+                signed.current_covariance(&vp)
+            );
         }
         let torque = truth.commanded_torque(tick as f64 * DT_S);
         plain.predict(&vp, &torque, DT_S);

@@ -1,5 +1,5 @@
-//! `beeline`: the Beeline ground station command line.
+//! `beeline`: the Beeline ground station command line (see `server::cli`).
 
-fn main() {
-    println!("beeline {}", env!("CARGO_PKG_VERSION"));
+fn main() -> std::process::ExitCode {
+    server::cli::main()
 }

@@ -1,6 +1,10 @@
-//! Fixed-capacity ring buffer of past filter states for replay latency compensation
+//! Fixed-capacity ring buffer of past nominal states and inputs for replay latency compensation
 //! (SPEC §4.2, option a). An array, never a heap allocation; serialised as the sequence of its
 //! valid entries, oldest first, so a snapshot of the filter resumes exactly.
+//!
+//! A snapshot holds no covariance: the filter keeps a single covariance at its fusion horizon
+//! and propagates it forward through these steps (see [`super::mekf`]), so an entry of the
+//! body-rate filter is 11 numbers (q̂, ω̂, τ, dt) instead of 47.
 
 use std::fmt;
 use std::marker::PhantomData;
@@ -9,21 +13,18 @@ use serde::de::{self, DeserializeOwned, SeqAccess, Visitor};
 use serde::ser::SerializeSeq;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use super::model::Mat6;
 use crate::math::{Quat, Vec3};
 
 /// Ticks of history kept for replay: 64 × 0.5 ms = 32 ms at the 2 kHz control rate.
 pub const HISTORY_CAPACITY: usize = 64;
 
-/// The filter before one prediction step, and the step that followed it.
+/// The nominal state before one prediction step, and the step that followed it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub(crate) struct Snapshot<I> {
     /// Nominal attitude `q̂ = q_NB` at the start of the step.
     pub attitude: Quat,
-    /// Nominal body rate `ω̂` at the start of the step, rad/s.
+    /// Nominal body rate `ω̂` at the start of the step, rad/s (the step's linearisation point).
     pub rate_rad_s: Vec3,
-    /// Error-state covariance at the start of the step.
-    pub covariance: Mat6,
     /// Input applied during the step.
     pub input: I,
     /// Length of the step, s.
@@ -35,7 +36,6 @@ impl<I: Default> Default for Snapshot<I> {
         Self {
             attitude: Quat::identity(),
             rate_rad_s: Vec3::zeros(),
-            covariance: Mat6::zeros(),
             input: I::default(),
             dt_s: 0.0,
         }

@@ -1,12 +1,13 @@
-//! The pure filter equations of the MEKF (SPEC §4.2): one prediction step and one
-//! multiplicative measurement update on a copy of the state; [`super::mekf::Mekf`] decides
-//! what to commit.
+//! The pure filter equations of the MEKF (SPEC §4.2): one prediction step (nominal state and
+//! covariance, separately or together) and one multiplicative measurement update on a copy of
+//! the state; [`super::mekf::Mekf`] decides what to commit.
 
 use serde::{Deserialize, Serialize};
 
-use super::history::Snapshot;
 use super::model::{Mat6, PreparedModel, ProcessModel, Vec6};
 use super::params::ValidParams;
+use nalgebra::Quaternion;
+
 use crate::math::quat::{exp_map, log_map, same_hemisphere};
 use crate::math::{Mat3, Quat, Vec3, skew};
 
@@ -19,22 +20,6 @@ pub(crate) struct Estimate {
     pub rate_rad_s: Vec3,
     /// Error-state covariance over `[δθ; δω]`.
     pub covariance: Mat6,
-}
-
-impl Estimate {
-    pub fn of<I>(s: &Snapshot<I>) -> Self {
-        Self {
-            attitude: s.attitude,
-            rate_rad_s: s.rate_rad_s,
-            covariance: s.covariance,
-        }
-    }
-
-    pub fn store<I>(&self, s: &mut Snapshot<I>) {
-        s.attitude = self.attitude;
-        s.rate_rad_s = self.rate_rad_s;
-        s.covariance = self.covariance;
-    }
 }
 
 fn symmetrised(p: &Mat6) -> Mat6 {
@@ -58,43 +43,80 @@ struct Transition {
     q22: Mat3,
 }
 
+/// Rotations of one step up to this angle, rad, use the series in [`step_rotation`]
+/// (≈ 200 rad/s at the 2 kHz tick).
+const STEP_SERIES_MAX_RAD: f64 = 0.1;
+/// `1/(2k)!` and `1/(2k+1)!` for k = 1…4: the series of [`step_rotation`].
+const SERIES_COS: [f64; 4] = [1.0 / 2.0, 1.0 / 24.0, 1.0 / 720.0, 1.0 / 40_320.0];
+const SERIES_SINC: [f64; 4] = [1.0 / 6.0, 1.0 / 120.0, 1.0 / 5_040.0, 1.0 / 362_880.0];
+
+/// `exp(θ)` as a quaternion whose norm is 1 to rounding: for ‖θ‖ ≤ [`STEP_SERIES_MAX_RAD`]
+/// the Taylor series of `cos(‖θ‖/2)` and `sin(‖θ‖/2)/‖θ‖` in `x = ‖θ‖²/4` to `x⁴`
+/// (truncation error < 3e-20, below an ulp), with neither trigonometry nor a square root — the
+/// nominal step runs once per tick and ≈ L/dt more times per frame with `Replay`; beyond it
+/// the exact [`exp_map`].
+fn step_rotation(theta_rad: &Vec3) -> Quaternion<f64> {
+    let angle_sq = theta_rad.norm_squared();
+    if angle_sq > STEP_SERIES_MAX_RAD * STEP_SERIES_MAX_RAD {
+        return exp_map(theta_rad).into_inner();
+    }
+    // cos(√x) = Σ (−x)ᵏ/(2k)!,  sin(√x)/(2√x) = ½ Σ (−x)ᵏ/(2k+1)!  (Horner, constant factors).
+    let (c, s) = (&SERIES_COS, &SERIES_SINC);
+    let x = 0.25 * angle_sq;
+    let cos_half = 1.0 + x * (-c[0] + x * (c[1] + x * (-c[2] + x * c[3])));
+    let sinc_half = 0.5 * (1.0 + x * (-s[0] + x * (s[1] + x * (-s[2] + x * s[3]))));
+    Quaternion::from_parts(cos_half, theta_rad * sinc_half)
+}
+
 /// The nominal state one step ahead (Heun on ω, exponential map on q), or `None` when it would
-/// become non-finite.
-fn propagated_nominal<M: ProcessModel>(
+/// become non-finite. It does not depend on the covariance: the replay of
+/// [`super::mekf::Mekf`] re-propagates the current-time state with this alone.
+pub(crate) fn propagated_nominal<M: ProcessModel>(
     vp: &ValidParams<M>,
-    est: &Estimate,
+    attitude: &Quat,
+    rate_rad_s: &Vec3,
     input: &M::Input,
     dt_s: f64,
 ) -> Option<(Quat, Vec3)> {
     let model = vp.model();
-    let w0 = est.rate_rad_s;
+    let w0 = *rate_rad_s;
     let k1 = model.rate_derivative(&w0, input);
     let k2 = model.rate_derivative(&(w0 + k1 * dt_s), input);
     let w1 = w0 + (k1 + k2) * (0.5 * dt_s);
-    let mut attitude = est.attitude * exp_map(&((w0 + w1) * (0.5 * dt_s)));
-    attitude.renormalize();
-    let finite = attitude
-        .coords
-        .iter()
-        .chain(w1.iter())
-        .all(|x| x.is_finite());
-    finite.then_some((attitude, w1))
+    let q = attitude.quaternion() * step_rotation(&((w0 + w1) * (0.5 * dt_s)));
+    let finite = q.coords.iter().chain(w1.iter()).all(|x| x.is_finite());
+    finite.then(|| (Quat::new_normalize(q), w1))
 }
 
-/// One prediction step; `None` when the nominal state would become non-finite.
+/// The covariance one step ahead, `Φ P Φᵀ + Q_d`, linearised at the step's start rate
+/// `rate_rad_s` (the nominal rate at the start of the step) with the step's input.
+pub(crate) fn propagated_covariance<M: ProcessModel>(
+    vp: &ValidParams<M>,
+    rate_rad_s: &Vec3,
+    input: &M::Input,
+    dt_s: f64,
+    covariance: &Mat6,
+) -> Mat6 {
+    let fdt = vp.model().jacobian(rate_rad_s, input) * dt_s;
+    Transition::new(&fdt, &(vp.noise_density() * dt_s)).apply(covariance)
+}
+
+/// One prediction step of nominal state and covariance; `None` when the nominal state would
+/// become non-finite. The filter calls the two halves separately; this is the reference the
+/// replay tests re-propagate with.
+#[cfg(test)]
 pub(crate) fn propagated<M: ProcessModel>(
     vp: &ValidParams<M>,
     est: &Estimate,
     input: &M::Input,
     dt_s: f64,
 ) -> Option<Estimate> {
-    let (attitude, rate_rad_s) = propagated_nominal(vp, est, input, dt_s)?;
-    let fdt = vp.model().jacobian(&est.rate_rad_s, input) * dt_s;
-    let transition = Transition::new(&fdt, &(vp.noise_density() * dt_s));
+    let (attitude, rate_rad_s) =
+        propagated_nominal(vp, &est.attitude, &est.rate_rad_s, input, dt_s)?;
     Some(Estimate {
         attitude,
         rate_rad_s,
-        covariance: transition.apply(&est.covariance),
+        covariance: propagated_covariance(vp, &est.rate_rad_s, input, dt_s, &est.covariance),
     })
 }
 
@@ -221,6 +243,23 @@ pub(crate) fn corrected(
 #[cfg(test)]
 mod block_tests {
     use super::*;
+
+    #[test]
+    fn step_rotation_series_equals_the_exponential_map_to_rounding() {
+        let mut worst = 0.0_f64;
+        for k in 0..=2000 {
+            let angle = STEP_SERIES_MAX_RAD * f64::from(k) / 2000.0;
+            let axis = Vec3::new(0.3, -0.8, 0.5 + 1e-3 * f64::from(k)).normalize();
+            let theta = axis * angle;
+            let series = step_rotation(&theta);
+            let exact = exp_map(&theta).into_inner();
+            worst = worst.max((series.coords - exact.coords).amax());
+            assert!((series.norm() - 1.0).abs() < 4e-16, "{angle}");
+        }
+        assert!(worst < 4e-16, "{worst}");
+        let big = Vec3::new(0.2, 0.0, 0.0);
+        assert_eq!(step_rotation(&big), exp_map(&big).into_inner());
+    }
 
     #[test]
     fn block_propagation_equals_the_dense_products() {

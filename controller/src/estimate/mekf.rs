@@ -5,7 +5,8 @@
 //! asks for in place of the reference paper's additive 7-state eqs. 20–23.
 //!
 //! * **Predict** (every control tick, `dt_s` is an argument, no clock): `ω̂` by Heun's method on
-//!   the model's `ω̂̇`, `q̂ ← q̂ ⊗ exp(ω̄ dt)` with the mean rate ω̄ of the step, normalised;
+//!   the model's `ω̂̇`, `q̂ ← q̂ ⊗ exp(ω̄ dt)` with the mean rate ω̄ of the step, normalised
+//!   (`exp` of a step's small angle by its Taylor series, exact to rounding, no trigonometry);
 //!   `Φ = I + F dt + ½F²dt²` with `F` at the start of the step; `P ← ΦPΦᵀ + Q_d` with Van
 //!   Loan's `Q_d = Q dt + ½(FQ + QFᵀ)dt² + ⅓FQFᵀdt³`, `Q = GQ_cGᵀ` (SPEC's first-order
 //!   `Q dt` leaves the rate covariance ≈ 4 % too large: mean NEES 5.7 instead of 6).
@@ -14,10 +15,45 @@
 //!   the exact reset Jacobian `blkdiag(I − ½[δθ̂×], I)`.
 //! * **Latency** ([`LatencyMode`]): the caller passes the measurement's *age* — the time from its
 //!   capture to the filter's current time, s (e.g. `now_s − frame.capture_time_s` when the update
-//!   is called before this tick's `predict`). `Replay` applies the update to the buffered state
-//!   whose time is nearest the capture time (the sub-tick residual, or the part of the age beyond
-//!   the buffer, is bridged by rotating `q_m` with that state's `ω̂`) and re-propagates the stored
-//!   inputs to now.
+//!   is called before this tick's `predict`). `Replay` is described below.
+//!
+//! **Replay with a delayed fusion horizon** (SPEC §4.2 option a, in the form of PX4's EKF2).
+//! The covariance and the update live at the *fusion horizon*, the capture time of the last
+//! fused frame; the nominal state `(q̂, ω̂)` that control reads lives at the current time. A ring
+//! buffer (`history.rs`) holds, per control tick, the nominal state at its start, its input
+//! and its `dt`.
+//!
+//! * `predict` propagates the current nominal state only (Heun on ω, exponential map on q) and
+//!   appends the step to the buffer; P stays at the horizon.
+//! * `update` picks the buffered state whose time is nearest the capture time, never older than
+//!   the horizon (the sub-tick residual, or the part of the age beyond the buffer, is bridged by
+//!   rotating `q_m` with that state's `ω̂`). It propagates P from the horizon to that state with
+//!   the full covariance step, linearised at the buffered nominal rates — exactly the steps the
+//!   on-time filter took —, gates and fuses there, moves the horizon there, and re-propagates
+//!   the *nominal* state alone from the corrected state through the stored inputs to now.
+//!
+//! This is the full replay (update at `t − L`, then state *and* covariance re-propagated to now)
+//! minus the covariance re-propagation to now, which nothing needs: the gate and the gain use P
+//! at the capture time, and the nominal steps do not depend on P. The nominal state, the
+//! horizon covariance and every gate decision are therefore those of the full replay — the same
+//! operations in the same order, so bit-for-bit (a unit test pins this against a reference
+//! full replay) — and the current estimate equals the on-time posterior at the capture time
+//! predicted to now with the known inputs. Cost per 2 kHz tick: one nominal step (≈ ¼ of a step
+//! with covariance); per 500 Hz frame: the ≈ 4 covariance steps since the previous frame (the
+//! same work as without latency compensation) plus ≈ L/dt nominal steps. Worst case, the first
+//! frame after a dropout longer than the buffer: [`HISTORY_CAPACITY`] covariance steps.
+//!
+//! **What [`Mekf::covariance`] returns:** P at the fusion horizon, [`Mekf::horizon_age_s`]
+//! before now — the covariance of the capture-time state that the last fused frame corrected.
+//! Without `Replay` the horizon is always now. [`Mekf::current_covariance`] propagates it to now
+//! on demand (the covariance of the current `(q̂, ω̂)`, identical to what the full replay held),
+//! for NEES checks and telemetry; it is not on the control path. When the buffer is full and the
+//! horizon is its oldest state, `predict` advances the horizon by one step so that it never
+//! falls out of the buffer (after dropouts longer than [`HISTORY_CAPACITY`] ticks the horizon
+//! trails now by the buffer length). A `predict` without `Replay` (e.g. the on-ground
+//! parameters) first brings the horizon to now and empties the buffer. Covariance steps between the horizon and the fused state use
+//! the parameters passed to `update` (as the full replay's re-propagation did); a covariance
+//! reset to P₀ found on the way is flagged when that part of the horizon is committed.
 //!
 //! **Initialisation.** Until a first valid sample arrives there is no estimate: `predict` does
 //! nothing, `attitude()` is the identity and `rate_rad_s()` zero. The first valid sample seeds
@@ -29,15 +65,18 @@
 //! restarts the count without touching the state.
 //!
 //! Non-finite or out-of-domain inputs never reach the state; rejected measurements leave the
-//! estimate, the covariance and the replay buffer bit-for-bit unchanged. Nothing allocates.
+//! estimate, the covariance, the horizon and the replay buffer bit-for-bit unchanged. Nothing
+//! allocates.
 
 use std::marker::PhantomData;
 
 use serde::{Deserialize, Serialize};
 
 use super::health::{Health, PredictOutcome, Status, UpdateOutcome};
-use super::history::{History, Snapshot};
-use super::kalman::{Correction, Estimate, corrected, covariance_is_sane, propagated};
+use super::history::{HISTORY_CAPACITY, History, Snapshot};
+use super::kalman::{
+    Correction, Estimate, corrected, covariance_is_sane, propagated_covariance, propagated_nominal,
+};
 use super::model::{Mat6, ProcessModel, Vec6};
 use super::params::{LatencyMode, ValidParams};
 use crate::math::quat::{exp_map, log_map, negate};
@@ -57,17 +96,23 @@ struct Target {
 }
 
 /// The hybrid MEKF over process model `M`. This struct is the serde-able filter `State`:
-/// snapshot it with serde and it resumes exactly, replay buffer included (with a lossless
-/// format; serde_json's text parser needs its `float_roundtrip` feature for that).
+/// snapshot it with serde and it resumes exactly, replay buffer and horizon included (with a
+/// lossless format; serde_json's text parser needs its `float_roundtrip` feature for that).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct Mekf<M: ProcessModel> {
     status: Status,
-    estimate: Estimate,
+    /// Nominal attitude `q̂ = q_NB` at the current time.
+    attitude: Quat,
+    /// Nominal body rate `ω̂` at the current time, rad/s.
+    rate_rad_s: Vec3,
+    /// Error-state covariance at the fusion horizon.
+    horizon_covariance: Mat6,
+    /// Ticks before now of the fusion horizon: the state at the start of buffered step
+    /// `horizon_back − 1` (0 = now). Never more than the buffer length; 0 unless `Replay`.
+    horizon_back: usize,
     health: Health,
     history: History<M::Input>,
-    /// Ticks before now of the state the last fused measurement was applied to.
-    last_fused_back: usize,
     /// Age of the last fused (or seeding) capture relative to now, s.
     last_capture_age_s: Option<f64>,
     #[serde(skip)]
@@ -91,17 +136,15 @@ impl<M: ProcessModel> Mekf<M> {
     pub fn new() -> Self {
         Self {
             status: Status::Uninitialised,
-            estimate: Estimate {
-                attitude: Quat::identity(),
-                rate_rad_s: Vec3::zeros(),
-                covariance: Mat6::identity(),
-            },
+            attitude: Quat::identity(),
+            rate_rad_s: Vec3::zeros(),
+            horizon_covariance: Mat6::identity(),
+            horizon_back: 0,
             health: Health {
                 not_initialised: true,
                 ..Health::default()
             },
             history: History::default(),
-            last_fused_back: 0,
             last_capture_age_s: None,
             model: PhantomData,
         }
@@ -119,22 +162,46 @@ impl<M: ProcessModel> Mekf<M> {
         self.status == Status::Running
     }
 
-    /// Estimated attitude `q̂ = q_NB` (identity before initialisation).
+    /// Estimated attitude `q̂ = q_NB` now (identity before initialisation).
     #[must_use]
     pub fn attitude(&self) -> Quat {
-        self.estimate.attitude
+        self.attitude
     }
 
-    /// Estimated body angular rate `ω̂`, rad/s, body frame (zero before initialisation).
+    /// Estimated body angular rate `ω̂` now, rad/s, body frame (zero before initialisation).
     #[must_use]
     pub fn rate_rad_s(&self) -> Vec3 {
-        self.estimate.rate_rad_s
+        self.rate_rad_s
     }
 
-    /// Error-state covariance P over `[δθ (rad, body); δω (rad/s, body)]`.
+    /// Error-state covariance P over `[δθ (rad, body); δω (rad/s, body)]` at the fusion
+    /// horizon, [`Self::horizon_age_s`] before now: with `Replay`, the covariance of the state
+    /// at the capture time of the last fused frame, just after that fusion and propagated no
+    /// further (the gate and the gain of the next frame start from it); otherwise (horizon age
+    /// 0) the covariance of the current estimate. For the covariance of the current
+    /// [`Self::attitude`] and [`Self::rate_rad_s`] in every mode, see
+    /// [`Self::current_covariance`].
     #[must_use]
     pub fn covariance(&self) -> &Mat6 {
-        &self.estimate.covariance
+        &self.horizon_covariance
+    }
+
+    /// How long before now the fusion horizon (the time of [`Self::covariance`]) is, s: the
+    /// sum of the buffered steps' `dt` after it; 0 unless `Replay`.
+    #[must_use]
+    pub fn horizon_age_s(&self) -> f64 {
+        (0..self.horizon()).map(|k| self.history.back(k).dt_s).sum()
+    }
+
+    /// The error-state covariance of the current estimate: [`Self::covariance`] propagated from
+    /// the fusion horizon to now through the buffered steps, linearised at the buffered nominal
+    /// rates, with `params` (those of the steps' `predict` calls, for an exact result). Equal to
+    /// [`Self::covariance`] when the horizon is now. Costs one covariance step per buffered tick
+    /// after the horizon (≈ `L/dt` with `Replay`); not needed by the filter itself. A covariance
+    /// that turns non-finite on the way is replaced by P₀, as the filter would.
+    #[must_use]
+    pub fn current_covariance(&self, params: &ValidParams<M>) -> Mat6 {
+        self.horizon_advanced(params, 0).0
     }
 
     /// Health flags and counters.
@@ -143,11 +210,12 @@ impl<M: ProcessModel> Mekf<M> {
         &self.health
     }
 
-    /// The error state `[log(q̂* ⊗ q); ω − ω̂]` (rad; rad/s, body) of a known truth (simulation).
+    /// The error state `[log(q̂* ⊗ q); ω − ω̂]` (rad; rad/s, body) of a known truth (simulation),
+    /// for the current estimate.
     #[must_use]
     pub fn error_state(&self, true_attitude: &Quat, true_rate_rad_s: &Vec3) -> Vec6 {
-        let dtheta = log_map(&(self.estimate.attitude.inverse() * true_attitude));
-        let dw = true_rate_rad_s - self.estimate.rate_rad_s;
+        let dtheta = log_map(&(self.attitude.inverse() * true_attitude));
+        let dw = true_rate_rad_s - self.rate_rad_s;
         Vec6::new(dtheta.x, dtheta.y, dtheta.z, dw.x, dw.y, dw.z)
     }
 
@@ -167,7 +235,8 @@ impl<M: ProcessModel> Mekf<M> {
     }
 
     /// Propagates the state by `dt_s` seconds with the known `input` (torque, N·m, body frame,
-    /// for the dynamic model). Starts a new tick: the health flags are cleared first.
+    /// for the dynamic model). Starts a new tick: the health flags are cleared first. With
+    /// `Replay` only the nominal state moves (the covariance stays at the fusion horizon).
     pub fn predict(
         &mut self,
         params: &ValidParams<M>,
@@ -182,53 +251,96 @@ impl<M: ProcessModel> Mekf<M> {
         if self.status == Status::Uninitialised {
             return PredictOutcome::NotInitialised;
         }
-        let current = self.estimate;
         let mut outcome = PredictOutcome::Propagated;
         let mut input = *input;
         let mut next = None;
         if M::input_is_finite(&input) {
-            next = self.step(params, &current, &input, dt_s);
+            next = propagated_nominal(params, &self.attitude, &self.rate_rad_s, &input, dt_s);
         }
         if next.is_none() {
             // Non-finite, or finite but so large that the state would overflow.
             self.health.reject_input();
             outcome = PredictOutcome::PropagatedWithoutInput;
             input = M::Input::default();
-            next = self.step(params, &current, &input, dt_s);
+            next = propagated_nominal(params, &self.attitude, &self.rate_rad_s, &input, dt_s);
         }
-        let Some(next) = next else {
+        let Some((attitude, rate_rad_s)) = next else {
             self.fail_numerically();
             return outcome;
         };
         if params.params().latency == LatencyMode::Replay {
-            let mut snapshot = Snapshot {
+            if self.horizon() == HISTORY_CAPACITY {
+                // The push below drops the horizon's step: take it first.
+                self.commit_horizon(params, HISTORY_CAPACITY - 1);
+            }
+            self.history.push(Snapshot {
+                attitude: self.attitude,
+                rate_rad_s: self.rate_rad_s,
                 input,
                 dt_s,
-                ..Snapshot::default()
+            });
+            self.horizon_back = self.horizon() + 1;
+        } else {
+            // The horizon is now; after a switch away from `Replay`, bring it there first.
+            self.commit_horizon(params, 0);
+            self.history.clear();
+            let p = propagated_covariance(
+                params,
+                &self.rate_rad_s,
+                &input,
+                dt_s,
+                &self.horizon_covariance,
+            );
+            self.horizon_covariance = if covariance_is_sane(&p) {
+                p
+            } else {
+                self.health.reset_covariance();
+                *params.initial_cov()
             };
-            self.estimate.store(&mut snapshot);
-            self.history.push(snapshot);
         }
-        self.estimate = next;
-        self.last_fused_back = self.last_fused_back.saturating_add(1);
+        self.attitude = attitude;
+        self.rate_rad_s = rate_rad_s;
         self.last_capture_age_s = self.last_capture_age_s.map(|a| a + dt_s);
         outcome
     }
 
-    /// One propagation with the covariance sanity check (a bad P is reset to P₀ and flagged).
-    fn step(
-        &mut self,
-        params: &ValidParams<M>,
-        est: &Estimate,
-        input: &M::Input,
-        dt_s: f64,
-    ) -> Option<Estimate> {
-        let mut next = propagated(params, est, input, dt_s)?;
-        if !covariance_is_sane(&next.covariance) {
-            next.covariance = *params.initial_cov();
+    /// Ticks before now of the fusion horizon (clamped to the buffer, which only a hand-edited
+    /// snapshot could violate).
+    fn horizon(&self) -> usize {
+        self.horizon_back.min(self.history.len())
+    }
+
+    /// The horizon covariance propagated to `back` ticks before now (`back ≤ horizon_back`),
+    /// and how many times it had to be reset to P₀ on the way.
+    fn horizon_advanced(&self, params: &ValidParams<M>, back: usize) -> (Mat6, u64) {
+        let mut p = self.horizon_covariance;
+        let mut resets = 0;
+        for k in (back..self.horizon()).rev() {
+            let s = self.history.back(k);
+            p = propagated_covariance(params, &s.rate_rad_s, &s.input, s.dt_s, &p);
+            if !covariance_is_sane(&p) {
+                p = *params.initial_cov();
+                resets += 1;
+            }
+        }
+        (p, resets)
+    }
+
+    /// Moves the horizon forward to `back` ticks before now (`back ≤ horizon_back`).
+    fn commit_horizon(&mut self, params: &ValidParams<M>, back: usize) {
+        if back >= self.horizon() {
+            return;
+        }
+        let (p, resets) = self.horizon_advanced(params, back);
+        self.flag_resets(resets);
+        self.horizon_covariance = p;
+        self.horizon_back = back;
+    }
+
+    fn flag_resets(&mut self, resets: u64) {
+        for _ in 0..resets {
             self.health.reset_covariance();
         }
-        Some(next)
     }
 
     /// The state became non-finite despite finite inputs: start over from the next sample.
@@ -281,7 +393,13 @@ impl<M: ProcessModel> Mekf<M> {
             },
             LatencyMode::Replay => self.replay_target(age_s),
         };
-        let prior = self.state_at(target.back);
+        let (attitude, rate_rad_s) = self.nominal_at(target.back);
+        let (covariance, resets) = self.horizon_advanced(params, target.back);
+        let prior = Estimate {
+            attitude,
+            rate_rad_s,
+            covariance,
+        };
         // Bring q_m from its capture time to the target's time with the target's rate.
         let q_at_target = q_m * exp_map(&(prior.rate_rad_s * (age_s - target.age_s)));
         match corrected(
@@ -295,15 +413,16 @@ impl<M: ProcessModel> Mekf<M> {
                     self.health.latency_beyond_buffer = true;
                     self.health.latency_fallbacks = self.health.latency_fallbacks.saturating_add(1);
                 }
+                self.flag_resets(resets);
                 self.commit(params, target.back, &posterior);
                 self.last_capture_age_s = Some(age_s);
                 self.accept(params, nis)
             }
             Correction::Rejected { nis } => self.reject_by_gate(params, &q_m, age_s, nis),
             Correction::SingularInnovation => {
-                self.estimate.covariance = *params.initial_cov();
+                self.horizon_covariance = *params.initial_cov();
+                self.horizon_back = 0;
                 self.history.clear();
-                self.last_fused_back = 0;
                 self.health.reset_covariance();
                 UpdateOutcome::CovarianceReset
             }
@@ -318,14 +437,11 @@ impl<M: ProcessModel> Mekf<M> {
     }
 
     fn seed(&mut self, params: &ValidParams<M>, q_m: &Quat, age_s: f64) -> UpdateOutcome {
-        let attitude = if q_m.w < 0.0 { negate(q_m) } else { *q_m };
-        self.estimate = Estimate {
-            attitude,
-            rate_rad_s: Vec3::zeros(),
-            covariance: *params.initial_cov(),
-        };
+        self.attitude = if q_m.w < 0.0 { negate(q_m) } else { *q_m };
+        self.rate_rad_s = Vec3::zeros();
+        self.horizon_covariance = *params.initial_cov();
+        self.horizon_back = 0;
         self.history.clear();
-        self.last_fused_back = 0;
         self.last_capture_age_s = Some(age_s);
         self.set_status(Status::Initialising { valid_samples: 1 });
         UpdateOutcome::Initialising { valid_samples: 1 }
@@ -373,10 +489,11 @@ impl<M: ProcessModel> Mekf<M> {
         UpdateOutcome::RejectedByGate { nis }
     }
 
-    /// The buffered state whose time is nearest `now − age_s`, never older than the state the
-    /// last measurement was fused into (its information would be overwritten).
+    /// The buffered state whose time is nearest `now − age_s`, never older than the fusion
+    /// horizon (the state the last measurement was fused into: its information would be
+    /// overwritten, and P is not known before it).
     fn replay_target(&self, age_s: f64) -> Target {
-        let reachable = self.history.len().min(self.last_fused_back);
+        let reachable = self.horizon();
         let (mut back, mut back_age_s) = (0, 0.0);
         for k in 1..=reachable {
             let older_age_s = back_age_s + self.history.back(k - 1).dt_s;
@@ -398,35 +515,35 @@ impl<M: ProcessModel> Mekf<M> {
         }
     }
 
-    fn state_at(&self, back: usize) -> Estimate {
+    /// The nominal state `back` ticks before now.
+    fn nominal_at(&self, back: usize) -> (Quat, Vec3) {
         if back == 0 {
-            self.estimate
+            (self.attitude, self.rate_rad_s)
         } else {
-            Estimate::of(self.history.back(back - 1))
+            let s = self.history.back(back - 1);
+            (s.attitude, s.rate_rad_s)
         }
     }
 
-    /// Writes `posterior` at `back` ticks before now and re-propagates the buffered inputs.
+    /// Makes `posterior` the fusion horizon, `back` ticks before now, and re-propagates the
+    /// nominal state alone through the buffered inputs to now.
     fn commit(&mut self, params: &ValidParams<M>, back: usize, posterior: &Estimate) {
-        self.last_fused_back = back;
-        if back == 0 {
-            self.estimate = *posterior;
-            return;
-        }
-        posterior.store(self.history.back_mut(back - 1));
+        self.horizon_covariance = posterior.covariance;
+        self.horizon_back = back;
+        let (mut attitude, mut rate_rad_s) = (posterior.attitude, posterior.rate_rad_s);
         for b in (0..back).rev() {
-            let s = self.history.back(b);
-            let (start, input, dt_s) = (Estimate::of(s), s.input, s.dt_s);
-            let Some(next) = self.step(params, &start, &input, dt_s) else {
+            let s = self.history.back_mut(b);
+            (s.attitude, s.rate_rad_s) = (attitude, rate_rad_s);
+            let (input, dt_s) = (s.input, s.dt_s);
+            let Some(next) = propagated_nominal(params, &attitude, &rate_rad_s, &input, dt_s)
+            else {
                 self.fail_numerically();
                 return;
             };
-            if b == 0 {
-                self.estimate = next;
-            } else {
-                next.store(self.history.back_mut(b - 1));
-            }
+            (attitude, rate_rad_s) = next;
         }
+        self.attitude = attitude;
+        self.rate_rad_s = rate_rad_s;
     }
 }
 

@@ -32,7 +32,9 @@ pub enum LatencyMode {
     None,
     /// Rotate it forward with the current rate: `q_m ← q_m ⊗ exp(ω̂·age)` (option b).
     Extrapolate,
-    /// Apply it at its capture time from the ring buffer and re-propagate to now (option a).
+    /// Apply it at its capture time from the ring buffer and re-propagate the nominal state to
+    /// now (option a); the covariance stays at the capture time, the fusion horizon (see
+    /// [`super::Mekf::covariance`]).
     Replay,
 }
 

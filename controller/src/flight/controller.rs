@@ -26,10 +26,17 @@ use super::config::{FailsafeAction, FlightConfig, Mode, PositionController, Rate
 use super::sample::{FlightSample, SaturationFlags};
 use super::supervisor::{FailsafeReason, FlightState, StateCommand, TransitionError, next_state};
 
+/// While landing, a measured height below this with the reference already below it means the
+/// legs have touched down, m (the CoM is at 0 when standing).
+const TOUCHDOWN_HEIGHT_M: f64 = 0.001;
 /// Height below which the vehicle counts as on the ground, m.
 const ON_GROUND_HEIGHT_M: f64 = 0.01;
 /// Open-loop failsafe descent (mocap lost): thrust ramps from this fraction of the weight to 0.
 const BLIND_DESCENT_THRUST_FRACTION: f64 = 0.9;
+/// Fastest body rotation a frame-to-frame attitude change may imply, rad/s.
+const MAX_BODY_RATE_RAD_S: f64 = 100.0;
+/// Attitude change always accepted between frames (noise, body-frame error), rad.
+const OUTLIER_ANGLE_MARGIN_RAD: f64 = 0.3;
 /// Longest gap between q_d samples the desired-rate filter predicts over; after a longer one
 /// (the vehicle was on the ground, or blind) it starts afresh, s.
 const DESIRED_FILTER_MAX_GAP_S: f64 = 0.05;
@@ -89,6 +96,7 @@ pub struct FlightController {
     features: RbfFeatures,
     features_ready: bool,
     desired_filter_time_s: Option<f64>,
+    outliers_rejected: u64,
     time_s: f64,
 }
 
@@ -127,6 +135,7 @@ impl FlightController {
             features: [0.0; RBF_CAPACITY],
             features_ready: false,
             desired_filter_time_s: None,
+            outliers_rejected: 0,
             time_s: 0.0,
         }
     }
@@ -312,14 +321,28 @@ impl FlightController {
 
     fn ingest(&mut self, frame: Option<MocapFrame>) -> Option<MocapFrame> {
         let frame = frame.filter(MocapFrame::is_well_formed)?;
-        if self
-            .last_frame
-            .is_some_and(|last| frame.sequence <= last.sequence)
-        {
-            return None;
+        if let Some(last) = self.last_frame {
+            if frame.sequence <= last.sequence {
+                return None;
+            }
+            // An attitude that turned faster than any body can (a marker swap, or Tracker's
+            // 180° flip) is an outlier. The MEKF's χ² gate would catch it too, but the D(s)
+            // path uses the measured attitude directly.
+            let gap_s = (frame.capture_time_s - last.capture_time_s).max(0.0);
+            let bound_rad = OUTLIER_ANGLE_MARGIN_RAD + MAX_BODY_RATE_RAD_S * gap_s;
+            if frame.attitude.angle_to(&last.attitude) > bound_rad {
+                self.outliers_rejected += 1;
+                return None;
+            }
         }
         self.last_frame = Some(frame);
         Some(frame)
+    }
+
+    /// Mocap frames dropped because their attitude jumped more than a body can turn.
+    #[must_use]
+    pub fn outliers_rejected(&self) -> u64 {
+        self.outliers_rejected
     }
 
     /// Runs one control tick.
@@ -386,7 +409,8 @@ impl FlightController {
         };
 
         // 3. Failsafe checks while powered.
-        if self.state.is_powered() && self.failsafe.is_none() {
+        let touching_down = self.state == FlightState::Landing && position.z < TOUCHDOWN_HEIGHT_M;
+        if self.state.is_powered() && self.failsafe.is_none() && !touching_down {
             let fs = &cfg.failsafe;
             let reason = if self.mocap_age_s(t) > fs.mocap_stale_s {
                 Some(FailsafeReason::MocapStale)
@@ -414,7 +438,13 @@ impl FlightController {
                 self.player
                     .switch_to(t, self.mission.clone(), cfg.phases.transfer),
             );
-        } else if self.state == FlightState::Landing && self.player.is_finished(t) {
+        } else if self.state == FlightState::Landing
+            && (self.player.is_finished(t)
+                || (position.z < TOUCHDOWN_HEIGHT_M
+                    && setpoint_z_below(&self.player, t, TOUCHDOWN_HEIGHT_M)))
+        {
+            // Touchdown: the legs carry the weight, so the motors stop (and a tilt on the ground
+            // is not a flight failsafe).
             self.state = FlightState::Landed;
         }
         let descent_over = self.state == FlightState::Failsafe
@@ -632,6 +662,11 @@ impl FlightController {
             );
         }
     }
+}
+
+/// True when the reference height at `t_s` is below `height_m` (the descent has reached it).
+fn setpoint_z_below(player: &TrajectoryPlayer, t_s: f64, height_m: f64) -> bool {
+    player.sample(t_s).position_m.z < height_m
 }
 
 /// The translational part of a setpoint.

@@ -55,14 +55,17 @@ fn apply<M: ProcessModel>(
     }
 }
 
-fn check<M: ProcessModel>(f: &Mekf<M>) -> Result<(), TestCaseError> {
-    let p = f.covariance();
-    prop_assert!(p.iter().all(|x| x.is_finite()));
-    let asymmetry = (p - p.transpose()).amax();
-    prop_assert!(asymmetry <= 1e-15 * p.amax(), "asymmetry {}", asymmetry);
-    let min_eig = p.symmetric_eigenvalues().min();
-    prop_assert!(min_eig > 0.0, "λ_min(P) = {}", min_eig);
-    prop_assert!(p.cholesky().is_some());
+/// P symmetric positive definite, both at the fusion horizon (`covariance()`) and now
+/// (`current_covariance`), and q̂ unit-norm.
+fn check<M: ProcessModel>(vp: &ValidParams<M>, f: &Mekf<M>) -> Result<(), TestCaseError> {
+    for p in [*f.covariance(), f.current_covariance(vp)] {
+        prop_assert!(p.iter().all(|x| x.is_finite()));
+        let asymmetry = (p - p.transpose()).amax();
+        prop_assert!(asymmetry <= 1e-15 * p.amax(), "asymmetry {}", asymmetry);
+        let min_eig = p.symmetric_eigenvalues().min();
+        prop_assert!(min_eig > 0.0, "λ_min(P) = {}", min_eig);
+        prop_assert!(p.cholesky().is_some());
+    }
     let norm_err = (f.attitude().coords.norm() - 1.0).abs();
     prop_assert!(norm_err < 1e-12, "|‖q̂‖ − 1| = {}", norm_err);
     Ok(())
@@ -82,7 +85,7 @@ proptest! {
         let mut f = Mekf::<Dynamic>::new();
         for op in &ops {
             apply(&vp, &mut f, op, Vec3::from);
-            check(&f)?;
+            check(&vp, &f)?;
         }
     }
 
@@ -92,7 +95,7 @@ proptest! {
         let mut f = Mekf::<ConstantRate>::new();
         for op in &ops {
             apply(&vp, &mut f, op, |_| ());
-            check(&f)?;
+            check(&vp, &f)?;
         }
     }
 }

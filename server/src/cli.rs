@@ -1,0 +1,292 @@
+//! The `beeline` command line (clap): `fly` one headless flight to a CSV, `experiment paper`
+//! for the reference paper's whole study. `serve` (the default) is the ground-station issue.
+
+use std::fs;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use controller::flight::{FlightConfig, Mode, PositionController, RateEstimator};
+use controller::metrics::{report_cm3_from_m, report_deg3_from_rad};
+use controller::sim::{FlightPlan, fly};
+
+use crate::experiment::{self, Experiment, window_metrics};
+use crate::flight_log::CsvWriter;
+use crate::inputs;
+
+/// Beeline: ground station and flight control for insect-scale flapping-wing robots.
+#[derive(Debug, Parser)]
+#[command(name = "beeline", version, about)]
+pub struct Cli {
+    /// What to do (default: serve).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Fly one headless flight, unpaced, and write its per-tick CSV.
+    Fly(FlyArgs),
+    /// Run an experiment protocol (several flights per configuration, metrics, report).
+    Experiment(ExperimentArgs),
+    /// Run the ground station (simulator, dashboard, API) — not yet available.
+    Serve,
+}
+
+/// Position law.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ControllerArg {
+    /// Eq. 4 with the MRAC.
+    Mrac,
+    /// Eq. 4 without the adaptive term.
+    Benchmark,
+}
+
+/// Rate estimator.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum EstimatorArg {
+    /// Hybrid MEKF for ω and ω_d.
+    Ekf,
+    /// Low-pass derivative D(s).
+    Lpf,
+}
+
+/// `beeline fly`.
+#[derive(Debug, clap::Args)]
+pub struct FlyArgs {
+    /// hover, circle, figure8, or a trajectory file (TOML or JSON).
+    #[arg(long, default_value = "hover")]
+    pub trajectory: String,
+    /// Position law.
+    #[arg(long, value_enum, default_value = "mrac")]
+    pub controller: ControllerArg,
+    /// Rate estimator.
+    #[arg(long, value_enum, default_value = "ekf")]
+    pub estimator: EstimatorArg,
+    /// calm, nominal, paper, or a scenario file (TOML or JSON).
+    #[arg(long, default_value = "paper")]
+    pub scenario: String,
+    /// Seed of the disturbance realisation.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Time flown on the trajectory after take-off and the transfer, s.
+    #[arg(long, default_value_t = 20.0)]
+    pub duration: f64,
+    /// Output folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Experiment protocols.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ProtocolArg {
+    /// The reference paper's hover and circle study (SPEC §6).
+    Paper,
+}
+
+/// `beeline experiment`.
+#[derive(Debug, clap::Args)]
+pub struct ExperimentArgs {
+    /// Which protocol.
+    #[arg(value_enum)]
+    pub protocol: ProtocolArg,
+    /// Output folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// calm, nominal, paper, or a scenario file.
+    #[arg(long, default_value = "paper")]
+    pub scenario: String,
+    /// Base seed: run i of every configuration flies with seed + i.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Parallel flights (default: the number of CPU cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Runs per protocol instead of the paper's 5 hovers and 3 circles (for quick checks).
+    #[arg(long)]
+    pub runs: Option<usize>,
+    /// Seconds per run instead of the paper's 20 s hover and 30 s circle (for quick checks).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+}
+
+fn mode(controller: ControllerArg, estimator: EstimatorArg) -> Mode {
+    Mode {
+        controller: match controller {
+            ControllerArg::Mrac => PositionController::Mrac,
+            ControllerArg::Benchmark => PositionController::Benchmark,
+        },
+        estimator: match estimator {
+            EstimatorArg::Ekf => RateEstimator::Ekf,
+            EstimatorArg::Lpf => RateEstimator::Lpf,
+        },
+    }
+}
+
+/// Entry point of the binary: parses the arguments, runs, reports errors once.
+#[must_use]
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command.unwrap_or(Command::Serve) {
+        Command::Fly(args) => run_fly(&args),
+        Command::Experiment(args) => run_experiment(&args),
+        Command::Serve => Err(anyhow::anyhow!(
+            "`beeline serve` (the ground station) is not implemented yet; \
+             use `beeline fly` or `beeline experiment paper`"
+        )),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("beeline: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn create_dir(out: &Path) -> anyhow::Result<()> {
+    fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))
+}
+
+/// `beeline fly`: one flight, its CSV (`flight.csv`) and a `summary.json`.
+///
+/// # Errors
+/// Bad input, a flight that aborts, or an unwritable output folder.
+pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
+    if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 3600.0) {
+        bail!("--duration must be in (0, 3600] s, got {}", args.duration);
+    }
+    let scenario = inputs::scenario(&args.scenario)?;
+    let config = FlightConfig::paper();
+    let trajectory = inputs::trajectory(&args.trajectory, &config.trajectory_limits)?;
+    let mode = mode(args.controller, args.estimator);
+    create_dir(&args.out)?;
+    let csv_path = args.out.join("flight.csv");
+    let file = fs::File::create(&csv_path)
+        .with_context(|| format!("cannot create {}", csv_path.display()))?;
+    let mut csv = CsvWriter::new(BufWriter::new(file))?;
+    let mut io_error = None;
+    let mut samples = Vec::new();
+    let plan = FlightPlan::paper(trajectory.clone(), args.duration);
+    let times = fly(config, mode, &plan, &scenario, args.seed, |s| {
+        samples.push((s.flight.time_s, s.position_error_m(), s.truth.attitude));
+        if io_error.is_none() {
+            io_error = csv.write(s).err();
+        }
+    });
+    if let Some(e) = io_error {
+        return Err(e).context("writing flight.csv");
+    }
+    csv.finish().context("writing flight.csv")?;
+    let times = times.context("the flight did not complete (the CSV holds it up to the end)")?;
+    let (rms_m, std_rad) = window_metrics(&times, &samples);
+    let summary = serde_json::json!({
+        "trajectory": args.trajectory,
+        "kind": trajectory.kind(),
+        "controller": mode.key(),
+        "scenario": args.scenario,
+        "seed": args.seed,
+        "duration_s": args.duration,
+        "window_s": [times.window_start_s, times.window_end_s],
+        "takeoff_s": times.takeoff_s,
+        "end_s": times.end_s,
+        "rms_cm": report_cm3_from_m(&rms_m).as_slice(),
+        "nu_deg": report_deg3_from_rad(&std_rad).as_slice(),
+    });
+    fs::write(
+        args.out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
+    let r = report_cm3_from_m(&rms_m);
+    println!(
+        "{} {} on {}: RMS {:.3} / {:.3} / {:.3} cm over [{:.2}, {:.2}] s → {}",
+        mode.key(),
+        args.trajectory,
+        args.scenario,
+        r.x,
+        r.y,
+        r.z,
+        times.window_start_s,
+        times.window_end_s,
+        csv_path.display()
+    );
+    Ok(())
+}
+
+fn progress_bar(done: usize, total: usize) {
+    let width = 30;
+    let filled = done * width / total.max(1);
+    eprint!(
+        "\rflights {done:>3}/{total} [{}{}]",
+        "#".repeat(filled),
+        "-".repeat(width - filled)
+    );
+    if done == total {
+        eprintln!();
+    }
+}
+
+/// `beeline experiment paper`: every run, `results.json` and `report.md`.
+///
+/// # Errors
+/// Bad input, a run that aborts, or an unwritable output folder.
+pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let scenario = inputs::scenario(&args.scenario)?;
+    let ProtocolArg::Paper = args.protocol;
+    let mut exp = Experiment::paper(&args.scenario, scenario, args.seed);
+    for p in &mut exp.protocols {
+        if let Some(runs) = args.runs {
+            if runs == 0 {
+                bail!("--runs must be at least 1");
+            }
+            p.runs = runs;
+        }
+        if let Some(seconds) = args.seconds {
+            if !(seconds.is_finite() && seconds > 0.0) {
+                bail!("--seconds must be positive, got {seconds}");
+            }
+            p.mission_s = seconds;
+        }
+    }
+    let jobs = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    create_dir(&args.out)?;
+    let outcomes = experiment::run(&exp, jobs, &progress_bar);
+    let mut results = experiment::results::tabulate(&exp, &outcomes, 0.0);
+    let figures = args.out.join("figures");
+    create_dir(&figures)?;
+    experiment::figures::write_all(&figures, &exp, &outcomes, &results)
+        .map_err(|e| anyhow::anyhow!("drawing the figures: {e}"))?;
+    results.wall_time_s = started.elapsed().as_secs_f64();
+    let report = experiment::report::render(&exp, &results);
+    fs::write(args.out.join("report.md"), report)?;
+    fs::write(
+        args.out.join("results.json"),
+        serde_json::to_string_pretty(&results)?,
+    )?;
+    for f in &outcomes.failures {
+        eprintln!(
+            "beeline: {} run {} ({}, seed {}) did not complete: {}",
+            exp.protocols[f.protocol].name,
+            f.run,
+            f.mode.key(),
+            f.seed,
+            f.reason
+        );
+    }
+    println!(
+        "{} flights ({} did not complete), {:.0} s of measured flight in {:.2} s → {}",
+        outcomes.runs.len() + outcomes.failures.len(),
+        outcomes.failures.len(),
+        exp.mission_time_s(),
+        results.wall_time_s,
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,340 @@
+//! The reference paper's study, reproduced headless on the simulated Bee++ (issue 3, SPEC §6):
+//! back-to-back hover and circle runs for each controller/estimator configuration, run `i` of
+//! every configuration with the same seed (a paired comparison), spread over the CPU cores.
+//!
+//! Metrics (SPEC §6.2): per-axis RMS of the true position error over the protocol's own window
+//! — the 20-s hover or the 30-s circle after take-off and the transfer blend, without take-off
+//! and landing — and the vibration metric ν, the per-run sample standard deviation of each true
+//! Euler angle over the same window, averaged over the runs.
+
+pub mod figures;
+pub mod report;
+pub mod results;
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
+
+use controller::flight::{FlightConfig, Mode};
+use controller::math::Vec3;
+use controller::math::quat::euler_zyx;
+use controller::metrics::{EulerStdAccumulator, RmsAccumulator, TimeWindow};
+use controller::scenario::Scenario;
+use controller::sim::{FlightError, FlightPlan, PhaseTimes, fly};
+use controller::trajectory::Trajectory;
+
+/// One protocol: a mission flown `runs` times per configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Protocol {
+    /// `hover` or `circle`.
+    pub name: &'static str,
+    /// The trajectory flown after take-off.
+    pub mission: Trajectory,
+    /// Runs per configuration.
+    pub runs: usize,
+    /// Length of the measured window, s.
+    pub mission_s: f64,
+    /// Run `i` flies with seed `experiment seed + seed_offset + i`.
+    pub seed_offset: u64,
+}
+
+/// A whole experiment.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    /// Scenario name as given (for the report).
+    pub scenario_name: String,
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Base seed.
+    pub seed: u64,
+    /// The protocols, in report order.
+    pub protocols: Vec<Protocol>,
+    /// The configurations, in report order.
+    pub modes: Vec<Mode>,
+    /// The flight configuration (gains, filters) shared by every run.
+    pub config: FlightConfig,
+    /// Keep every n-th tick of run 0 of each protocol and configuration for the figures.
+    pub trace_decimation: u64,
+}
+
+impl Experiment {
+    /// The paper's protocol (SPEC §6.2): five 20-s hovers at [0, 0, 10] cm and three 30-s
+    /// circles (radius 10 cm, 1 rad/s, height 10 cm), each with take-off and landing, for the
+    /// four configurations MRAC+EKF, benchmark+LPF, benchmark+EKF and MRAC+LPF.
+    #[must_use]
+    pub fn paper(scenario_name: &str, scenario: Scenario, seed: u64) -> Self {
+        Self {
+            scenario_name: scenario_name.to_owned(),
+            scenario,
+            seed,
+            protocols: vec![
+                Protocol {
+                    name: "hover",
+                    mission: Trajectory::paper_hover(),
+                    runs: 5,
+                    mission_s: 20.0,
+                    seed_offset: 0,
+                },
+                Protocol {
+                    name: "circle",
+                    mission: Trajectory::paper_circle(),
+                    runs: 3,
+                    mission_s: 30.0,
+                    seed_offset: 1000,
+                },
+            ],
+            modes: crate::inputs::PAPER_MODES.to_vec(),
+            config: FlightConfig::paper(),
+            trace_decimation: 20,
+        }
+    }
+
+    /// Every (protocol, run) pair, each flown by every configuration.
+    fn jobs(&self) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        for (p, protocol) in self.protocols.iter().enumerate() {
+            for run in 0..protocol.runs {
+                for mode in &self.modes {
+                    jobs.push(Job {
+                        protocol: p,
+                        run,
+                        mode: *mode,
+                        seed: self.seed + protocol.seed_offset + run as u64,
+                    });
+                }
+            }
+        }
+        jobs
+    }
+
+    /// Simulated flight time of the whole experiment (mission windows only), s.
+    #[must_use]
+    pub fn mission_time_s(&self) -> f64 {
+        self.protocols
+            .iter()
+            .map(|p| p.mission_s * (p.runs * self.modes.len()) as f64)
+            .sum()
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Job {
+    protocol: usize,
+    run: usize,
+    mode: Mode,
+    seed: u64,
+}
+
+/// A decimated point of a flight, for the figures (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TracePoint {
+    /// Flight time, s.
+    pub t_s: f64,
+    /// Reference position, m.
+    pub reference_m: Vec3,
+    /// True position, m.
+    pub position_m: Vec3,
+    /// Adaptive force, N.
+    pub adaptive_force_n: Vec3,
+    /// True roll, pitch, yaw, rad.
+    pub euler_rad: Vec3,
+    /// Desired roll, pitch, yaw, rad.
+    pub desired_euler_rad: Vec3,
+}
+
+/// The measured result of one flight.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutcome {
+    /// Index into [`Experiment::protocols`].
+    pub protocol: usize,
+    /// Run index within the protocol.
+    pub run: usize,
+    /// Configuration.
+    pub mode: Mode,
+    /// Seed of the disturbance realisation.
+    pub seed: u64,
+    /// Per-axis RMS of the true position error over the window, m.
+    pub rms_m: Vec3,
+    /// Per-axis sample standard deviation of the true Euler angles over the window, rad.
+    pub euler_std_rad: Vec3,
+    /// When the phases happened.
+    pub times: PhaseTimes,
+    /// The decimated flight (run 0 only).
+    pub trace: Vec<TracePoint>,
+}
+
+/// Why the experiment could not complete.
+#[derive(Debug, thiserror::Error)]
+#[error("{protocol} run {run} ({mode}, seed {seed})")]
+pub struct RunError {
+    /// Protocol name.
+    pub protocol: &'static str,
+    /// Run index.
+    pub run: usize,
+    /// Configuration key.
+    pub mode: &'static str,
+    /// Seed.
+    pub seed: u64,
+    /// The failure.
+    pub source: FlightError,
+}
+
+/// Flies one run and measures it.
+///
+/// # Errors
+/// When the flight aborts (failsafe, kill, timeout) or the scenario is invalid.
+pub fn measure(
+    experiment: &Experiment,
+    protocol_index: usize,
+    run: usize,
+    mode: Mode,
+    seed: u64,
+    keep_trace: bool,
+) -> Result<RunOutcome, RunError> {
+    let protocol = &experiment.protocols[protocol_index];
+    let plan = FlightPlan::paper(protocol.mission.clone(), protocol.mission_s);
+    let mut samples = Vec::new();
+    let decimation = experiment.trace_decimation.max(1);
+    // The window is known only once the take-off is over, so the metrics are computed after the
+    // flight from the in-window samples, kept compactly.
+    let mut in_flight: Vec<(f64, Vec3, controller::math::Quat)> = Vec::new();
+    let times = fly(
+        experiment.config.clone(),
+        mode,
+        &plan,
+        &experiment.scenario,
+        seed,
+        |s| {
+            in_flight.push((s.flight.time_s, s.position_error_m(), s.truth.attitude));
+            if keep_trace && s.flight.tick % decimation == 0 {
+                samples.push(TracePoint {
+                    t_s: s.flight.time_s,
+                    reference_m: s.flight.setpoint.position_m,
+                    position_m: s.truth.position_m,
+                    adaptive_force_n: s.flight.adaptive_force_n,
+                    euler_rad: euler_zyx(&s.truth.attitude),
+                    desired_euler_rad: euler_zyx(&s.flight.desired_attitude),
+                });
+            }
+        },
+    )
+    .map_err(|source| RunError {
+        protocol: protocol.name,
+        run,
+        mode: mode.key(),
+        seed,
+        source,
+    })?;
+    let (rms_m, euler_std_rad) = window_metrics(&times, &in_flight);
+    Ok(RunOutcome {
+        protocol: protocol_index,
+        run,
+        mode,
+        seed,
+        rms_m,
+        euler_std_rad,
+        times,
+        trace: samples,
+    })
+}
+
+/// RMS error and Euler-angle standard deviation over the measurement window of a flight.
+#[must_use]
+pub fn window_metrics(
+    times: &PhaseTimes,
+    samples: &[(f64, Vec3, controller::math::Quat)],
+) -> (Vec3, Vec3) {
+    let window = TimeWindow::new(times.window_start_s, times.window_end_s).ok();
+    let mut rms = window.map_or_else(RmsAccumulator::new, RmsAccumulator::with_window);
+    let mut euler = EulerStdAccumulator::new();
+    for (t, error, attitude) in samples {
+        rms.push(*t, error);
+        if window.is_none_or(|w| w.contains(*t)) {
+            euler.push(attitude);
+        }
+    }
+    let nan = Vec3::repeat(f64::NAN);
+    (rms.rms().unwrap_or(nan), euler.std_rad().unwrap_or(nan))
+}
+
+/// A run that did not complete (failsafe, kill, timeout): kept and reported, not hidden.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunFailure {
+    /// Index into [`Experiment::protocols`].
+    pub protocol: usize,
+    /// Run index.
+    pub run: usize,
+    /// Configuration.
+    pub mode: Mode,
+    /// Seed.
+    pub seed: u64,
+    /// What happened.
+    pub reason: String,
+}
+
+/// Every run's result, in job order.
+#[derive(Debug, Clone, Default)]
+pub struct Outcomes {
+    /// Completed runs.
+    pub runs: Vec<RunOutcome>,
+    /// Runs that aborted.
+    pub failures: Vec<RunFailure>,
+}
+
+/// Flies every run of `experiment` on `jobs` threads, calling `progress(done, total)` after each
+/// flight.
+#[must_use]
+pub fn run(
+    experiment: &Experiment,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Outcomes {
+    let work = experiment.jobs();
+    let total = work.len();
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = mpsc::channel();
+    let mut slots: Vec<Option<Result<RunOutcome, RunError>>> = Vec::new();
+    slots.resize_with(total, || None);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, total.max(1)) {
+            let tx = tx.clone();
+            let (work, next) = (&work, &next);
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(job) = work.get(i) else { break };
+                    let outcome = measure(
+                        experiment,
+                        job.protocol,
+                        job.run,
+                        job.mode,
+                        job.seed,
+                        job.run == 0,
+                    );
+                    if tx.send((i, outcome)).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        for (done, (i, outcome)) in rx.iter().enumerate() {
+            progress(done + 1, total);
+            slots[i] = Some(outcome);
+        }
+    });
+    let mut outcomes = Outcomes::default();
+    for (job, slot) in work.iter().zip(slots) {
+        match slot {
+            Some(Ok(o)) => outcomes.runs.push(o),
+            Some(Err(e)) => outcomes.failures.push(RunFailure {
+                protocol: job.protocol,
+                run: job.run,
+                mode: job.mode,
+                seed: job.seed,
+                reason: e.source.to_string(),
+            }),
+            None => {}
+        }
+    }
+    outcomes
+}

@@ -1,0 +1,236 @@
+//! `report.md`: the paper's tables with Beeline's simulated numbers beside the paper's, the
+//! reductions in percent, ν per axis, and a discussion generated from the numbers themselves.
+
+use std::fmt::Write as _;
+
+use super::Experiment;
+use super::results::{ConfigResult, Results};
+
+const AXES: [&str; 3] = ["n1", "n2", "n3"];
+
+fn cell(r: &ConfigResult, axis: usize) -> String {
+    match r.rms_cm.esd {
+        Some(esd) => format!("{:.2} ± {:.2}", r.rms_cm.mean[axis], esd[axis]),
+        None => format!("{:.2}", r.rms_cm.mean[axis]),
+    }
+}
+
+fn reduction(benchmark: f64, candidate: f64) -> f64 {
+    100.0 * (benchmark - candidate) / benchmark
+}
+
+/// Renders the report.
+#[must_use]
+pub fn render(experiment: &Experiment, results: &Results) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Beeline: the reference paper's experiments on the simulated Bee++\n"
+    );
+    let _ = writeln!(
+        md,
+        "Scenario `{}`, base seed {}. Each protocol flies run *i* of every configuration with the \
+         same seed, so configurations meet the same disturbance realisation (a paired \
+         comparison). Wall time of the whole study, figures included: {:.2} s for {:.0} s of \
+         measured flight.\n",
+        results.scenario,
+        results.seed,
+        results.wall_time_s,
+        experiment.mission_time_s()
+    );
+    let _ = writeln!(
+        md,
+        "**Windows.** RMS errors are per axis of the *true* position error, over the protocol \
+         itself: from the end of the take-off ramp and of the {:.1}-s transfer blend onto the \
+         mission, for {} — take-off and landing excluded. ν is the per-run sample standard \
+         deviation of each true Euler angle (intrinsic Z-Y-X) over the same window, averaged \
+         over the runs (SPEC §6.2). Units: cm and degrees.\n",
+        experiment.config.phases.transfer.seconds(),
+        experiment
+            .protocols
+            .iter()
+            .map(|p| format!("{} s of {} ({} runs)", p.mission_s, p.name, p.runs))
+            .collect::<Vec<_>>()
+            .join(" and "),
+    );
+    for protocol in &experiment.protocols {
+        if let Some(sim) = results.protocols.get(protocol.name) {
+            protocol_section(
+                &mut md,
+                experiment,
+                protocol.name,
+                sim,
+                results.paper.get(protocol.name),
+            );
+        }
+    }
+    discussion(&mut md, results);
+    md
+}
+
+/// One protocol's tables: RMS mean ± ESD, failures, reductions, ν.
+fn protocol_section(
+    md: &mut String,
+    experiment: &Experiment,
+    name: &str,
+    sim: &std::collections::BTreeMap<String, ConfigResult>,
+    paper: Option<&std::collections::BTreeMap<String, ConfigResult>>,
+) {
+    let _ = writeln!(md, "## {name} — RMS position error (cm), mean ± ESD\n");
+    let _ = writeln!(
+        md,
+        "| configuration | source | n1 | n2 | n3 |\n|---|---|---|---|---|"
+    );
+    for mode in &experiment.modes {
+        let key = mode.key();
+        if let Some(r) = sim.get(key) {
+            let _ = writeln!(
+                md,
+                "| {key} | Beeline | {} | {} | {} |",
+                cell(r, 0),
+                cell(r, 1),
+                cell(r, 2)
+            );
+        }
+        if let Some(r) = paper.and_then(|p| p.get(key)) {
+            let _ = writeln!(
+                md,
+                "| {key} | paper | {} | {} | {} |",
+                cell(r, 0),
+                cell(r, 1),
+                cell(r, 2)
+            );
+        }
+    }
+    let _ = writeln!(md);
+    for mode in &experiment.modes {
+        for f in sim
+            .get(mode.key())
+            .map_or(&[][..], |r| r.failures.as_slice())
+        {
+            let _ = writeln!(
+                md,
+                "* **{}, seed {} did not complete** ({}); it is left out of the statistics above.",
+                mode.key(),
+                f.seed,
+                f.reason
+            );
+        }
+    }
+    let _ = writeln!(md);
+    // Reductions MRAC vs benchmark, same estimator.
+    let _ = writeln!(
+        md,
+        "Reduction of the RMS error by the MRAC (same rate estimator), %:\n"
+    );
+    let _ = writeln!(
+        md,
+        "| comparison | source | n1 | n2 | n3 |\n|---|---|---|---|---|"
+    );
+    for (mrac, bench) in [("mrac+ekf", "benchmark+ekf"), ("mrac+lpf", "benchmark+lpf")] {
+        if let (Some(m), Some(b)) = (sim.get(mrac), sim.get(bench)) {
+            let r: Vec<String> = (0..3)
+                .map(|a| format!("{:+.1}", reduction(b.rms_cm.mean[a], m.rms_cm.mean[a])))
+                .collect();
+            let _ = writeln!(md, "| {mrac} vs {bench} | Beeline | {} |", r.join(" | "));
+        }
+        if let Some((m, b)) = paper.and_then(|p| p.get(mrac).zip(p.get(bench))) {
+            let r: Vec<String> = (0..3)
+                .map(|a| format!("{:+.1}", reduction(b.rms_cm.mean[a], m.rms_cm.mean[a])))
+                .collect();
+            let _ = writeln!(md, "| {mrac} vs {bench} | paper | {} |", r.join(" | "));
+        }
+    }
+    let _ = writeln!(md);
+    let _ = writeln!(md, "Vibration ν (deg):\n");
+    let _ = writeln!(
+        md,
+        "| configuration | source | roll | pitch | yaw |\n|---|---|---|---|---|"
+    );
+    for mode in &experiment.modes {
+        let key = mode.key();
+        for (source, table) in [("Beeline", Some(sim)), ("paper", paper)] {
+            if let Some([roll, pitch, yaw]) = table.and_then(|t| t.get(key)).and_then(|r| r.nu_deg)
+            {
+                let _ = writeln!(
+                    md,
+                    "| {key} | {source} | {roll:.2} | {pitch:.2} | {yaw:.2} |"
+                );
+            }
+        }
+    }
+    let _ = writeln!(md);
+}
+
+fn discussion(md: &mut String, results: &Results) {
+    let _ = writeln!(md, "## Discussion\n");
+    let Some(hover) = results.protocols.get("hover") else {
+        return;
+    };
+    let paper_hover = results.paper.get("hover");
+    if let (Some(b), Some(pb)) = (
+        hover.get("benchmark+ekf"),
+        paper_hover.and_then(|p| p.get("benchmark+ekf")),
+    ) {
+        let ratio: Vec<String> = (0..3)
+            .map(|a| format!("{} {:.2}×", AXES[a], b.rms_cm.mean[a] / pb.rms_cm.mean[a]))
+            .collect();
+        let _ = writeln!(
+            md,
+            "* **Calibration.** The same-prototype benchmark (benchmark+EKF) hovers with {} of \
+             the paper's RMS error. The calibration target is within ±30 % on every axis; where \
+             the ratio is far below 1 the scenario's disturbances are weaker than the lab's.",
+            ratio.join(", ")
+        );
+    }
+    if let (Some(m), Some(b)) = (hover.get("mrac+ekf"), hover.get("benchmark+ekf")) {
+        let r: Vec<String> = (0..3)
+            .map(|a| {
+                format!(
+                    "{} {:+.0} %",
+                    AXES[a],
+                    reduction(b.rms_cm.mean[a], m.rms_cm.mean[a])
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "* **What the MRAC does.** Against the benchmark with the same EKF rates it changes the \
+             hover RMS by {} (positive = better; the paper: −15/−44/−35 % errors, i.e. +15/+44/+35). \
+             With the paper's RBF layout the centres span ±5 m and ±5 m/s, twenty times the flight \
+             envelope, so φ(x) is nearly constant and the network acts as a slowly adapting bias \
+             estimator — extra integral action (SPEC §3.7). It helps most on the axis whose \
+             disturbance is steadiest (z: tether weight, lift offsets) and little against zero-mean \
+             gusts faster than its adaptation.",
+            r.join(", ")
+        );
+    }
+    if let (Some(ne), Some(nl)) = (
+        hover.get("benchmark+ekf").and_then(|r| r.nu_deg),
+        hover.get("benchmark+lpf").and_then(|r| r.nu_deg),
+    ) {
+        {
+            let r: Vec<String> = (0..3)
+                .map(|a| format!("{:.0} %", reduction(nl[a], ne[a])))
+                .collect();
+            let _ = writeln!(
+                md,
+                "* **EKF vs D(s) rates.** The MEKF lowers ν against the D(s) benchmark by {} \
+                 (roll, pitch, yaw; the paper: 75/56/22 %, across papers and prototypes). The \
+                 simulated D(s) path needs a fast attitude filter (λ = 500 rad/s) and a slow \
+                 desired-rate filter (λ = 60 rad/s) to fly at all with the 8-ms actuator lag; the \
+                 paper's Bena-2023 values are from another prototype and flight campaign.",
+                r.join(", ")
+            );
+        }
+    }
+    let _ = writeln!(
+        md,
+        "* **Known model gaps.** The paper's lateral errors (2–3 cm at K_p = 0.018 N/m) imply \
+         lateral force errors of about half the weight at low frequency, which the stroke-averaged \
+         model with SPEC's disturbance magnitudes does not produce; the n1 > n2 asymmetry the paper \
+         attributes to clap-and-fling needs the scenario's `roll_authority_rel`/`pitch_authority_rel` \
+         knobs. Where the simulated numbers are far below the paper's, that is the reason, not a \
+         controller that is better than the lab's."
+    );
+}

@@ -1,0 +1,215 @@
+//! Resolving command-line names and files into validated scenarios, trajectories and modes.
+//! Everything from outside is checked here: a bad name or file gets an error that says what was
+//! wrong, and nothing is clamped.
+
+use std::path::Path;
+
+use controller::flight::{Mode, PositionController, RateEstimator};
+use controller::math::Vec3;
+use controller::scenario::{Scenario, ScenarioError};
+use controller::trajectory::{Trajectory, TrajectoryError, TrajectoryLimits};
+
+/// The paper-like scenario as shipped in `assets/scenarios/paper.toml` (SPEC §5; calibrated
+/// for issue 3). `--scenario paper` means this file.
+pub const PAPER_SCENARIO_TOML: &str = include_str!("../../assets/scenarios/paper.toml");
+
+/// Why an input could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    /// A file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A file does not parse.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file (or built-in name).
+        path: String,
+        /// What the parser said.
+        message: String,
+    },
+    /// A scenario is out of range.
+    #[error("scenario {name}: {source}")]
+    Scenario {
+        /// Name or file.
+        name: String,
+        /// The first bad field.
+        source: ScenarioError,
+    },
+    /// A trajectory is invalid or leaves the limits.
+    #[error("trajectory {name}: {source}")]
+    Trajectory {
+        /// Name or file.
+        name: String,
+        /// The first bad field.
+        source: TrajectoryError,
+    },
+    /// Neither a known name nor an existing file.
+    #[error("{what} {value:?} is neither one of {known} nor a file")]
+    Unknown {
+        /// What kind of input.
+        what: &'static str,
+        /// What was given.
+        value: String,
+        /// The names accepted.
+        known: &'static str,
+    },
+}
+
+fn read(path: &Path) -> Result<String, InputError> {
+    std::fs::read_to_string(path).map_err(|source| InputError::Read {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+fn parse<T: serde::de::DeserializeOwned>(name: &str, text: &str) -> Result<T, InputError> {
+    let is_json = Path::new(name)
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    let parsed = if is_json {
+        serde_json::from_str(text).map_err(|e| e.to_string())
+    } else {
+        toml::from_str(text).map_err(|e| e.to_string())
+    };
+    parsed.map_err(|message| InputError::Parse {
+        path: name.to_owned(),
+        message,
+    })
+}
+
+/// A scenario by built-in name (`calm`, `nominal`, `paper`) or from a TOML/JSON file, validated.
+///
+/// # Errors
+/// Unknown name, unreadable or unparsable file (unknown keys are errors), or an out-of-range
+/// value.
+pub fn scenario(spec: &str) -> Result<Scenario, InputError> {
+    let scenario = match spec {
+        "calm" => Scenario::calm(),
+        "nominal" => Scenario::nominal(),
+        "paper" => parse("assets/scenarios/paper.toml", PAPER_SCENARIO_TOML)?,
+        path if Path::new(path).is_file() => parse(path, &read(Path::new(path))?)?,
+        other => {
+            return Err(InputError::Unknown {
+                what: "scenario",
+                value: other.to_owned(),
+                known: "calm, nominal, paper",
+            });
+        }
+    };
+    scenario.validate().map_err(|source| InputError::Scenario {
+        name: spec.to_owned(),
+        source,
+    })?;
+    Ok(scenario)
+}
+
+/// The figure-eight flown by `--trajectory figure8`: 10 cm × 5 cm around the hover point,
+/// 0.5 rad/s (a 12.6-s lap).
+#[must_use]
+pub fn figure_eight() -> Trajectory {
+    Trajectory::FigureEight {
+        center_m: Vec3::new(0.0, 0.0, 0.1),
+        amplitude_x_m: 0.1,
+        amplitude_y_m: 0.05,
+        rate_rad_s: 0.5,
+        yaw_rad: 0.0,
+    }
+}
+
+/// A trajectory by name (`hover`, `circle`, `figure8`: the paper's hover and circle, and
+/// [`figure_eight`]) or from a TOML/JSON file, validated against `limits`.
+///
+/// # Errors
+/// Unknown name, unreadable or unparsable file, or a trajectory outside the limits.
+pub fn trajectory(spec: &str, limits: &TrajectoryLimits) -> Result<Trajectory, InputError> {
+    let trajectory = match spec {
+        "hover" => Trajectory::paper_hover(),
+        "circle" => Trajectory::paper_circle(),
+        "figure8" => figure_eight(),
+        path if Path::new(path).is_file() => parse(path, &read(Path::new(path))?)?,
+        other => {
+            return Err(InputError::Unknown {
+                what: "trajectory",
+                value: other.to_owned(),
+                known: "hover, circle, figure8",
+            });
+        }
+    };
+    trajectory
+        .validate(limits)
+        .map_err(|source| InputError::Trajectory {
+            name: spec.to_owned(),
+            source,
+        })?;
+    Ok(trajectory)
+}
+
+/// The four configurations of the paper's study, in report order.
+pub const PAPER_MODES: [Mode; 4] = [
+    Mode::PAPER,
+    Mode {
+        controller: PositionController::Benchmark,
+        estimator: RateEstimator::Lpf,
+    },
+    Mode {
+        controller: PositionController::Benchmark,
+        estimator: RateEstimator::Ekf,
+    },
+    Mode {
+        controller: PositionController::Mrac,
+        estimator: RateEstimator::Lpf,
+    },
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_paper_scenario_file_equals_the_built_in_one() {
+        assert_eq!(scenario("paper").unwrap(), Scenario::paper());
+    }
+
+    #[test]
+    fn unknown_scenario_name_is_refused_with_the_known_names() {
+        let e = scenario("windy").unwrap_err().to_string();
+        assert!(
+            e.contains("windy") && e.contains("calm, nominal, paper"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn scenario_file_with_an_unknown_key_is_refused_naming_it() {
+        let dir = std::env::temp_dir().join(format!("beeline-inputs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, "[wind]\nenabled = true\ngustiness = 3\n").unwrap();
+        let e = scenario(path.to_str().unwrap()).unwrap_err().to_string();
+        assert!(e.contains("gustiness"), "{e}");
+    }
+
+    #[test]
+    fn circle_outside_the_arena_is_refused() {
+        let dir = std::env::temp_dir().join(format!("beeline-inputs-traj-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("big.json");
+        std::fs::write(
+            &path,
+            r#"{"kind":"circle","center_m":[0,0,0.1],"radius_m":2.0,"rate_rad_s":0.1,"phase_rad":0,"yaw_rad":0}"#,
+        )
+        .unwrap();
+        let e = trajectory(path.to_str().unwrap(), &TrajectoryLimits::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("radius") || e.contains("geofence") || e.contains("outside"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,218 @@
+//! End-to-end: `beeline experiment paper` (shortened) and `beeline fly` through the library
+//! entry points the binary calls; the files they write, their shape, their consistency with each
+//! other and their determinism (issue 3).
+
+use std::path::Path;
+
+use serde_json::Value;
+use server::cli::{ControllerArg, EstimatorArg, ExperimentArgs, FlyArgs, ProtocolArg};
+use tests::scratch_dir;
+
+const RUNS: usize = 2;
+const SECONDS: f64 = 3.0;
+
+fn experiment(out: &Path) -> Value {
+    server::cli::run_experiment(&ExperimentArgs {
+        protocol: ProtocolArg::Paper,
+        out: out.to_path_buf(),
+        scenario: "paper".into(),
+        seed: 5,
+        jobs: Some(2),
+        runs: Some(RUNS),
+        seconds: Some(SECONDS),
+    })
+    .expect("the shortened experiment runs");
+    for file in ["results.json", "report.md"] {
+        assert!(out.join(file).is_file(), "{file} missing");
+    }
+    let text = std::fs::read_to_string(out.join("results.json")).expect("results.json readable");
+    serde_json::from_str(&text).expect("results.json is JSON")
+}
+
+fn triple(v: &Value) -> [f64; 3] {
+    let a = v.as_array().expect("an array of three numbers");
+    assert_eq!(a.len(), 3);
+    [
+        a[0].as_f64().expect("well-formed test output"),
+        a[1].as_f64().expect("well-formed test output"),
+        a[2].as_f64().expect("well-formed test output"),
+    ]
+}
+
+fn check_config_shape(c: &Value, expect_runs: bool) {
+    let runs = c["runs"].as_array().expect("runs");
+    if expect_runs {
+        assert!(!runs.is_empty());
+    }
+    for r in runs {
+        assert!(r["seed"].is_u64());
+        triple(&r["rms_cm"]);
+        triple(&r["nu_deg"]);
+    }
+    triple(&c["rms_cm"]["mean"]);
+    assert!(c["rms_cm"]["esd"].is_null() || c["rms_cm"]["esd"].is_array());
+    assert!(c["nu_deg"].is_null() || c["nu_deg"].is_array());
+}
+
+#[test]
+fn shortened_paper_experiment_writes_consistent_deterministic_results() {
+    let out = scratch_dir("experiment-a");
+    let results = experiment(&out);
+
+    // Shape (issue 3): scenario, seed, protocols → configuration → runs/rms_cm/nu_deg, paper,
+    // wall_time_s.
+    assert_eq!(results["scenario"], "paper");
+    assert_eq!(results["seed"], 5);
+    assert!(
+        results["wall_time_s"]
+            .as_f64()
+            .expect("well-formed test output")
+            > 0.0
+    );
+    for protocol in ["hover", "circle"] {
+        for key in ["mrac+ekf", "benchmark+lpf", "benchmark+ekf", "mrac+lpf"] {
+            let c = &results["protocols"][protocol][key];
+            let completed = c["runs"].as_array().map_or(0, Vec::len);
+            let failed = c
+                .get("failures")
+                .and_then(Value::as_array)
+                .map_or(0, Vec::len);
+            assert_eq!(completed + failed, RUNS, "{protocol} {key}");
+            check_config_shape(c, false);
+        }
+    }
+    for (protocol, key) in [
+        ("hover", "mrac+ekf"),
+        ("hover", "benchmark+ekf"),
+        ("circle", "mrac+ekf"),
+    ] {
+        check_config_shape(&results["paper"][protocol][key], false);
+    }
+    let paper_benchmark = triple(&results["paper"]["hover"]["benchmark+ekf"]["rms_cm"]["mean"]);
+    assert!(
+        paper_benchmark
+            .iter()
+            .zip([2.74, 1.54, 0.20])
+            .all(|(a, b)| (a - b).abs() < 1e-12)
+    );
+
+    // Paired seeds: run i of every configuration flies the same seed.
+    let seeds = |key: &str| -> Vec<u64> {
+        results["protocols"]["hover"][key]["runs"]
+            .as_array()
+            .expect("well-formed test output")
+            .iter()
+            .map(|r| r["seed"].as_u64().expect("well-formed test output"))
+            .collect()
+    };
+    assert_eq!(seeds("mrac+ekf"), seeds("benchmark+ekf"));
+
+    // Mean and ESD are the statistics of the runs (N − 1).
+    let c = &results["protocols"]["hover"]["mrac+ekf"];
+    let xs: Vec<f64> = c["runs"]
+        .as_array()
+        .expect("well-formed test output")
+        .iter()
+        .map(|r| triple(&r["rms_cm"])[0])
+        .collect();
+    let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+    let esd = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (xs.len() as f64 - 1.0)).sqrt();
+    assert!((triple(&c["rms_cm"]["mean"])[0] - mean).abs() < 1e-12);
+    assert!((triple(&c["rms_cm"]["esd"])[0] - esd).abs() < 1e-12);
+
+    // The metrics recomputed from `beeline fly`'s per-tick CSV of run 0 agree with results.json.
+    fly_csv_agrees_with(&c["runs"][0], &out.join("fly"));
+
+    // The same seed gives the same numbers.
+    let again = experiment(&scratch_dir("experiment-b"));
+    assert_eq!(results["protocols"], again["protocols"]);
+}
+
+fn triple_or_pair(v: &Value) -> (f64, f64) {
+    let a = v.as_array().expect("a pair");
+    (
+        a[0].as_f64().expect("a number"),
+        a[1].as_f64().expect("a number"),
+    )
+}
+
+#[test]
+fn fly_refuses_an_unknown_scenario_and_writes_nothing() {
+    let out = scratch_dir("fly-bad");
+    let err = server::cli::run_fly(&FlyArgs {
+        trajectory: "hover".into(),
+        controller: ControllerArg::Benchmark,
+        estimator: EstimatorArg::Lpf,
+        scenario: "hurricane".into(),
+        seed: 1,
+        duration: 1.0,
+        out: out.join("x"),
+    })
+    .unwrap_err();
+    assert!(err.to_string().contains("hurricane"), "{err}");
+    assert!(!out.join("x").exists());
+}
+
+/// Flies run 0 again through `beeline fly` and recomputes its RMS error from the CSV.
+fn fly_csv_agrees_with(run0: &Value, fly_out: &Path) {
+    server::cli::run_fly(&FlyArgs {
+        trajectory: "hover".into(),
+        controller: ControllerArg::Mrac,
+        estimator: EstimatorArg::Ekf,
+        scenario: "paper".into(),
+        seed: run0["seed"].as_u64().expect("well-formed test output"),
+        duration: SECONDS,
+        out: fly_out.to_path_buf(),
+    })
+    .expect("fly");
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(fly_out.join("summary.json")).expect("well-formed test output"),
+    )
+    .expect("well-formed test output");
+    let window = triple_or_pair(&summary["window_s"]);
+    let csv = std::fs::read_to_string(fly_out.join("flight.csv")).expect("well-formed test output");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .expect("well-formed test output")
+        .split(',')
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .expect("well-formed test output")
+    };
+    let (t, rx, ry, rz, x, y, z) = (
+        col("t_s"),
+        col("ref_x_m"),
+        col("ref_y_m"),
+        col("ref_z_m"),
+        col("x_m"),
+        col("y_m"),
+        col("z_m"),
+    );
+    let (mut sum, mut n) = ([0.0f64; 3], 0usize);
+    for line in lines {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|s| s.parse().unwrap_or(f64::NAN))
+            .collect();
+        if v[t] >= window.0 && v[t] < window.1 {
+            for (axis, (r, p)) in [(rx, x), (ry, y), (rz, z)].iter().enumerate() {
+                sum[axis] += (v[*r] - v[*p]).powi(2);
+            }
+            n += 1;
+        }
+    }
+    let from_csv: Vec<f64> = sum.iter().map(|s| 100.0 * (s / n as f64).sqrt()).collect();
+    let reported = triple(&run0["rms_cm"]);
+    for axis in 0..3 {
+        assert!(
+            (from_csv[axis] - reported[axis]).abs() < 1e-9 * reported[axis].max(1e-6),
+            "axis {axis}: CSV {} vs results.json {}",
+            from_csv[axis],
+            reported[axis]
+        );
+    }
+}
