@@ -62,6 +62,23 @@ macro_rules! both {
     }};
 }
 
+/// The series legend every figure uses.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    font_px: u32,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .label_font((FONT, font_px))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
 fn cm(v: f64) -> f64 {
     100.0 * v
 }
@@ -148,12 +165,7 @@ where
             .label(o.mode.key())
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 16))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
+    legend(&mut chart, 16)?;
     Ok(())
 }
 
@@ -203,12 +215,7 @@ where
             .label(o.mode.key())
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 16))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
+    legend(&mut chart, 16)?;
     Ok(())
 }
 
@@ -272,12 +279,7 @@ where
             }
         }
         if axis == 0 {
-            chart
-                .configure_series_labels()
-                .label_font((FONT, 14))
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
+            legend(&mut chart, 14)?;
         }
     }
     Ok(())
@@ -360,12 +362,7 @@ where
                 }))?;
             }
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        legend(&mut chart, 14)?;
     }
     Ok(())
 }

@@ -227,7 +227,8 @@ fn discussion(md: &mut String, results: &Results) {
     let _ = writeln!(
         md,
         "* **Known model gaps.** The paper's lateral errors (2–3 cm at K_p = 0.018 N/m) imply \
-         lateral force errors of about half the weight at low frequency, which the stroke-averaged \
+         lateral force errors of 0.3–0.5 mN — a third to half of the weight — near and below the \
+         loop's bandwidth (its dynamic stiffness there is ≈ 0.02 N/m), which the stroke-averaged \
          model with SPEC's disturbance magnitudes does not produce; the n1 > n2 asymmetry the paper \
          attributes to clap-and-fling needs the scenario's `roll_authority_rel`/`pitch_authority_rel` \
          knobs. Where the simulated numbers are far below the paper's, that is the reason, not a \
