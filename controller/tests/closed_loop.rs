@@ -380,3 +380,26 @@ fn every_latency_mode_flies_the_nominal_hover() {
         assert!(rms.norm() < 1e-3, "{mode}: {rms:?}");
     }
 }
+
+#[test]
+fn mission_survives_a_kill_and_a_new_take_off_in_flight() {
+    let mut sim = hovering_sim(Mode::PAPER);
+    assert_eq!(sim.flight().mission(), &Trajectory::paper_hover());
+    let circle = Trajectory::paper_circle();
+    let now = sim.time_s();
+    let previous = sim.flight_mut().set_trajectory(circle.clone(), now);
+    assert_eq!(previous, Some(Trajectory::paper_hover()));
+    assert_eq!(sim.flight().mission(), &circle);
+    sim.command(StateCommand::Kill).expect("kill");
+    for _ in 0..4000 {
+        sim.step();
+    }
+    sim.command(StateCommand::Reset).expect("reset");
+    sim.command(StateCommand::Arm).expect("arm");
+    sim.command(StateCommand::Takeoff).expect("take off again");
+    assert_eq!(
+        sim.flight().mission(),
+        &circle,
+        "the mission is kept for the next flight"
+    );
+}

@@ -335,6 +335,20 @@ impl MracState {
         Vec3::from_fn(|axis, _| self.weights[axis].iter().map(|w| w * w).sum::<f64>().sqrt())
     }
 
+    /// Back to the pre-take-off state without allocating: not engaged, reference model and
+    /// telemetry cleared, and the weights kept (warm start) or zeroed.
+    pub fn restart(&mut self, keep_weights: bool) {
+        if !keep_weights {
+            self.reset_weights();
+        }
+        self.reference_state = Vec9::zeros();
+        self.engaged = false;
+        self.liftoff_timer_s = 0.0;
+        self.last_error = Vec3::zeros();
+        self.last_force_n = Vec3::zeros();
+        self.adapted = false;
+    }
+
     /// Forgets the learned weights (between flights, when configured).
     pub fn reset_weights(&mut self) {
         for column in &mut self.weights {

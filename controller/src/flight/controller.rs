@@ -78,7 +78,9 @@ pub struct FlightController {
     failsafe: Option<FailsafeReason>,
     failsafe_started_s: f64,
     failsafe_blind: bool,
-    mission: Trajectory,
+    /// The trajectory flown after take-off, while it waits; `None` exactly while the player is
+    /// flying it (so that it moves between them instead of being cloned in the loop).
+    mission: Option<Trajectory>,
     player: TrajectoryPlayer,
     position: PositionState,
     mrac: MracState,
@@ -118,7 +120,7 @@ impl FlightController {
                 },
                 0.0,
             ),
-            mission,
+            mission: Some(mission),
             position: PositionState::default(),
             mrac: MracState::default(),
             attitude: AttitudeState::default(),
@@ -161,7 +163,17 @@ impl FlightController {
     /// The trajectory flown after take-off (and the one being flown while `Flying`).
     #[must_use]
     pub fn mission(&self) -> &Trajectory {
-        &self.mission
+        self.mission
+            .as_ref()
+            .unwrap_or_else(|| self.player.active())
+    }
+
+    /// Keeps `previous` (what the player stopped flying) as the mission if it was the mission;
+    /// anything else it flew (take-off, landing, descent) holds no heap memory and is dropped.
+    fn park(&mut self, previous: Trajectory) {
+        if self.mission.is_none() {
+            self.mission = Some(previous);
+        }
     }
 
     /// The MRAC state (weights, reference model), for inspection.
@@ -229,21 +241,21 @@ impl FlightController {
 
     fn begin_takeoff(&mut self, time_s: f64) {
         let ground = self.last_frame.map_or(Vec3::zeros(), |f| f.position_m);
-        let start = self.mission.sample(0.0);
+        let start = self.mission().sample(0.0);
         let takeoff = Trajectory::vertical_takeoff(
             ground,
             start.position_m.z,
             self.config.phases.takeoff_duration_s,
             start.yaw_rad,
         );
-        self.player = TrajectoryPlayer::new(takeoff, time_s);
+        // A zero-length switch starts the take-off afresh; a mission the player still held (after
+        // a kill or a failsafe) is kept for this flight.
+        let previous = self.player.switch_to(time_s, takeoff, BlendDuration::ZERO);
+        self.park(previous);
         self.position = PositionState::default();
         self.attitude = AttitudeState::default();
-        let weights = std::mem::take(&mut self.mrac.weights);
-        self.mrac = MracState::default();
-        if !self.config.reset_weights_between_flights {
-            self.mrac.weights = weights;
-        }
+        self.mrac
+            .restart(!self.config.reset_weights_between_flights);
         self.airborne = false;
     }
 
@@ -254,25 +266,27 @@ impl FlightController {
             self.config.phases.landing_duration_s,
             sp.yaw_rad,
         );
-        drop(
-            self.player
-                .switch_to(time_s, landing, self.config.phases.transfer),
-        );
+        let previous = self
+            .player
+            .switch_to(time_s, landing, self.config.phases.transfer);
+        self.park(previous);
         self.resync_reference();
     }
 
     /// Replaces the mission trajectory (validated by the caller against
     /// `config().trajectory_limits`). While flying the change takes effect at once with a smooth
-    /// blend; before, it is what the take-off leads to. Returns the replaced trajectory.
-    pub fn set_trajectory(&mut self, trajectory: Trajectory, time_s: f64) -> Trajectory {
-        if self.state == FlightState::Flying {
-            drop(
-                self.player
-                    .switch_to(time_s, trajectory.clone(), self.config.phases.transfer),
-            );
+    /// blend; before, it is what the take-off leads to. Returns the replaced trajectory so that
+    /// a real-time caller can drop it (and free its waypoints) off the loop.
+    pub fn set_trajectory(&mut self, trajectory: Trajectory, time_s: f64) -> Option<Trajectory> {
+        if self.mission.is_none() {
+            let previous = self
+                .player
+                .switch_to(time_s, trajectory, self.config.phases.transfer);
             self.resync_reference();
+            Some(previous)
+        } else {
+            self.mission.replace(trajectory)
         }
-        std::mem::replace(&mut self.mission, trajectory)
     }
 
     /// Switches controller and/or estimator, bumplessly: the integrator absorbs the change of
@@ -434,10 +448,10 @@ impl FlightController {
         // 4. Automatic phase changes.
         if self.state == FlightState::TakingOff && self.player.is_finished(t) {
             self.state = FlightState::Flying;
-            drop(
-                self.player
-                    .switch_to(t, self.mission.clone(), cfg.phases.transfer),
-            );
+            if let Some(mission) = self.mission.take() {
+                // The take-off trajectory it replaces holds no heap memory.
+                drop(self.player.switch_to(t, mission, cfg.phases.transfer));
+            }
         } else if self.state == FlightState::Landing
             && (self.player.is_finished(t)
                 || (position.z < TOUCHDOWN_HEIGHT_M
@@ -656,10 +670,8 @@ impl FlightController {
             let duration = (height / self.config.failsafe.descent_rate_m_s).max(0.5);
             let start = Vec3::new(position.x, position.y, position.z);
             let descent = Trajectory::landing_to_ground(start, duration, yaw);
-            drop(
-                self.player
-                    .switch_to(time_s, descent, BlendDurationExt::short()),
-            );
+            let previous = self.player.switch_to(time_s, descent, failsafe_blend());
+            self.park(previous);
         }
     }
 }
@@ -678,11 +690,7 @@ fn reference_of(sp: &Setpoint) -> PositionReference {
     }
 }
 
-/// The blend used when a failsafe takes over the reference.
-struct BlendDurationExt;
-
-impl BlendDurationExt {
-    fn short() -> BlendDuration {
-        BlendDuration::new(0.5).unwrap_or_else(|_| unreachable!("0.5 s is a valid blend"))
-    }
+/// The blend used when a failsafe takes over the reference (0.5 s).
+fn failsafe_blend() -> BlendDuration {
+    BlendDuration::new(0.5).unwrap_or_else(|_| unreachable!("0.5 s is a valid blend"))
 }
