@@ -51,6 +51,9 @@ pub const COLUMNS: &[&str] = &[
     "w_des_x_rad_s",
     "w_des_y_rad_s",
     "w_des_z_rad_s",
+    "f_d_x_n",
+    "f_d_y_n",
+    "f_d_z_n",
     "f_ad_x_n",
     "f_ad_y_n",
     "f_ad_z_n",
@@ -109,6 +112,7 @@ impl<W: Write> CsvWriter<W> {
         put3(o, &s.truth.body_rate_rad_s)?;
         put3(o, &f.rate_rad_s)?;
         put3(o, &f.desired_rate_rad_s)?;
+        put3(o, &f.desired_force_n)?;
         put3(o, &f.adaptive_force_n)?;
         write!(o, ",{}", f.thrust_n)?;
         put3(o, &f.torque_nm)?;
