@@ -33,8 +33,8 @@ impl SimSample {
     }
 }
 
-/// A simulated vehicle and its flight controller.
-#[derive(Debug)]
+/// A simulated vehicle and its flight controller (cloneable, so a test can fork a flight).
+#[derive(Debug, Clone)]
 pub struct Simulation {
     plant: Plant,
     flight: FlightController,

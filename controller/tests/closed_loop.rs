@@ -260,41 +260,103 @@ fn hovering_sim(mode: Mode) -> Simulation {
     sim
 }
 
+/// Nominal sensors plus a steady 0.3 m/s updraft, so that f_ad and ξ carry tens of µN: a
+/// switch that mishandled either would show as a step in f_d.
+fn updraft() -> Scenario {
+    let mut scenario = Scenario::nominal();
+    scenario.wind.enabled = true;
+    scenario.wind.std_m_s = Vec3::zeros();
+    scenario.wind.mean_m_s = Vec3::new(0.0, 0.0, 0.3);
+    scenario
+}
+
+fn hovering_in_updraft() -> Simulation {
+    let mut sim = Simulation::new(
+        FlightConfig::paper(),
+        Mode::PAPER,
+        Trajectory::paper_hover(),
+        &updraft(),
+        5,
+    )
+    .expect("valid scenario");
+    while !sim.step().flight.ekf_running {}
+    sim.command(StateCommand::Arm).expect("arm");
+    sim.command(StateCommand::Takeoff).expect("take off");
+    while sim.time_s() < 8.0 {
+        assert!(sim.step().flight.failsafe.is_none());
+    }
+    sim
+}
+
+/// f_d on the next tick of `changed` minus that of `unchanged`, the same flight forked just
+/// before a change: mocap noise and disturbances are identical, so any difference is the bump.
+fn bump(unchanged: &mut Simulation, changed: &mut Simulation) -> f64 {
+    (changed.step().flight.desired_force_n - unchanged.step().flight.desired_force_n).norm()
+}
+
 #[test]
 fn gain_change_in_flight_is_bumpless() {
-    let mut sim = hovering_sim(Mode::PAPER);
-    let before = sim.step().flight.desired_force_n;
+    let mut sim = hovering_in_updraft();
+    assert!(
+        sim.step().flight.position_integral_m_s.norm() > 1e-4,
+        "ξ must carry force"
+    );
     let softer = config_with(&[
         ("position.kp_xy", ParamValue::Number(1.2e-2)),
         ("position.ki_xy", ParamValue::Number(3e-3)),
+        ("position.ki_z", ParamValue::Number(8e-3)),
         ("position.kd_z", ParamValue::Number(6e-3)),
     ]);
-    drop(sim.flight_mut().set_config(softer));
-    let after = sim.step().flight.desired_force_n;
-    // One tick of mocap noise moves f_d by a few µN; a bump would be the gain change times the
-    // integral state, far larger. Allow 5 µN (0.5 % of the weight).
-    assert!(
-        (after - before).norm() < 5e-6,
-        "f_d jumped by {:?} N",
-        after - before
-    );
-    assert!((sim.flight().config().position.gains.kp_n_per_m.x - 1.2e-2).abs() < 1e-15);
+    let mut changed = sim.clone();
+    drop(changed.flight_mut().set_config(softer));
+    let b = bump(&mut sim, &mut changed);
+    assert!(b < 1e-9, "f_d jumped by {b:e} N at the gain change");
+    assert!((changed.flight().config().position.gains.kp_n_per_m.x - 1.2e-2).abs() < 1e-15);
     for _ in 0..4000 {
-        assert!(sim.step().flight.failsafe.is_none());
+        assert!(changed.step().flight.failsafe.is_none());
     }
 }
 
 #[test]
 fn controller_switch_in_flight_is_bumpless() {
-    let mut sim = hovering_sim(Mode::PAPER);
-    let before = sim.step().flight.desired_force_n;
-    sim.flight_mut().set_mode(BENCHMARK_EKF);
-    let after = sim.step();
-    assert_eq!(after.flight.adaptive_force_n, Vec3::zeros());
-    assert!((after.flight.desired_force_n - before).norm() < 5e-6);
-    sim.flight_mut().set_mode(Mode::PAPER);
-    let back = sim.step();
-    assert!((back.flight.desired_force_n - after.flight.desired_force_n).norm() < 5e-6);
+    let mut sim = hovering_in_updraft();
+    let f_ad = sim.step().flight.adaptive_force_n;
+    assert!(
+        f_ad.norm() > 20e-6,
+        "the test needs a sizeable f_ad, got {f_ad:?}"
+    );
+    // MRAC → benchmark: f_ad leaves f_d and ξ takes it over, in the same tick.
+    let mut benchmark = sim.clone();
+    benchmark.flight_mut().set_mode(BENCHMARK_EKF);
+    let b = bump(&mut sim, &mut benchmark);
+    assert!(
+        b < 1e-9,
+        "f_d jumped by {b:e} N switching the MRAC off (f_ad {f_ad:?})"
+    );
+    for _ in 0..200 {
+        benchmark.step();
+    }
+    // Benchmark → MRAC: Ŵᵀφ (kept up to date while off) comes back and ξ gives it up.
+    let mut mrac = benchmark.clone();
+    mrac.flight_mut().set_mode(Mode::PAPER);
+    let b = bump(&mut benchmark, &mut mrac);
+    assert!(b < 1e-9, "f_d jumped by {b:e} N switching the MRAC on");
+    assert!(mrac.step().flight.adaptive_force_n.norm() > 20e-6);
+}
+
+#[test]
+fn trajectory_change_in_flight_keeps_the_adaptive_force_flowing() {
+    let mut sim = hovering_in_updraft();
+    let before = sim.step().flight.adaptive_force_n;
+    let now = sim.time_s();
+    let _ = sim
+        .flight_mut()
+        .set_trajectory(Trajectory::paper_circle(), now);
+    let after = sim.step().flight.adaptive_force_n;
+    assert!(
+        (after - before).norm() < 0.05 * before.norm(),
+        "f_ad {before:?} → {after:?}"
+    );
 }
 
 #[test]

@@ -36,12 +36,14 @@ pub struct AttitudeParams {
 }
 
 impl AttitudeParams {
-    /// SPEC §2.3 defaults for a vehicle: roll/pitch ω_n = 60 rad/s, yaw ω_n = 30 rad/s, ζ = 0.9,
-    /// i.e. K_q = 2Jω_n², K_ω = 2ζω_nJ.
+    /// Defaults for a vehicle: roll/pitch ω_n = 40 rad/s, yaw ω_n = 20 rad/s, ζ = 0.9, i.e.
+    /// K_q = 2Jω_n², K_ω = 2ζω_nJ (the registry's defaults). SPEC §2.3 suggests 60/30 rad/s;
+    /// with the 8-ms actuator envelope lag that rate loop (K_ω/J ≈ 108 rad/s) is unstable in the
+    /// simulated Bee++, and 40/20 is the fastest that flies with both rate estimators.
     #[must_use]
     pub fn for_vehicle(vehicle: &crate::vehicle::VehicleParams) -> Self {
         let j = vehicle.inertia_diag_kg_m2;
-        let wn = Vec3::new(60.0, 60.0, 30.0);
+        let wn = Vec3::new(40.0, 40.0, 20.0);
         let zeta = 0.9;
         Self {
             kq_nm: Vec3::from_fn(|i, _| 2.0 * j[i] * wn[i] * wn[i]),
@@ -205,12 +207,17 @@ mod tests {
     }
 
     #[test]
-    fn default_gains_match_spec_values() {
+    fn default_gains_follow_the_documented_bandwidths() {
+        // K_q = 2Jω_n², K_ω = 2ζω_nJ with ω_n = 40/20 rad/s, ζ = 0.9, J = 2.2/1.6e-9 kg·m².
         let p = params();
-        assert!((p.kq_nm.x - 1.584e-5).abs() < 1e-8);
-        assert!((p.kw_nm_s.x - 2.376e-7).abs() < 1e-10);
-        assert!((p.kq_nm.z - 2.88e-6).abs() < 1e-8);
-        assert!((p.kw_nm_s.z - 8.64e-8).abs() < 1e-10);
+        assert!((p.kq_nm.x - 7.04e-6).abs() < 1e-12);
+        assert!((p.kw_nm_s.x - 1.584e-7).abs() < 1e-13);
+        assert!((p.kq_nm.z - 1.28e-6).abs() < 1e-12);
+        assert!((p.kw_nm_s.z - 5.76e-8).abs() < 1e-13);
+        // …and equal the registry's defaults, which are what flies.
+        let c = crate::flight::FlightConfig::paper();
+        assert!((c.attitude.kq_nm - p.kq_nm).norm() < 1e-18);
+        assert!((c.attitude.kw_nm_s - p.kw_nm_s).norm() < 1e-18);
     }
 
     #[test]

@@ -124,6 +124,8 @@ pub struct MracState {
     pub last_force_n: Vec3,
     /// Whether the last tick adapted.
     pub adapted: bool,
+    /// Set `z_r ← z` at the next adaptation step (a mode, gain or reference change).
+    pub resync_pending: bool,
 }
 
 impl Default for MracState {
@@ -136,6 +138,7 @@ impl Default for MracState {
             last_error: Vec3::zeros(),
             last_force_n: Vec3::zeros(),
             adapted: false,
+            resync_pending: false,
         }
     }
 }
@@ -206,6 +209,12 @@ impl MracState {
         self.reference_state = *error_state;
     }
 
+    /// Asks the next [`MracState::adapt`] to re-sync `z_r ← z` first. The MRAC stays engaged,
+    /// so f_ad keeps flowing through the switch.
+    pub fn request_resync(&mut self) {
+        self.resync_pending = true;
+    }
+
     /// One adaptation step (eq. 13) and one reference-model step (eq. 8). `allow` is false while
     /// adaptation is frozen (ground, landing, saturation); the reference model keeps running.
     pub fn adapt(
@@ -220,6 +229,10 @@ impl MracState {
         self.adapted = false;
         if !self.engaged {
             return;
+        }
+        if self.resync_pending {
+            self.reference_state = *error_state;
+            self.resync_pending = false;
         }
         let z_tilde = self.reference_state - error_state;
         // e = (PB)ᵀ z̃ and z_r ← Φ z_r, axis by axis (PB and Φ are block-diagonal per axis).
@@ -347,6 +360,7 @@ impl MracState {
         self.last_error = Vec3::zeros();
         self.last_force_n = Vec3::zeros();
         self.adapted = false;
+        self.resync_pending = false;
     }
 
     /// Forgets the learned weights (between flights, when configured).

@@ -172,7 +172,20 @@ fn certification_keys(err: &CertificationError) -> &'static [&'static str] {
             "mrac.q_velocity_xy",
             "mrac.q_velocity_z",
         ],
-        CertificationError::InvalidInput { .. } => &["position.kp_xy"],
+        CertificationError::InvalidInput { what, .. } => match *what {
+            "K_p" => &["position.kp_xy", "position.kp_z"],
+            "K_i" => &["position.ki_xy", "position.ki_z"],
+            "K_d" => &["position.kd_xy", "position.kd_z"],
+            "mass_kg" => &["vehicle.mass_kg"],
+            "dt_s" => &["dt_s"],
+            _ => &[
+                "mrac.q_integral",
+                "mrac.q_position_xy",
+                "mrac.q_position_z",
+                "mrac.q_velocity_xy",
+                "mrac.q_velocity_z",
+            ],
+        },
     }
 }
 
@@ -219,7 +232,8 @@ impl Builder<'_> {
             Ok(c) => Some(c),
             Err(e) => {
                 for key in certification_keys(&e) {
-                    let value = self.real(key);
+                    // Keys outside the registry (the vehicle's mass, the period) have no value here.
+                    let value = crate::params::spec(key).map_or(f64::NAN, |_| self.real(key));
                     self.errors.push(ParamError::new(key, value, e.to_string()));
                 }
                 None
@@ -430,6 +444,29 @@ impl FlightConfig {
             p,
             errors: Vec::new(),
         };
+        if let Err(e) = crate::plant::truth::validate_vehicle(vehicle) {
+            return Err(vec![ParamError::new(
+                "vehicle",
+                "nominal vehicle",
+                e.to_string(),
+            )]);
+        }
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(vec![ParamError::new(
+                "dt_s",
+                dt_s,
+                "the control period must be positive",
+            )]);
+        }
+        let tilt_max = p.real("attitude.tilt_max_rad");
+        let tilt_limit = p.real("failsafe.tilt_limit_rad");
+        if tilt_max >= tilt_limit {
+            b.errors.push(ParamError::new(
+                "attitude.tilt_max_rad",
+                tilt_max,
+                format!("must stay below failsafe.tilt_limit_rad = {tilt_limit}, or the controller commands its own failsafe"),
+            ));
+        }
         let position = b.position(vehicle, dt_s);
         let mrac = b.mrac();
         let attitude = b.attitude(vehicle);
@@ -523,6 +560,31 @@ mod tests {
         let keys: Vec<&str> = errors.iter().map(|e| e.key.as_str()).collect();
         assert_eq!(keys, ["position.kp_z", "position.ki_z", "position.kd_z"]);
         assert!(errors[1].reason.contains("Hurwitz"), "{}", errors[1].reason);
+    }
+
+    #[test]
+    fn a_vehicle_without_lift_gain_is_rejected_naming_the_field() {
+        let mut v = VehicleParams::bee_plus_plus();
+        v.lift_gain_n_per_v2[2] = 0.0;
+        let errors = FlightConfig::from_params(&ParamSet::defaults(), &v, 5e-4)
+            .err()
+            .unwrap();
+        assert!(
+            errors[0].reason.contains("lift_gain_n_per_v2[2]"),
+            "{}",
+            errors[0].reason
+        );
+    }
+
+    #[test]
+    fn a_commanded_tilt_beyond_the_failsafe_tilt_is_rejected() {
+        let p = ParamSet::defaults()
+            .with("attitude.tilt_max_rad", ParamValue::Number(1.1))
+            .unwrap();
+        let errors = FlightConfig::from_params(&p, &VehicleParams::bee_plus_plus(), 5e-4)
+            .err()
+            .unwrap();
+        assert_eq!(errors[0].key, "attitude.tilt_max_rad");
     }
 
     #[test]

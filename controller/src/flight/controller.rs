@@ -11,7 +11,7 @@
 use crate::control::attitude::{AttitudeState, desired_attitude};
 use crate::control::mixer::mix;
 use crate::control::mrac::{MracState, rbf_input};
-use crate::control::position::{PositionReference, PositionState};
+use crate::control::position::{PositionGains, PositionReference, PositionState};
 use crate::control::rbf::{RBF_CAPACITY, RbfFeatures};
 use crate::estimate::{
     BodyRateFilter, DesiredRateFilter, QuaternionRate, UpdateOutcome, VectorDerivative,
@@ -99,6 +99,10 @@ pub struct FlightController {
     features_ready: bool,
     desired_filter_time_s: Option<f64>,
     outliers_rejected: u64,
+    /// Gains in force before a `set_config`, until the next step has re-based ξ.
+    pending_gain_rebase: Option<PositionGains>,
+    /// A controller switch (`true`: to the MRAC) whose ξ re-base the next step applies.
+    pending_mrac_toggle: Option<bool>,
     time_s: f64,
 }
 
@@ -138,6 +142,8 @@ impl FlightController {
             features_ready: false,
             desired_filter_time_s: None,
             outliers_rejected: 0,
+            pending_gain_rebase: None,
+            pending_mrac_toggle: None,
             time_s: 0.0,
         }
     }
@@ -254,6 +260,8 @@ impl FlightController {
         self.park(previous);
         self.position = PositionState::default();
         self.attitude = AttitudeState::default();
+        self.pending_gain_rebase = None;
+        self.pending_mrac_toggle = None;
         self.mrac
             .restart(!self.config.reset_weights_between_flights);
         self.airborne = false;
@@ -294,12 +302,9 @@ impl FlightController {
     pub fn set_mode(&mut self, mode: Mode) {
         let was_mrac = self.mode.controller == PositionController::Mrac;
         let is_mrac = mode.controller == PositionController::Mrac;
-        if was_mrac != is_mrac && self.mrac.engaged {
-            // f_d contains K_i ξ − f_ad: keep it constant across the switch.
-            let f_ad = self.mrac.last_force_n;
-            let ki = self.config.position.gains.ki_n_per_m_s;
-            let delta = if is_mrac { f_ad } else { -f_ad };
-            self.position.integral_m_s += delta.component_div(&ki);
+        if was_mrac != is_mrac {
+            // f_d contains K_i ξ − f_ad: the next step re-bases ξ with that tick's f_ad.
+            self.pending_mrac_toggle = Some(is_mrac);
             self.resync_reference();
         }
         self.mode = mode;
@@ -309,15 +314,9 @@ impl FlightController {
     /// bumpless: ξ is re-based so the commanded force is continuous. Returns the old one.
     pub fn set_config(&mut self, config: FlightConfig) -> FlightConfig {
         if config.position.gains != self.config.position.gains {
-            if let Some(frame) = self.last_frame {
-                let reference = reference_of(&self.current_setpoint(self.time_s));
-                let (r_e, v_e) = reference.errors(&frame.position_m, &self.velocity_lpf.output());
-                self.position.rebase_for_new_gains(
-                    &self.config.position.gains,
-                    &config.position.gains,
-                    &r_e,
-                    &v_e,
-                );
+            // The next step re-bases ξ with that tick's errors, so f_d does not step.
+            if self.pending_gain_rebase.is_none() {
+                self.pending_gain_rebase = Some(self.config.position.gains);
             }
             self.resync_reference();
         }
@@ -327,9 +326,7 @@ impl FlightController {
 
     fn resync_reference(&mut self) {
         if self.config.mrac.params.resync_on_mode_change && self.mrac.engaged {
-            // The next adapt step re-syncs with the fresh error state.
-            self.mrac.engaged = false;
-            self.mrac.liftoff_timer_s = self.config.mrac.params.engage_hold_s;
+            self.mrac.request_resync();
         }
     }
 
@@ -415,9 +412,15 @@ impl FlightController {
         let measured_q = frame.map_or(Quat::identity(), |f| {
             same_hemisphere(&f.attitude, &self.attitude.last_desired)
         });
-        let use_ekf = self.mode.estimator == RateEstimator::Ekf && self.ekf.is_running();
+        // Without mocap (blind descent) the held D(s) output would be a constant false rate: the
+        // MEKF's prediction flies then whatever the mode, or, lacking it, no rate feedback.
+        let blind_now = self.state == FlightState::Failsafe && self.failsafe_blind;
+        let use_ekf =
+            (self.mode.estimator == RateEstimator::Ekf || blind_now) && self.ekf.is_running();
         let (q_hat, w_hat) = if use_ekf {
             (self.ekf.attitude(), self.ekf.rate_rad_s())
+        } else if blind_now {
+            (measured_q, Vec3::zeros())
         } else {
             (measured_q, self.rate_lpf.rate_rad_s())
         };
@@ -442,6 +445,22 @@ impl FlightController {
             if let Some(reason) = reason {
                 self.enter_failsafe(reason, t, &position);
             }
+        } else if self.state == FlightState::Failsafe {
+            // A position-controlled descent still needs the mocap and finite numbers: losing
+            // either turns it into the blind descent, or a kill.
+            let finite = is_finite3(&position) && is_finite3(&velocity) && is_finite3(&w_hat);
+            if !finite {
+                self.failsafe = Some(FailsafeReason::NonFinite);
+                self.state = FlightState::Killed;
+            } else if !self.failsafe_blind && self.mocap_age_s(t) > cfg.failsafe.mocap_stale_s {
+                self.failsafe = Some(FailsafeReason::MocapStale);
+                self.failsafe_blind = true;
+                self.failsafe_started_s = t;
+            }
+        }
+        if matches!(self.state, FlightState::Killed | FlightState::Landed) {
+            // Back on the ground (or falling): the estimators use their ground models again.
+            self.airborne = false;
         }
         let cfg = &self.config;
 
@@ -451,6 +470,9 @@ impl FlightController {
             if let Some(mission) = self.mission.take() {
                 // The take-off trajectory it replaces holds no heap memory.
                 drop(self.player.switch_to(t, mission, cfg.phases.transfer));
+            }
+            if cfg.mrac.params.resync_on_mode_change && self.mrac.engaged {
+                self.mrac.request_resync();
             }
         } else if self.state == FlightState::Landing
             && (self.player.is_finished(t)
@@ -502,6 +524,9 @@ impl FlightController {
             ekf_rejected,
         };
         if !self.state.is_powered() || descent_over {
+            // Nothing flies, so there is nothing to keep bumpless: the next flight starts afresh.
+            self.pending_gain_rebase = None;
+            self.pending_mrac_toggle = None;
             sample.mrac_weight_norms_n = self.mrac.weight_norms();
             self.last_torque_nm = Vec3::zeros();
             return sample;
@@ -518,11 +543,21 @@ impl FlightController {
             self.features_ready = true;
         }
         let mrac_on = self.mode.controller == PositionController::Mrac;
-        let f_ad = if mrac_on {
-            self.mrac.force(&cfg.mrac, &self.features)
-        } else {
-            Vec3::zeros()
-        };
+        // Ŵᵀφ is evaluated in every mode (and kept in `last_force_n`), so that a switch to the
+        // MRAC can absorb it into ξ bumplessly; the benchmark applies none of it.
+        let f_ad_model = self.mrac.force(&cfg.mrac, &self.features);
+        let f_ad = if mrac_on { f_ad_model } else { Vec3::zeros() };
+        // Bumpless changes (DESIGN §4): re-base ξ so that this tick's f_d is what the old gains
+        // or the old controller would have commanded.
+        if let Some(old) = self.pending_gain_rebase.take() {
+            let (r_e, v_e) = reference.errors(&position, &velocity);
+            self.position
+                .rebase_for_new_gains(&old, &cfg.position.gains, &r_e, &v_e);
+        }
+        if let Some(now_mrac) = self.pending_mrac_toggle.take() {
+            let delta = if now_mrac { f_ad_model } else { -f_ad_model };
+            self.position.integral_m_s += delta.component_div(&cfg.position.gains.ki_n_per_m_s);
+        }
         let frozen = cfg.anti_windup && self.last_saturated;
         let out = self.position.step(
             &cfg.position,
@@ -548,12 +583,19 @@ impl FlightController {
         {
             self.airborne = true;
         }
-        if mrac_on {
+        {
+            // The reference model runs in every mode (SPEC §3.3 rule 4); only the MRAC adapts,
+            // and never near the ground (contact forces are not a disturbance to learn).
             let landing_low =
                 self.state == FlightState::Landing && position.z < mp.landing_freeze_height_m;
+            let near_ground = position.z < mp.engage_height_m;
             let saturated = mp.freeze_on_saturation && self.last_saturated;
-            let allow =
-                self.airborne && !landing_low && !saturated && self.state != FlightState::Failsafe;
+            let allow = mrac_on
+                && self.airborne
+                && !landing_low
+                && !near_ground
+                && !saturated
+                && self.state != FlightState::Failsafe;
             self.mrac.adapt(
                 &cfg.mrac,
                 &cfg.position,

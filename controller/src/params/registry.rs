@@ -435,7 +435,7 @@ pub const REGISTRY: &[ParamSpec] = &[
         1e-3,
         1e-7,
         true,
-        "Attitude gain K_q, roll and pitch: 2Jω_n², ω_n = 40 rad/s [EST]",
+        "Attitude gain K_q, roll and pitch: 2Jω_n², ω_n = 40 rad/s [EST; SPEC §2.3's 60 rad/s is unstable with the 8-ms actuator lag]",
     ),
     real(
         "attitude.kq_yaw",
@@ -445,7 +445,7 @@ pub const REGISTRY: &[ParamSpec] = &[
         1e-3,
         1e-8,
         true,
-        "Attitude gain K_q, yaw: ω_n = 20 rad/s [EST]",
+        "Attitude gain K_q, yaw: ω_n = 20 rad/s [EST; SPEC §2.3: 30 rad/s, lowered with roll/pitch]",
     ),
     real(
         "attitude.kw_roll_pitch",

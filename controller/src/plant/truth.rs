@@ -93,8 +93,16 @@ pub fn validate_vehicle(v: &VehicleParams) -> Result<(), ScenarioError> {
     check("vehicle.inertia_diag_kg_m2[2]", d.z, 1e-15, d.x + d.y)?;
     check_positive("vehicle.voltage_max_v", v.voltage_max_v, 1e4)?;
     for (i, k) in v.lift_gain_n_per_v2.iter().enumerate() {
-        check(&format!("vehicle.lift_gain_n_per_v2[{i}]"), *k, 0.0, 1e-3)?;
+        // Positive: the mixer divides by k_L to find the voltage.
+        check_positive(&format!("vehicle.lift_gain_n_per_v2[{i}]"), *k, 1e-3)?;
     }
+    check_positive("vehicle.thrust_max_n", v.thrust_max_n, 1.0)?;
+    check_positive(
+        "vehicle.torque_max_roll_pitch_nm",
+        v.torque_max_roll_pitch_nm,
+        1e-2,
+    )?;
+    check_positive("vehicle.torque_max_yaw_nm", v.torque_max_yaw_nm, 1e-2)?;
     check(
         "vehicle.drag_coeff_n_s_per_m",
         v.drag_coeff_n_s_per_m,
