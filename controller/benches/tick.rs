@@ -8,9 +8,7 @@
 
 use std::hint::black_box;
 
-use controller::flight::{
-    FlightConfig, FlightController, FlightState, Mode, StateCommand, TickInput,
-};
+use controller::flight::{FlightConfig, FlightController, FlightState, Mode, TickInput};
 use controller::math::Vec3;
 use controller::mocap::MocapFrame;
 use controller::params::{ParamSet, ParamValue};
@@ -31,9 +29,7 @@ fn hovering_controller() -> (FlightController, u64, MocapFrame) {
         1,
     )
     .expect("nominal scenario");
-    while !sim.step().flight.ekf_running {}
-    sim.command(StateCommand::Arm).expect("arm");
-    sim.command(StateCommand::Takeoff).expect("take off");
+    sim.arm_and_take_off().expect("take off");
     let mut last = sim.step();
     while sim.time_s() < 5.0 {
         last = sim.step();

@@ -106,6 +106,16 @@ impl Simulation {
         self.flight.command(command, t)
     }
 
+    /// Steps on the ground until the attitude estimator has warmed up, then arms and takes off.
+    ///
+    /// # Errors
+    /// As [`FlightController::command`].
+    pub fn arm_and_take_off(&mut self) -> Result<FlightState, CommandError> {
+        while !self.step().flight.ekf_running {}
+        self.command(StateCommand::Arm)?;
+        self.command(StateCommand::Takeoff)
+    }
+
     /// Runs one control tick.
     pub fn step(&mut self) -> SimSample {
         let t = self.time_s();

@@ -251,9 +251,7 @@ fn hovering_sim(mode: Mode) -> Simulation {
         5,
     )
     .expect("valid scenario");
-    while !sim.step().flight.ekf_running {}
-    sim.command(StateCommand::Arm).expect("arm");
-    sim.command(StateCommand::Takeoff).expect("take off");
+    sim.arm_and_take_off().expect("take off");
     while sim.time_s() < 6.0 {
         assert!(sim.step().flight.failsafe.is_none());
     }
@@ -279,9 +277,7 @@ fn hovering_in_updraft() -> Simulation {
         5,
     )
     .expect("valid scenario");
-    while !sim.step().flight.ekf_running {}
-    sim.command(StateCommand::Arm).expect("arm");
-    sim.command(StateCommand::Takeoff).expect("take off");
+    sim.arm_and_take_off().expect("take off");
     while sim.time_s() < 8.0 {
         assert!(sim.step().flight.failsafe.is_none());
     }
