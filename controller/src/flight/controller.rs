@@ -26,6 +26,11 @@ use super::config::{FailsafeAction, FlightConfig, Mode, PositionController, Rate
 use super::sample::{FlightSample, SaturationFlags};
 use super::supervisor::{FailsafeReason, FlightState, StateCommand, TransitionError, next_state};
 
+mod commands;
+mod safety;
+
+use safety::setpoint_z_below;
+
 /// While landing, a measured height below this with the reference already below it means the
 /// legs have touched down, m (the CoM is at 0 when standing).
 const TOUCHDOWN_HEIGHT_M: f64 = 0.001;
@@ -206,154 +211,6 @@ impl FlightController {
 
     fn current_setpoint(&self, time_s: f64) -> Setpoint {
         self.player.sample(time_s)
-    }
-
-    /// Applies an operator command at `time_s` (a tick boundary).
-    ///
-    /// # Errors
-    /// [`CommandError`] when the transition is invalid or the vehicle is not ready; nothing
-    /// changes then.
-    pub fn command(
-        &mut self,
-        command: StateCommand,
-        time_s: f64,
-    ) -> Result<FlightState, CommandError> {
-        let next = next_state(self.state, command, self.on_ground())?;
-        match command {
-            StateCommand::Arm | StateCommand::Takeoff => {
-                if self.mocap_age_s(time_s) > self.config.failsafe.mocap_stale_s {
-                    return Err(CommandError::NotReady("no fresh mocap frame"));
-                }
-                if !self.ekf.is_running() {
-                    return Err(CommandError::NotReady(
-                        "attitude estimator still initialising",
-                    ));
-                }
-            }
-            _ => {}
-        }
-        if command == StateCommand::Takeoff {
-            self.begin_takeoff(time_s);
-        }
-        if command == StateCommand::Land {
-            self.begin_landing(time_s);
-        }
-        if matches!(command, StateCommand::Reset) {
-            self.failsafe = None;
-        }
-        self.state = next;
-        Ok(next)
-    }
-
-    fn begin_takeoff(&mut self, time_s: f64) {
-        let ground = self.last_frame.map_or(Vec3::zeros(), |f| f.position_m);
-        let start = self.mission().sample(0.0);
-        let takeoff = Trajectory::vertical_takeoff(
-            ground,
-            start.position_m.z,
-            self.config.phases.takeoff_duration_s,
-            start.yaw_rad,
-        );
-        // A zero-length switch starts the take-off afresh; a mission the player still held (after
-        // a kill or a failsafe) is kept for this flight.
-        let previous = self.player.switch_to(time_s, takeoff, BlendDuration::ZERO);
-        self.park(previous);
-        self.position = PositionState::default();
-        self.attitude = AttitudeState::default();
-        self.pending_gain_rebase = None;
-        self.pending_mrac_toggle = None;
-        self.mrac
-            .restart(!self.config.reset_weights_between_flights);
-        self.airborne = false;
-    }
-
-    fn begin_landing(&mut self, time_s: f64) {
-        let sp = self.current_setpoint(time_s);
-        let landing = Trajectory::landing_to_ground(
-            sp.position_m,
-            self.config.phases.landing_duration_s,
-            sp.yaw_rad,
-        );
-        let previous = self
-            .player
-            .switch_to(time_s, landing, self.config.phases.transfer);
-        self.park(previous);
-        self.resync_reference();
-    }
-
-    /// Replaces the mission trajectory (validated by the caller against
-    /// `config().trajectory_limits`). While flying the change takes effect at once with a smooth
-    /// blend; before, it is what the take-off leads to. Returns the replaced trajectory so that
-    /// a real-time caller can drop it (and free its waypoints) off the loop.
-    pub fn set_trajectory(&mut self, trajectory: Trajectory, time_s: f64) -> Option<Trajectory> {
-        if self.mission.is_none() {
-            let previous = self
-                .player
-                .switch_to(time_s, trajectory, self.config.phases.transfer);
-            self.resync_reference();
-            Some(previous)
-        } else {
-            self.mission.replace(trajectory)
-        }
-    }
-
-    /// Switches controller and/or estimator, bumplessly: the integrator absorbs the change of
-    /// f_ad so the commanded force does not step, and the MRAC reference model re-syncs.
-    pub fn set_mode(&mut self, mode: Mode) {
-        let was_mrac = self.mode.controller == PositionController::Mrac;
-        let is_mrac = mode.controller == PositionController::Mrac;
-        if was_mrac != is_mrac {
-            // f_d contains K_i ξ − f_ad: the next step re-bases ξ with that tick's f_ad.
-            self.pending_mrac_toggle = Some(is_mrac);
-            self.resync_reference();
-        }
-        self.mode = mode;
-    }
-
-    /// Swaps in a new configuration at a tick boundary. A change of position gains is
-    /// bumpless: ξ is re-based so the commanded force is continuous. Returns the old one.
-    pub fn set_config(&mut self, config: FlightConfig) -> FlightConfig {
-        if config.position.gains != self.config.position.gains {
-            // The next step re-bases ξ with that tick's errors, so f_d does not step.
-            if self.pending_gain_rebase.is_none() {
-                self.pending_gain_rebase = Some(self.config.position.gains);
-            }
-            self.resync_reference();
-        }
-        self.features_ready = false;
-        std::mem::replace(&mut self.config, config)
-    }
-
-    fn resync_reference(&mut self) {
-        if self.config.mrac.params.resync_on_mode_change && self.mrac.engaged {
-            self.mrac.request_resync();
-        }
-    }
-
-    fn ingest(&mut self, frame: Option<MocapFrame>) -> Option<MocapFrame> {
-        let frame = frame.filter(MocapFrame::is_well_formed)?;
-        if let Some(last) = self.last_frame {
-            if frame.sequence <= last.sequence {
-                return None;
-            }
-            // An attitude that turned faster than any body can (a marker swap, or Tracker's
-            // 180° flip) is an outlier. The MEKF's χ² gate would catch it too, but the D(s)
-            // path uses the measured attitude directly.
-            let gap_s = (frame.capture_time_s - last.capture_time_s).max(0.0);
-            let bound_rad = OUTLIER_ANGLE_MARGIN_RAD + MAX_BODY_RATE_RAD_S * gap_s;
-            if frame.attitude.angle_to(&last.attitude) > bound_rad {
-                self.outliers_rejected += 1;
-                return None;
-            }
-        }
-        self.last_frame = Some(frame);
-        Some(frame)
-    }
-
-    /// Mocap frames dropped because their attitude jumped more than a body can turn.
-    #[must_use]
-    pub fn outliers_rejected(&self) -> u64 {
-        self.outliers_rejected
     }
 
     /// Runs one control tick.
@@ -694,33 +551,6 @@ impl FlightController {
         sample.saturation = saturation;
         sample
     }
-
-    fn enter_failsafe(&mut self, reason: FailsafeReason, time_s: f64, position: &Vec3) {
-        self.failsafe = Some(reason);
-        self.failsafe_started_s = time_s;
-        if self.config.failsafe.action == FailsafeAction::Kill
-            || reason == FailsafeReason::NonFinite
-        {
-            self.state = FlightState::Killed;
-            return;
-        }
-        self.state = FlightState::Failsafe;
-        self.failsafe_blind = reason == FailsafeReason::MocapStale;
-        if !self.failsafe_blind {
-            let yaw = self.current_setpoint(time_s).yaw_rad;
-            let height = (position.z + crate::trajectory::LANDING_SINK_M).max(0.0);
-            let duration = (height / self.config.failsafe.descent_rate_m_s).max(0.5);
-            let start = Vec3::new(position.x, position.y, position.z);
-            let descent = Trajectory::landing_to_ground(start, duration, yaw);
-            let previous = self.player.switch_to(time_s, descent, failsafe_blend());
-            self.park(previous);
-        }
-    }
-}
-
-/// True when the reference height at `t_s` is below `height_m` (the descent has reached it).
-fn setpoint_z_below(player: &TrajectoryPlayer, t_s: f64, height_m: f64) -> bool {
-    player.sample(t_s).position_m.z < height_m
 }
 
 /// The translational part of a setpoint.
@@ -730,9 +560,4 @@ fn reference_of(sp: &Setpoint) -> PositionReference {
         velocity_m_s: sp.velocity_m_s,
         acceleration_m_s2: sp.acceleration_m_s2,
     }
-}
-
-/// The blend used when a failsafe takes over the reference (0.5 s).
-fn failsafe_blend() -> BlendDuration {
-    BlendDuration::new(0.5).unwrap_or_else(|_| unreachable!("0.5 s is a valid blend"))
 }
