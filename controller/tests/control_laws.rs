@@ -13,15 +13,20 @@ use controller::math::{GRAVITY_M_S2, Vec3};
 const MASS_KG: f64 = 9.5e-5;
 const DT_S: f64 = 5e-4;
 
-#[test]
-fn lyapunov_residual_with_paper_gains_is_below_1e_12() {
-    let c = certify(
+/// The paper's gains, certified for the Bee++ at 2 kHz.
+fn paper_gains() -> controller::control::position::CertifiedPositionGains {
+    certify(
         &PositionGains::paper(),
         MASS_KG,
         &LyapunovWeights::paper(),
         DT_S,
     )
-    .unwrap();
+    .expect("the paper's gains certify")
+}
+
+#[test]
+fn lyapunov_residual_with_paper_gains_is_below_1e_12() {
+    let c = paper_gains();
     let r = norm_inf(&residual(&c.a, &c.p, &c.q));
     assert!(r < 1e-12, "‖AᵀP + PA + Q‖∞ = {r:e}");
     // SPEC §3.4: eig(P) ∈ [3.07e-6, 0.197].
@@ -36,13 +41,7 @@ fn rel(a: f64, b: f64) -> f64 {
 
 #[test]
 fn p_blocks_and_pb_match_spec_to_four_significant_figures() {
-    let c = certify(
-        &PositionGains::paper(),
-        MASS_KG,
-        &LyapunovWeights::paper(),
-        DT_S,
-    )
-    .unwrap();
+    let c = paper_gains();
     // Per-axis blocks in the order (ξ, r_e, ṙ_e), SPEC §3.4.
     let xy = [
         [1.4427e-3, 1.9353e-4],
@@ -103,13 +102,7 @@ fn p_blocks_and_pb_match_spec_to_four_significant_figures() {
 #[test]
 fn reference_model_transition_is_the_exact_discretisation() {
     // Φ = e^{A T_s}: one step of Φ equals a fine RK4 integration of ż = A z over T_s.
-    let c = certify(
-        &PositionGains::paper(),
-        MASS_KG,
-        &LyapunovWeights::paper(),
-        DT_S,
-    )
-    .unwrap();
+    let c = paper_gains();
     let z0 = controller::control::position::Vec9::from_fn(|i, _| (i as f64 + 1.0) * 1e-3);
     let mut z = z0;
     let h = DT_S / 100.0;
@@ -149,13 +142,7 @@ fn fly_point_mass(
     modification: Modification,
     seconds: f64,
 ) -> (MracState, PositionState, Vec3) {
-    let gains = certify(
-        &PositionGains::paper(),
-        MASS_KG,
-        &LyapunovWeights::paper(),
-        DT_S,
-    )
-    .expect("paper gains certify");
+    let gains = paper_gains();
     let config = MracConfig::new(MracParams {
         modification,
         ..MracParams::default()
@@ -217,13 +204,7 @@ fn mrac_reduces_vertical_error_under_a_step_disturbance() {
     // constant push is smaller than with the integrator alone (γ = 0).
     let d = Vec3::new(0.0, 0.0, 50e-6);
     let (_, _, with) = fly_point_mass(d, Modification::None, 2.0);
-    let gains = certify(
-        &PositionGains::paper(),
-        MASS_KG,
-        &LyapunovWeights::paper(),
-        DT_S,
-    )
-    .unwrap();
+    let gains = paper_gains();
     let reference = PositionReference::hold(Vec3::new(0.0, 0.0, 0.1));
     let (mut r, mut v) = (reference.position_m, Vec3::zeros());
     let mut pos = PositionState::default();
@@ -271,13 +252,7 @@ fn sigma_modification_leaks_weights_towards_zero() {
 
 #[test]
 fn per_axis_blocks_reproduce_the_full_reference_model_and_pb() {
-    let c = certify(
-        &PositionGains::paper(),
-        MASS_KG,
-        &LyapunovWeights::paper(),
-        DT_S,
-    )
-    .unwrap();
+    let c = paper_gains();
     let z = controller::control::position::Vec9::from_fn(|i, _| (i as f64 - 4.0) * 1e-3);
     let full_next = c.transition * z;
     let full_e = c.pb.transpose() * z;
