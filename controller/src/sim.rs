@@ -86,11 +86,6 @@ impl Simulation {
         &self.plant
     }
 
-    /// The plant, for tests that push it around.
-    pub fn plant_mut(&mut self) -> &mut Plant {
-        &mut self.plant
-    }
-
     /// Stops (or restores) the delivery of mocap frames to the flight step, as when the
     /// tracking system loses the vehicle.
     pub fn set_mocap_blocked(&mut self, blocked: bool) {
@@ -272,11 +267,12 @@ pub fn fly(
     times.flying_s = flying.flight.time_s;
     times.window_start_s = times.flying_s + blend_s;
     times.window_end_s = times.window_start_s + plan.mission_s;
-    let end = times.window_end_s;
+    // The tick nearest the window's end closes it (tick times are multiples of T_s).
+    let end = times.window_end_s - 0.5 * sim.flight().config().dt_s;
     run_until(
         &mut sim,
         &mut on_sample,
-        |s| s.flight.time_s + 0.5 * s.flight.time_s.max(1.0) * f64::EPSILON >= end,
+        |s| s.flight.time_s >= end,
         plan.mission_s + blend_s + 1.0,
         "mission",
     )?;

@@ -108,7 +108,6 @@ pub struct FlightController {
     pending_gain_rebase: Option<PositionGains>,
     /// A controller switch (`true`: to the MRAC) whose ξ re-base the next step applies.
     pending_mrac_toggle: Option<bool>,
-    time_s: f64,
 }
 
 impl FlightController {
@@ -149,7 +148,6 @@ impl FlightController {
             outliers_rejected: 0,
             pending_gain_rebase: None,
             pending_mrac_toggle: None,
-            time_s: 0.0,
         }
     }
 
@@ -221,7 +219,6 @@ impl FlightController {
     pub fn step(&mut self, input: &TickInput) -> FlightSample {
         let t = input.time_s;
         let dt = self.config.dt_s;
-        self.time_s = t;
 
         // 1–2. Mocap and both estimators.
         let new_frame = self.ingest(input.mocap);

@@ -192,7 +192,7 @@ pub fn measure(
 ) -> Result<RunOutcome, RunError> {
     let protocol = &experiment.protocols[protocol_index];
     let plan = FlightPlan::paper(protocol.mission.clone(), protocol.mission_s);
-    let mut samples = Vec::new();
+    let mut trace = Vec::new();
     let decimation = experiment.trace_decimation.max(1);
     // The window is known only once the take-off is over, so the metrics are computed after the
     // flight from the in-window samples, kept compactly.
@@ -206,7 +206,7 @@ pub fn measure(
         |s| {
             in_flight.push((s.flight.time_s, s.position_error_m(), s.truth.attitude));
             if keep_trace && s.flight.tick % decimation == 0 {
-                samples.push(TracePoint {
+                trace.push(TracePoint {
                     t_s: s.flight.time_s,
                     reference_m: s.flight.setpoint.position_m,
                     position_m: s.truth.position_m,
@@ -233,7 +233,7 @@ pub fn measure(
         rms_m,
         euler_std_rad,
         times,
-        trace: samples,
+        trace,
     })
 }
 
