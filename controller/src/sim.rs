@@ -63,6 +63,12 @@ impl Simulation {
         })
     }
 
+    /// Index of the next tick.
+    #[must_use]
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
     /// Flight-clock time of the next tick, s.
     #[must_use]
     pub fn time_s(&self) -> f64 {

@@ -1,5 +1,5 @@
-//! The `beeline` command line (clap): `fly` one headless flight to a CSV, `experiment paper`
-//! for the reference paper's whole study. `serve` (the default) is the ground-station issue.
+//! The `beeline` command line (clap): `serve` (the default) runs the ground station, `fly` one
+//! headless flight to a CSV, `experiment paper` the reference paper's whole study.
 
 use std::fs;
 use std::io::BufWriter;
@@ -33,8 +33,9 @@ pub enum Command {
     Fly(FlyArgs),
     /// Run an experiment protocol (several flights per configuration, metrics, report).
     Experiment(ExperimentArgs),
-    /// Run the ground station (simulator, dashboard, API) — not yet available.
-    Serve,
+    /// Run the ground station: the 2 kHz flight loop with the simulated Bee++, the REST and
+    /// WebSocket API, and the dashboard (the default).
+    Serve(crate::serve::ServeArgs),
 }
 
 /// Position law.
@@ -131,13 +132,13 @@ fn mode(controller: ControllerArg, estimator: EstimatorArg) -> Mode {
 #[must_use]
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command.unwrap_or(Command::Serve) {
+    let result = match cli
+        .command
+        .unwrap_or_else(|| Command::Serve(crate::serve::ServeArgs::default()))
+    {
         Command::Fly(args) => run_fly(&args),
         Command::Experiment(args) => run_experiment(&args),
-        Command::Serve => Err(anyhow::anyhow!(
-            "`beeline serve` (the ground station) is not implemented yet; \
-             use `beeline fly` or `beeline experiment paper`"
-        )),
+        Command::Serve(args) => crate::serve::run_serve(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

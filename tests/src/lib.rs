@@ -1,6 +1,21 @@
-//! Shared helpers for Beeline's end-to-end tests (see `tests/tests/`).
+//! Shared helpers for Beeline's end-to-end tests (see `tests/tests/`): scratch folders, an
+//! in-process ground station, HTTP requests through the router, and a WebSocket client.
 
 use std::path::PathBuf;
+use std::time::Duration;
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode};
+use futures_util::{SinkExt, StreamExt};
+use protocol::telemetry::decode_frame;
+use protocol::{ServerMessage, TelemetrySample};
+use server::config::{Overrides, ServerConfig};
+use server::serve::Station;
+use tokio_tungstenite::tungstenite::Message;
+use tower::ServiceExt;
+
+/// The operator token of test stations.
+pub const TOKEN: &str = "test-operator-token";
 
 /// A fresh, empty folder under the system's temporary directory for one test.
 ///
@@ -14,4 +29,254 @@ pub fn scratch_dir(name: &str) -> PathBuf {
     }
     std::fs::create_dir_all(&dir).expect("create the scratch folder");
     dir
+}
+
+/// The configuration of a test station: loopback on a free port, the test token, paced at
+/// `speed`× real time without spinning, real-time priority and pinning (tests share the cores).
+#[must_use]
+pub fn test_config(speed: f64) -> ServerConfig {
+    let mut c = ServerConfig::builtin();
+    "127.0.0.1:0".clone_into(&mut c.server.addr);
+    c.server.token = Some(TOKEN.to_owned());
+    c.server.dashboard_dir = scratch_dir("no-dashboard");
+    c.flight_loop.speed = speed;
+    c.flight_loop.spin_window_us = 0.0;
+    c.flight_loop.realtime_priority = false;
+    c.flight_loop.pin_core = false;
+    c
+}
+
+/// Starts an in-process station from `config`.
+///
+/// # Panics
+/// When it cannot start.
+pub async fn start(config: &ServerConfig) -> Station {
+    let resolved = config
+        .resolve(&Overrides::default())
+        .expect("test configuration resolves");
+    Station::start(&resolved).await.expect("station starts")
+}
+
+/// The answer to one in-process request.
+#[derive(Debug)]
+pub struct Answer {
+    /// HTTP status.
+    pub status: StatusCode,
+    /// The `content-type` header.
+    pub content_type: String,
+    /// The body as JSON (`Null` when it is not JSON).
+    pub json: serde_json::Value,
+    /// The body as text.
+    pub text: String,
+}
+
+/// Sends one request through the station's router (in-process, no socket).
+///
+/// # Panics
+/// When the router fails (it never should: errors are answers).
+pub async fn request(
+    station: &Station,
+    method: &str,
+    path: &str,
+    token: Option<&str>,
+    body: Option<Vec<u8>>,
+) -> Answer {
+    let app = server::api::app(station.hub.clone(), scratch_dir("no-dashboard"), 64 * 1024);
+    let mut b = Request::builder().method(method).uri(path);
+    if let Some(t) = token {
+        b = b.header("authorization", format!("Bearer {t}"));
+    }
+    let request = match body {
+        Some(bytes) => b
+            .header("content-type", "application/json")
+            .body(Body::from(bytes)),
+        None => b.body(Body::empty()),
+    }
+    .expect("valid request");
+    let response = app.oneshot(request).await.expect("the router answers");
+    let status = response.status();
+    let content_type = response
+        .headers()
+        .get("content-type")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or_default()
+        .to_owned();
+    let bytes = axum::body::to_bytes(response.into_body(), 16 * 1024 * 1024)
+        .await
+        .expect("body");
+    let text = String::from_utf8_lossy(&bytes).into_owned();
+    let json = serde_json::from_slice(&bytes).unwrap_or(serde_json::Value::Null);
+    Answer {
+        status,
+        content_type,
+        json,
+        text,
+    }
+}
+
+/// A JSON body.
+#[must_use]
+pub fn json(v: &serde_json::Value) -> Option<Vec<u8>> {
+    Some(v.to_string().into_bytes())
+}
+
+type Socket =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// A WebSocket client of a station that keeps what it received.
+pub struct WsClient {
+    socket: Socket,
+    next_id: u64,
+    /// Every event received, in order.
+    pub events: Vec<protocol::Event>,
+    /// Every telemetry sample received, in order.
+    pub samples: Vec<TelemetrySample>,
+    /// Sum of the `skipped` counts of the telemetry frames.
+    pub skipped: u64,
+    /// The hello.
+    pub hello: Option<ServerMessage>,
+}
+
+impl WsClient {
+    /// Connects to `ws://addr/api/ws?query` and reads the hello.
+    ///
+    /// # Panics
+    /// When the connection fails or the first message is not a hello.
+    pub async fn connect(station: &Station, query: &str) -> Self {
+        let url = format!("ws://{}/api/ws{query}", station.addr);
+        let (socket, _) = tokio_tungstenite::connect_async(url)
+            .await
+            .expect("WebSocket connects");
+        let mut c = Self {
+            socket,
+            next_id: 1,
+            events: Vec::new(),
+            samples: Vec::new(),
+            skipped: 0,
+            hello: None,
+        };
+        match c.next_message().await {
+            Some(m @ ServerMessage::Hello { .. }) => c.hello = Some(m),
+            other => panic!("expected a hello, got {other:?}"),
+        }
+        c
+    }
+
+    /// Sends raw text.
+    ///
+    /// # Panics
+    /// When the socket is closed.
+    pub async fn send_text(&mut self, text: &str) {
+        self.socket
+            .send(Message::Text(text.into()))
+            .await
+            .expect("send");
+    }
+
+    /// Sends raw bytes as a binary message.
+    ///
+    /// # Panics
+    /// When the socket is closed.
+    pub async fn send_binary(&mut self, bytes: Vec<u8>) {
+        self.socket
+            .send(Message::Binary(bytes.into()))
+            .await
+            .expect("send");
+    }
+
+    /// Receives one message: telemetry and events are kept (`Some(None)`), anything else is
+    /// returned (`Some(Some(m))`); `None` when the connection closed or 20 s passed silently.
+    async fn receive(&mut self) -> Option<Option<ServerMessage>> {
+        let m = tokio::time::timeout(Duration::from_secs(20), self.socket.next())
+            .await
+            .ok()??
+            .ok()?;
+        match m {
+            Message::Text(t) => {
+                let m: ServerMessage = serde_json::from_str(t.as_str()).expect("valid server JSON");
+                match m {
+                    ServerMessage::Event { event } => self.events.push(event),
+                    ServerMessage::Telemetry { skipped, samples } => {
+                        self.skipped += skipped;
+                        self.samples.extend(samples);
+                    }
+                    other => return Some(Some(other)),
+                }
+            }
+            Message::Binary(b) => {
+                let frame = decode_frame(&b).expect("valid telemetry frame");
+                self.skipped += frame.skipped;
+                self.samples.extend(frame.samples);
+            }
+            Message::Close(_) => return None,
+            _ => {}
+        }
+        Some(None)
+    }
+
+    /// The next message that is neither telemetry nor an event.
+    async fn next_message(&mut self) -> Option<ServerMessage> {
+        loop {
+            if let Some(m) = self.receive().await? {
+                return Some(m);
+            }
+        }
+    }
+
+    /// Sends `request` (a JSON object without id) and returns the reply's `(ok, result or error)`.
+    ///
+    /// # Panics
+    /// When no reply arrives.
+    pub async fn call(&mut self, request: serde_json::Value) -> (bool, serde_json::Value) {
+        let id = self.next_id;
+        self.next_id += 1;
+        let mut r = request;
+        r["id"] = id.into();
+        self.send_text(&r.to_string()).await;
+        loop {
+            match self.next_message().await {
+                Some(ServerMessage::Reply {
+                    id: Some(got),
+                    ok,
+                    result,
+                    error,
+                }) if got == id => {
+                    let v = if ok {
+                        result.unwrap_or_default()
+                    } else {
+                        serde_json::to_value(error).unwrap_or_default()
+                    };
+                    return (ok, v);
+                }
+                Some(_) => {}
+                None => panic!("connection closed while waiting for reply {id}"),
+            }
+        }
+    }
+
+    /// Receives until `done` holds for the newest sample or `timeout` passes; returns whether
+    /// it held.
+    pub async fn until(
+        &mut self,
+        timeout: Duration,
+        done: impl Fn(&TelemetrySample) -> bool,
+    ) -> bool {
+        let deadline = tokio::time::Instant::now() + timeout;
+        while tokio::time::Instant::now() < deadline {
+            if self.samples.last().is_some_and(&done) {
+                return true;
+            }
+            let left = deadline - tokio::time::Instant::now();
+            match tokio::time::timeout(left, self.receive()).await {
+                Ok(Some(_)) | Err(_) => {}
+                Ok(None) => return false,
+            }
+        }
+        self.samples.last().is_some_and(&done)
+    }
+
+    /// Keeps receiving for `d`.
+    pub async fn pump_for(&mut self, d: Duration) {
+        let _ = self.until(d, |_| false).await;
+    }
 }

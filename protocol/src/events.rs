@@ -1,0 +1,80 @@
+//! Events: what changed in the flight and who changed it. Sent as JSON to every WebSocket
+//! client (never dropped for a slow client, unlike telemetry).
+
+use controller::flight::{FailsafeReason, FlightState, Mode};
+use controller::params::ParamChange;
+use controller::trajectory::Trajectory;
+use serde::{Deserialize, Serialize};
+
+/// One event.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Event {
+    /// Sequence number, from 1, without gaps: a client can tell whether it missed one.
+    pub seq: u64,
+    /// The loop tick at which the change took effect (or was observed).
+    pub tick: u64,
+    /// Flight-clock time of that tick, s.
+    pub time_s: f64,
+    /// Wall-clock time when the server recorded it, ms since the Unix epoch.
+    pub unix_ms: u64,
+    /// Who made the change (`rest 127.0.0.1:51234`, `ws#3 127.0.0.1:51240`), or `loop` for the
+    /// flight loop's own decisions (phase changes, failsafes).
+    pub who: String,
+    /// What happened.
+    #[serde(flatten)]
+    pub kind: EventKind,
+}
+
+/// What an [`Event`] reports.
+#[expect(
+    clippy::large_enum_variant,
+    reason = "events are rare and built off the loop"
+)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum EventKind {
+    /// The flight state changed.
+    StateChanged {
+        /// State before.
+        from: FlightState,
+        /// State after.
+        to: FlightState,
+    },
+    /// A failsafe fired.
+    Failsafe {
+        /// Why.
+        reason: FailsafeReason,
+        /// The state it led to (`failsafe` for a descent, `killed`).
+        state: FlightState,
+    },
+    /// Parameters changed (one event per applied batch).
+    ParamsChanged {
+        /// Each changed key with old and new value.
+        changes: Vec<ParamChange>,
+    },
+    /// The mission trajectory changed.
+    TrajectoryChanged {
+        /// The trajectory before.
+        old: Trajectory,
+        /// The trajectory after.
+        new: Trajectory,
+    },
+    /// Controller or estimator changed.
+    ModeChanged {
+        /// Before.
+        old: Mode,
+        /// After.
+        new: Mode,
+    },
+    /// The simulated mocap was blocked or restored.
+    MocapBlocked {
+        /// True while blocked.
+        blocked: bool,
+    },
+    /// Something an operator should see that changed nothing (e.g. loop overruns).
+    Warning {
+        /// One sentence.
+        message: String,
+    },
+}

@@ -1,0 +1,243 @@
+//! WebSocket messages (`GET /api/ws`). Text frames carry JSON in both directions; telemetry is
+//! sent as binary frames ([`crate::telemetry`]) or, for clients that ask, as JSON text.
+//!
+//! A client message is a JSON object with an optional `id` (echoed in the reply) and a `type`:
+//!
+//! * `{"type": "auth", "token": "…"}` — become the operator (needed for every write);
+//! * `{"type": "subscribe", "rate_hz": 100, "format": "binary"|"json"}` — telemetry rate
+//!   (0 stops it; at most 2000) and form; both optional;
+//! * `{"type": "command", "command": "arm"|"disarm"|"takeoff"|"land"|"kill"|"reset"}`;
+//! * `{"type": "set_params", "params": {"position.kp_xy": 2.5e-4}}`;
+//! * `{"type": "set_trajectory", "trajectory": {"kind": "circle", …}}`;
+//! * `{"type": "set_mode", "mode": {"controller": "mrac", "estimator": "ekf"}}`;
+//! * `{"type": "set_mocap_blocked", "blocked": true}` (simulator only);
+//! * `{"type": "get_status"}`.
+//!
+//! Every client message gets exactly one `reply` with its `id`, `ok` and either `result` (the same
+//! body the matching REST route answers) or `error` (the REST error shape).
+
+use std::collections::BTreeMap;
+
+use controller::flight::{Mode, StateCommand};
+use controller::params::ParamValue;
+use controller::trajectory::Trajectory;
+use serde::{Deserialize, Serialize};
+
+use crate::api::{ErrorBody, ErrorCode, ParamSchemaEntry, Status};
+use crate::events::Event;
+use crate::telemetry::TelemetrySample;
+
+/// Highest telemetry rate a client may ask for, Hz (every tick).
+pub const MAX_TELEMETRY_RATE_HZ: f64 = 2000.0;
+/// Telemetry rate of a client that asks for nothing, Hz.
+pub const DEFAULT_TELEMETRY_RATE_HZ: f64 = 50.0;
+
+/// How telemetry reaches a client.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TelemetryFormat {
+    /// Binary frames, the layout of [`crate::telemetry`].
+    #[default]
+    Binary,
+    /// JSON text messages of type `telemetry`.
+    Json,
+}
+
+/// What a client asks for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ClientRequest {
+    /// Present the operator token.
+    Auth {
+        /// The token.
+        token: String,
+    },
+    /// Choose telemetry rate and form.
+    Subscribe {
+        /// Samples per second, 0…2000; absent keeps the current rate.
+        #[serde(default)]
+        rate_hz: Option<f64>,
+        /// Binary or JSON; absent keeps the current form.
+        #[serde(default)]
+        format: Option<TelemetryFormat>,
+    },
+    /// A flight command.
+    Command {
+        /// Which.
+        command: StateCommand,
+    },
+    /// Change parameters atomically.
+    SetParams {
+        /// Keys to new values.
+        params: BTreeMap<String, ParamValue>,
+    },
+    /// Replace the mission trajectory.
+    SetTrajectory {
+        /// The new trajectory.
+        trajectory: Trajectory,
+    },
+    /// Switch controller and estimator.
+    SetMode {
+        /// The new mode.
+        mode: Mode,
+    },
+    /// Block or restore the simulated mocap.
+    SetMocapBlocked {
+        /// True blocks.
+        blocked: bool,
+    },
+    /// Ask for the status document.
+    GetStatus {},
+}
+
+/// A parsed client message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClientMessage {
+    /// Correlation id, echoed in the reply.
+    pub id: Option<u64>,
+    /// The request.
+    pub request: ClientRequest,
+}
+
+impl ClientMessage {
+    /// Parses a text frame. On failure returns the id (when it could be read) and the error.
+    ///
+    /// # Errors
+    /// Not JSON, not an object, a bad `id`, an unknown `type`, unknown or missing fields.
+    pub fn parse(text: &str) -> Result<Self, (Option<u64>, ErrorBody)> {
+        let bad = |id, m: String| (id, ErrorBody::new(ErrorCode::BadRequest, m));
+        let mut value: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| bad(None, format!("not JSON: {e}")))?;
+        let Some(object) = value.as_object_mut() else {
+            return Err(bad(None, "a message must be a JSON object".to_owned()));
+        };
+        let id = match object.remove("id") {
+            None | Some(serde_json::Value::Null) => None,
+            Some(v) => Some(
+                v.as_u64()
+                    .ok_or_else(|| bad(None, format!("id must be an unsigned integer, not {v}")))?,
+            ),
+        };
+        let request = serde_json::from_value(value).map_err(|e| bad(id, e.to_string()))?;
+        Ok(Self { id, request })
+    }
+
+    /// The JSON text of this message.
+    #[must_use]
+    pub fn to_text(&self) -> String {
+        let mut v = serde_json::to_value(&self.request).unwrap_or_default();
+        if let (Some(id), Some(o)) = (self.id, v.as_object_mut()) {
+            o.insert("id".to_owned(), id.into());
+        }
+        v.to_string()
+    }
+}
+
+/// Telemetry settings in force for one client.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TelemetrySubscription {
+    /// Samples per second.
+    pub rate_hz: f64,
+    /// Form.
+    pub format: TelemetryFormat,
+}
+
+/// What the server sends (as JSON text).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ServerMessage {
+    /// First message on every connection.
+    Hello {
+        /// [`crate::PROTOCOL_VERSION`].
+        protocol_version: u32,
+        /// Server name and version.
+        server: String,
+        /// The connection's id (as it appears in events' `who`).
+        client: String,
+        /// The parameter schema.
+        schema: Vec<ParamSchemaEntry>,
+        /// Current parameter values.
+        params: BTreeMap<String, ParamValue>,
+        /// Current status.
+        status: Box<Status>,
+        /// The mission trajectory.
+        trajectory: Trajectory,
+        /// Telemetry settings in force.
+        telemetry: TelemetrySubscription,
+        /// Whether this connection may write (token given in the URL or not required).
+        operator: bool,
+    },
+    /// The answer to one client message.
+    Reply {
+        /// The message's id.
+        id: Option<u64>,
+        /// Success.
+        ok: bool,
+        /// The result on success.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        result: Option<serde_json::Value>,
+        /// The error on failure.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        error: Option<ErrorBody>,
+    },
+    /// Something changed.
+    Event {
+        /// What.
+        event: Event,
+    },
+    /// Telemetry in JSON form.
+    Telemetry {
+        /// Samples this client skipped since its previous telemetry message.
+        skipped: u64,
+        /// Samples, oldest first.
+        samples: Vec<TelemetrySample>,
+    },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn client_messages_parse_with_and_without_id() {
+        let m = ClientMessage::parse(r#"{"id": 4, "type": "command", "command": "arm"}"#).unwrap();
+        assert_eq!(m.id, Some(4));
+        assert_eq!(
+            m.request,
+            ClientRequest::Command {
+                command: StateCommand::Arm
+            }
+        );
+        let m = ClientMessage::parse(r#"{"type": "get_status"}"#).unwrap();
+        assert_eq!((m.id, m.request), (None, ClientRequest::GetStatus {}));
+        let back = ClientMessage::parse(
+            &ClientMessage {
+                id: Some(9),
+                request: ClientRequest::GetStatus {},
+            }
+            .to_text(),
+        )
+        .unwrap();
+        assert_eq!(back.id, Some(9));
+    }
+
+    #[test]
+    fn bad_client_messages_keep_the_id_when_it_was_readable() {
+        let (id, e) =
+            ClientMessage::parse(r#"{"id": 3, "type": "command", "command": "fly"}"#).unwrap_err();
+        assert_eq!(id, Some(3));
+        assert_eq!(e.code, ErrorCode::BadRequest);
+        let (id, _) =
+            ClientMessage::parse(r#"{"id": 3, "type": "get_status", "x": 1}"#).unwrap_err();
+        assert_eq!(id, Some(3), "unknown fields are refused");
+        assert!(ClientMessage::parse("{\"type\": \"auth\"").is_err());
+        assert!(ClientMessage::parse("[1, 2]").is_err());
+        assert_eq!(
+            ClientMessage::parse(r#"{"id": -1, "type": "get_status"}"#)
+                .unwrap_err()
+                .0,
+            None
+        );
+    }
+}

@@ -1,0 +1,482 @@
+//! `beeline serve` configuration: `assets/beeline.toml` (built in as the default), then the
+//! environment (`BEELINE_ADDR`, `BEELINE_TOKEN`), then command-line flags. Unknown keys are
+//! rejected with their names; every value is validated before anything starts.
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use controller::flight::{CONTROL_PERIOD_S, FlightConfig, Mode, PositionController, RateEstimator};
+use controller::params::{ParamError, ParamSet, ParamValue};
+use controller::scenario::Scenario;
+use controller::trajectory::Trajectory;
+use controller::vehicle::VehicleParams;
+use serde::Deserialize;
+
+use crate::flight_loop::{Pacing, Placement, last_core};
+use crate::inputs::{self, InputError};
+
+/// The shipped configuration, also the default when no `--config` is given.
+pub const BUILTIN_CONFIG_TOML: &str = include_str!("../../assets/beeline.toml");
+
+/// The configuration file.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServerConfig {
+    /// Network settings.
+    #[serde(default)]
+    pub server: ServerSection,
+    /// Flight-loop settings.
+    #[serde(default, rename = "loop")]
+    pub flight_loop: LoopSection,
+    /// Vehicle and scenario.
+    #[serde(default)]
+    pub vehicle: VehicleSection,
+    /// Registry overrides by key.
+    #[serde(default)]
+    pub params: BTreeMap<String, ParamValue>,
+}
+
+/// `[server]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServerSection {
+    /// Bind address `HOST:PORT`.
+    pub addr: String,
+    /// Operator token; generated at start when absent.
+    pub token: Option<String>,
+    /// Largest request body, bytes.
+    pub body_limit_bytes: usize,
+    /// Folder of the built dashboard.
+    pub dashboard_dir: PathBuf,
+}
+
+impl Default for ServerSection {
+    fn default() -> Self {
+        Self {
+            addr: "127.0.0.1:8080".to_owned(),
+            token: None,
+            body_limit_bytes: 64 * 1024,
+            dashboard_dir: PathBuf::from("ui/dist"),
+        }
+    }
+}
+
+/// `[loop]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopSection {
+    /// Pace against the wall clock.
+    pub paced: bool,
+    /// Flight seconds per wall second when paced.
+    pub speed: f64,
+    /// Spin window before each deadline, µs.
+    pub spin_window_us: f64,
+    /// Ask for SCHED_FIFO.
+    pub realtime_priority: bool,
+    /// Pin the loop thread.
+    pub pin_core: bool,
+    /// The core to pin to (default: the last).
+    pub core: Option<usize>,
+    /// Telemetry ring capacity, samples.
+    pub telemetry_ring: usize,
+    /// Command queue capacity.
+    pub command_queue: usize,
+}
+
+impl Default for LoopSection {
+    fn default() -> Self {
+        Self {
+            paced: true,
+            speed: 1.0,
+            spin_window_us: 150.0,
+            realtime_priority: true,
+            pin_core: true,
+            core: None,
+            telemetry_ring: 8192,
+            command_queue: 64,
+        }
+    }
+}
+
+/// Which vehicle the loop flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VehicleKind {
+    /// The simulated Bee++.
+    #[default]
+    Sim,
+}
+
+/// `[vehicle]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleSection {
+    /// The vehicle.
+    pub kind: VehicleKind,
+    /// Scenario name or file (simulator).
+    pub scenario: String,
+    /// Seed of the simulator's disturbance realisation.
+    pub seed: u64,
+    /// The initial mission trajectory: name or file.
+    pub trajectory: String,
+    /// Initial position law.
+    pub controller: PositionController,
+    /// Initial rate estimator.
+    pub estimator: RateEstimator,
+}
+
+impl Default for VehicleSection {
+    fn default() -> Self {
+        Self {
+            kind: VehicleKind::Sim,
+            scenario: "nominal".to_owned(),
+            seed: 1,
+            trajectory: "hover".to_owned(),
+            controller: PositionController::Mrac,
+            estimator: RateEstimator::Ekf,
+        }
+    }
+}
+
+/// What overrides the file: the environment, then the command line.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Overrides {
+    /// `HOST:PORT`.
+    pub addr: Option<String>,
+    /// Operator token.
+    pub token: Option<String>,
+}
+
+impl Overrides {
+    /// `BEELINE_ADDR` and `BEELINE_TOKEN`, overridden in turn by `cli` where it gives a value.
+    #[must_use]
+    pub fn from_env_and(cli: &Self) -> Self {
+        let env = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+        Self {
+            addr: cli.addr.clone().or_else(|| env("BEELINE_ADDR")),
+            token: cli.token.clone().or_else(|| env("BEELINE_TOKEN")),
+        }
+    }
+}
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file does not parse (unknown keys included, by name).
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// One setting is out of range.
+    #[error("{key} = {value}: {reason}")]
+    Invalid {
+        /// The setting.
+        key: &'static str,
+        /// Its value.
+        value: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Registry overrides or the resulting gain set are invalid.
+    #[error("[params]: {}", list(.0))]
+    Params(Vec<ParamError>),
+    /// A scenario or trajectory input.
+    #[error(transparent)]
+    Input(#[from] InputError),
+}
+
+fn list(errors: &[ParamError]) -> String {
+    errors
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// Everything `serve` needs, validated.
+#[derive(Debug, Clone)]
+pub struct Resolved {
+    /// Bind address.
+    pub addr: SocketAddr,
+    /// Operator token.
+    pub token: String,
+    /// True when the token was generated (and must be printed).
+    pub token_generated: bool,
+    /// Request body limit, bytes.
+    pub body_limit_bytes: usize,
+    /// Dashboard folder.
+    pub dashboard_dir: PathBuf,
+    /// Loop pacing.
+    pub pacing: Pacing,
+    /// Loop thread placement.
+    pub placement: Placement,
+    /// Telemetry ring capacity.
+    pub telemetry_ring: usize,
+    /// Command queue capacity.
+    pub command_queue: usize,
+    /// Parameter values in force at start.
+    pub params: ParamSet,
+    /// The flight configuration built from them.
+    pub flight_config: FlightConfig,
+    /// Scenario name or file.
+    pub scenario_name: String,
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Simulator seed.
+    pub seed: u64,
+    /// Initial mission.
+    pub trajectory: Trajectory,
+    /// Initial mode.
+    pub mode: Mode,
+}
+
+impl ServerConfig {
+    /// Parses a configuration text; `name` names it in errors.
+    ///
+    /// # Errors
+    /// [`ConfigError::Parse`] with the parser's message (unknown keys by name).
+    pub fn parse(name: &str, text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: name.to_owned(),
+            message: e.to_string(),
+        })
+    }
+
+    /// The built-in configuration (`assets/beeline.toml`).
+    ///
+    /// # Panics
+    /// Never: a test pins that the shipped file parses.
+    #[must_use]
+    pub fn builtin() -> Self {
+        match Self::parse("assets/beeline.toml", BUILTIN_CONFIG_TOML) {
+            Ok(c) => c,
+            Err(e) => panic!("the shipped configuration must parse: {e}"),
+        }
+    }
+
+    /// Reads a configuration file.
+    ///
+    /// # Errors
+    /// Unreadable or unparsable.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::parse(&path.display().to_string(), &text)
+    }
+
+    /// Validates everything and applies `overrides`.
+    #[expect(
+        clippy::too_many_lines,
+        reason = "one check per setting, in file order"
+    )]
+    ///
+    /// # Errors
+    /// The first bad setting, or every bad parameter.
+    pub fn resolve(&self, overrides: &Overrides) -> Result<Resolved, ConfigError> {
+        let invalid = |key, value: &dyn std::fmt::Display, reason: &str| ConfigError::Invalid {
+            key,
+            value: value.to_string(),
+            reason: reason.to_owned(),
+        };
+        let addr_text = overrides.addr.as_ref().unwrap_or(&self.server.addr);
+        let addr: SocketAddr = addr_text
+            .parse()
+            .map_err(|e| invalid("server.addr", addr_text, &format!("not HOST:PORT ({e})")))?;
+        let (token, token_generated) = match overrides.token.as_ref().or(self.server.token.as_ref())
+        {
+            Some(t) if t.len() < 8 || t.chars().any(char::is_whitespace) => {
+                return Err(invalid(
+                    "server.token",
+                    &"(hidden)",
+                    "must be at least 8 characters without spaces",
+                ));
+            }
+            Some(t) => (t.clone(), false),
+            None => (generate_token(), true),
+        };
+        if !(1024..=16 * 1024 * 1024).contains(&self.server.body_limit_bytes) {
+            return Err(invalid(
+                "server.body_limit_bytes",
+                &self.server.body_limit_bytes,
+                "must be in [1024, 16 MiB]",
+            ));
+        }
+        let l = &self.flight_loop;
+        if !(l.spin_window_us.is_finite() && l.spin_window_us >= 0.0) {
+            return Err(invalid(
+                "loop.spin_window_us",
+                &l.spin_window_us,
+                "must be ≥ 0",
+            ));
+        }
+        let pacing = Pacing {
+            paced: l.paced,
+            speed: l.speed,
+            period_s: CONTROL_PERIOD_S,
+            spin_window: Duration::from_secs_f64(l.spin_window_us * 1e-6),
+        };
+        pacing.validate().map_err(|e| ConfigError::Invalid {
+            key: "loop",
+            value: String::new(),
+            reason: e.to_string(),
+        })?;
+        if !(16..=1 << 20).contains(&l.telemetry_ring) {
+            return Err(invalid(
+                "loop.telemetry_ring",
+                &l.telemetry_ring,
+                "must be in [16, 1048576]",
+            ));
+        }
+        if !(1..=4096).contains(&l.command_queue) {
+            return Err(invalid(
+                "loop.command_queue",
+                &l.command_queue,
+                "must be in [1, 4096]",
+            ));
+        }
+        let placement = Placement {
+            realtime_priority: l.realtime_priority,
+            core: if l.pin_core {
+                l.core.or_else(last_core)
+            } else {
+                None
+            },
+        };
+        let changes: Vec<(String, ParamValue)> = self
+            .params
+            .iter()
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
+        let (params, _) = ParamSet::defaults()
+            .with_changes(&changes, false)
+            .map_err(ConfigError::Params)?;
+        let flight_config =
+            FlightConfig::from_params(&params, &VehicleParams::bee_plus_plus(), CONTROL_PERIOD_S)
+                .map_err(ConfigError::Params)?;
+        let scenario = inputs::scenario(&self.vehicle.scenario)?;
+        let trajectory =
+            inputs::trajectory(&self.vehicle.trajectory, &flight_config.trajectory_limits)?;
+        Ok(Resolved {
+            addr,
+            token,
+            token_generated,
+            body_limit_bytes: self.server.body_limit_bytes,
+            dashboard_dir: self.server.dashboard_dir.clone(),
+            pacing,
+            placement,
+            telemetry_ring: l.telemetry_ring,
+            command_queue: l.command_queue,
+            params,
+            flight_config,
+            scenario_name: self.vehicle.scenario.clone(),
+            scenario,
+            seed: self.vehicle.seed,
+            trajectory,
+            mode: Mode {
+                controller: self.vehicle.controller,
+                estimator: self.vehicle.estimator,
+            },
+        })
+    }
+}
+
+/// A 128-bit token from the OS-seeded hasher keys, as 32 hex digits.
+fn generate_token() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    let half = || {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u128(
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos()),
+        );
+        h.finish()
+    };
+    format!("{:016x}{:016x}", half(), half())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_configuration_parses_and_resolves() {
+        let r = ServerConfig::builtin()
+            .resolve(&Overrides::default())
+            .unwrap();
+        assert_eq!(r.addr.to_string(), "127.0.0.1:8080");
+        assert!(r.token_generated && r.token.len() == 32);
+        assert!(r.pacing.paced);
+        assert_eq!(r.mode, Mode::PAPER);
+        assert!((r.params.real("failsafe.mocap_stale_s") - 0.05).abs() < 1e-15);
+    }
+
+    #[test]
+    fn unknown_keys_are_rejected_by_name() {
+        let e = ServerConfig::parse("x.toml", "[loop]\nspeeed = 2.0\n").unwrap_err();
+        assert!(e.to_string().contains("speeed"), "{e}");
+        let e = ServerConfig::parse("x.toml", "[serverr]\n").unwrap_err();
+        assert!(e.to_string().contains("serverr"), "{e}");
+    }
+
+    #[test]
+    fn overrides_beat_the_file_and_bad_values_name_their_key() {
+        let c = ServerConfig::parse(
+            "x.toml",
+            "[server]\naddr = \"127.0.0.1:1\"\ntoken = \"from-file-token\"\n",
+        )
+        .unwrap();
+        let r = c
+            .resolve(&Overrides {
+                addr: Some("0.0.0.0:9000".to_owned()),
+                token: None,
+            })
+            .unwrap();
+        assert_eq!(r.addr.to_string(), "0.0.0.0:9000");
+        assert_eq!(
+            (r.token.as_str(), r.token_generated),
+            ("from-file-token", false)
+        );
+        let e = c
+            .resolve(&Overrides {
+                addr: Some("nowhere".to_owned()),
+                token: None,
+            })
+            .unwrap_err();
+        assert!(e.to_string().starts_with("server.addr = nowhere"), "{e}");
+        let e = ServerConfig::parse("x.toml", "[loop]\nspeed = 0.0\n")
+            .unwrap()
+            .resolve(&Overrides::default())
+            .unwrap_err();
+        assert!(e.to_string().contains("loop.speed"), "{e}");
+    }
+
+    #[test]
+    fn bad_parameter_overrides_are_reported_with_their_keys() {
+        let c = ServerConfig::parse(
+            "x.toml",
+            "[params]\n\"failsafe.mocap_stale_s\" = -1.0\n\"no.such\" = 1.0\n",
+        )
+        .unwrap();
+        let e = c.resolve(&Overrides::default()).unwrap_err().to_string();
+        assert!(
+            e.contains("failsafe.mocap_stale_s") && e.contains("no.such"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,142 @@
+//! Pacing the loop against the wall clock with absolute deadlines: sleep to shortly before the
+//! deadline, then spin (DESIGN §2). Unpaced, the same loop runs as fast as the CPU allows.
+
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use super::LoopCore;
+use super::timing::TimingWindow;
+
+/// Ticks the loop may fall behind its deadlines before it gives up catching up and re-bases
+/// them on the present (each late tick counts as an overrun either way).
+const MAX_TICKS_BEHIND: u32 = 20;
+/// Ticks per timing window when unpaced (one flight second at 2 kHz).
+const UNPACED_WINDOW_TICKS: usize = 2000;
+
+/// How the loop keeps time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pacing {
+    /// Pace against the wall clock (false: as fast as possible).
+    pub paced: bool,
+    /// Flight seconds per wall second when paced (1 = real time).
+    pub speed: f64,
+    /// The control period, s (the flight configuration's T_s).
+    pub period_s: f64,
+    /// How long before a deadline the loop stops sleeping and spins.
+    pub spin_window: Duration,
+}
+
+/// A pacing that cannot run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PacingError {
+    /// The speed is not in (0, 100].
+    #[error("loop.speed = {0} must be in (0, 100]")]
+    Speed(f64),
+    /// The spin window is not shorter than the wall period.
+    #[error(
+        "loop.spin_window_us = {spin_us} must be shorter than the wall-clock tick of {period_us} µs"
+    )]
+    SpinWindow {
+        /// Spin window, µs.
+        spin_us: f64,
+        /// Wall period, µs.
+        period_us: f64,
+    },
+}
+
+impl Pacing {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`PacingError`] naming the setting.
+    pub fn validate(&self) -> Result<(), PacingError> {
+        if !(self.speed.is_finite() && self.speed > 0.0 && self.speed <= 100.0) {
+            return Err(PacingError::Speed(self.speed));
+        }
+        let period = self.wall_period();
+        if self.paced && self.spin_window >= period {
+            return Err(PacingError::SpinWindow {
+                spin_us: self.spin_window.as_secs_f64() * 1e6,
+                period_us: period.as_secs_f64() * 1e6,
+            });
+        }
+        Ok(())
+    }
+
+    /// Wall-clock time between ticks when paced.
+    #[must_use]
+    pub fn wall_period(&self) -> Duration {
+        Duration::from_secs_f64(self.period_s / self.speed)
+    }
+
+    fn window_ticks(&self) -> usize {
+        if self.paced {
+            #[expect(
+                clippy::cast_possible_truncation,
+                clippy::cast_sign_loss,
+                reason = "a positive tick count well below 2^32"
+            )]
+            let n = (1.0 / self.wall_period().as_secs_f64()).round() as usize;
+            n.max(1)
+        } else {
+            UNPACED_WINDOW_TICKS
+        }
+    }
+
+    /// Runs `core` until its stop flag is set.
+    pub fn run(&self, core: &mut LoopCore) {
+        let channels = std::sync::Arc::clone(core.channels());
+        let mut window = TimingWindow::new(self.window_ticks(), self.paced, self.speed);
+        let period = self.wall_period();
+        let mut base = Instant::now();
+        let mut k: u32 = 0;
+        while !channels.stop.load(Ordering::Acquire) {
+            let deadline = base + period * k;
+            let woke = if self.paced {
+                wait_until(deadline, self.spin_window)
+            } else {
+                Instant::now()
+            };
+            core.tick(unix_time_ns());
+            let end = Instant::now();
+            let next = deadline + period;
+            let overrun = self.paced && end > next;
+            window.record(
+                woke.saturating_duration_since(deadline),
+                end - woke,
+                overrun,
+            );
+            if window.is_full() {
+                let drops = channels.telemetry_drops.load(Ordering::Relaxed);
+                // A full timing queue means nobody reads it: drop this window's figures.
+                let _ = channels.timing.push(window.finish(drops));
+            }
+            k += 1;
+            if !self.paced || end > next + period * MAX_TICKS_BEHIND || k == u32::MAX {
+                base = if self.paced && end > next { end } else { next };
+                k = 0;
+            }
+        }
+    }
+}
+
+/// Sleeps until `spin` before `deadline`, then spins to it; returns the wake-up instant.
+fn wait_until(deadline: Instant, spin: Duration) -> Instant {
+    let now = Instant::now();
+    if let Some(sleep) = deadline.checked_duration_since(now + spin) {
+        std::thread::sleep(sleep);
+    }
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return now;
+        }
+        std::hint::spin_loop();
+    }
+}
+
+fn unix_time_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}

@@ -1,0 +1,528 @@
+//! The hub between the flight loop and the clients (DESIGN §1): it validates and certifies
+//! what clients ask for, hands it to the loop through the lock-free queue, waits for the loop's
+//! reply, records who changed what, and fans telemetry and events out to every client.
+//!
+//! REST and WebSocket call the same operations here, so they share validation and semantics.
+//! Writes are serialised (one at a time); reads never wait for the loop.
+
+mod pump;
+
+use std::collections::{BTreeMap, HashMap};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::Duration;
+
+use controller::flight::{CommandError, FlightConfig, FlightState, Mode, StateCommand};
+use controller::params::{ParamError, ParamSet, ParamValue};
+use controller::trajectory::Trajectory;
+use controller::vehicle::VehicleParams;
+use protocol::api::{
+    ErrorBody, ErrorCode, FlightCommandReply, LoopTiming, MocapBlock, ParamSchemaEntry,
+    ParamsApplied, Status,
+};
+use protocol::{Event, EventKind, TelemetrySample};
+use tokio::sync::{Semaphore, broadcast, oneshot};
+
+use crate::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopReply, Outcome};
+
+pub use pump::run_pump;
+
+/// How long a write waits for the loop's reply before answering 503.
+const REPLY_TIMEOUT: Duration = Duration::from_secs(2);
+/// Telemetry batches (about one per millisecond) a client may fall behind before it skips.
+const TELEMETRY_BACKLOG: usize = 512;
+/// Events a client may fall behind (events are rare; this is seconds of a busy session).
+const EVENT_BACKLOG: usize = 4096;
+
+/// A batch of consecutive telemetry samples, shared by every client.
+pub type TelemetryBatch = Arc<[TelemetrySample]>;
+
+/// What the hub knows about the flight beyond the latest sample.
+#[derive(Debug, Clone)]
+struct Settings {
+    params: ParamSet,
+    config: FlightConfig,
+    trajectory: Trajectory,
+    mode: Mode,
+    mocap_blocked: bool,
+}
+
+/// The newest figures from the loop.
+#[derive(Debug, Clone, Default)]
+struct Latest {
+    sample: Option<TelemetrySample>,
+    timing: LoopTiming,
+    takeoff_time_s: Option<f64>,
+}
+
+/// Fixed facts about the station.
+#[derive(Debug, Clone)]
+pub struct StationInfo {
+    /// `sim`.
+    pub vehicle: String,
+    /// Scenario name or file.
+    pub scenario: String,
+    /// The nominal vehicle (for certifying new parameter sets).
+    pub nominal_vehicle: VehicleParams,
+}
+
+/// The hub (shared by every request handler as `Arc<Hub>`).
+#[derive(Debug)]
+pub struct Hub {
+    channels: Arc<LoopChannels>,
+    token: String,
+    info: StationInfo,
+    settings: Mutex<Settings>,
+    latest: Mutex<Latest>,
+    write_lock: tokio::sync::Mutex<()>,
+    pending: Mutex<HashMap<u64, oneshot::Sender<LoopReply>>>,
+    kill_waiters: Mutex<Vec<(String, oneshot::Sender<LoopReply>)>>,
+    in_flight: Semaphore,
+    next_id: AtomicU64,
+    event_seq: Mutex<u64>,
+    events: broadcast::Sender<Arc<Event>>,
+    telemetry: broadcast::Sender<TelemetryBatch>,
+    clients: AtomicUsize,
+    next_client: AtomicU64,
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+fn invalid(message: &str, details: Vec<ParamError>) -> ErrorBody {
+    ErrorBody {
+        details,
+        ..ErrorBody::new(ErrorCode::Invalid, message)
+    }
+}
+
+fn unix_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
+}
+
+/// Initial values for [`Hub::new`].
+#[derive(Debug, Clone)]
+pub struct HubInit {
+    /// Operator token.
+    pub token: String,
+    /// Station facts.
+    pub info: StationInfo,
+    /// Parameters in force.
+    pub params: ParamSet,
+    /// The configuration built from them (what the loop flies).
+    pub config: FlightConfig,
+    /// Mission trajectory.
+    pub trajectory: Trajectory,
+    /// Mode.
+    pub mode: Mode,
+}
+
+impl Hub {
+    /// A hub for the loop behind `channels`, starting from `init` (what the loop was built with).
+    #[must_use]
+    pub fn new(channels: Arc<LoopChannels>, init: HubInit) -> Self {
+        let permits = channels.commands.capacity();
+        Self {
+            channels,
+            token: init.token,
+            info: init.info,
+            settings: Mutex::new(Settings {
+                params: init.params,
+                config: init.config,
+                trajectory: init.trajectory,
+                mode: init.mode,
+                mocap_blocked: false,
+            }),
+            latest: Mutex::new(Latest::default()),
+            write_lock: tokio::sync::Mutex::new(()),
+            pending: Mutex::new(HashMap::new()),
+            kill_waiters: Mutex::new(Vec::new()),
+            in_flight: Semaphore::new(permits),
+            next_id: AtomicU64::new(1),
+            event_seq: Mutex::new(0),
+            events: broadcast::channel(EVENT_BACKLOG).0,
+            telemetry: broadcast::channel(TELEMETRY_BACKLOG).0,
+            clients: AtomicUsize::new(0),
+            next_client: AtomicU64::new(1),
+        }
+    }
+
+    /// True when `token` is the operator token (compared in constant time).
+    #[must_use]
+    pub fn is_operator_token(&self, token: &str) -> bool {
+        let (a, b) = (self.token.as_bytes(), token.as_bytes());
+        a.len() == b.len() && a.iter().zip(b).fold(0_u8, |acc, (x, y)| acc | (x ^ y)) == 0
+    }
+
+    /// New telemetry batches.
+    #[must_use]
+    pub fn subscribe_telemetry(&self) -> broadcast::Receiver<TelemetryBatch> {
+        self.telemetry.subscribe()
+    }
+
+    /// New events.
+    #[must_use]
+    pub fn subscribe_events(&self) -> broadcast::Receiver<Arc<Event>> {
+        self.events.subscribe()
+    }
+
+    /// Registers a WebSocket client; the guard unregisters it. Returns its number too.
+    #[must_use]
+    pub fn client_connected(self: &Arc<Self>) -> (u64, ClientGuard) {
+        self.clients.fetch_add(1, Ordering::Relaxed);
+        let n = self.next_client.fetch_add(1, Ordering::Relaxed);
+        (n, ClientGuard(Arc::clone(self)))
+    }
+
+    /// The status document.
+    #[must_use]
+    pub fn status(&self) -> Status {
+        let latest = lock(&self.latest).clone();
+        let settings = lock(&self.settings);
+        let s = latest.sample;
+        let f64s = |v: [f32; 3]| v.map(f64::from);
+        Status {
+            state: s.map_or(FlightState::Disarmed, |s| s.state),
+            failsafe: s.and_then(|s| s.failsafe),
+            mode: settings.mode,
+            tick: s.map_or(0, |s| s.tick),
+            time_s: s.map_or(0.0, |s| s.time_s),
+            flight_time_s: match (s, latest.takeoff_time_s) {
+                (Some(s), Some(t0)) => s.time_s - t0,
+                _ => 0.0,
+            },
+            position_m: s.map_or([0.0; 3], |s| f64s(s.position_m)),
+            reference_m: s.map_or([0.0; 3], |s| f64s(s.reference_m)),
+            attitude_rpy_rad: s.map_or([0.0; 3], |s| f64s(s.attitude_rpy_rad)),
+            trajectory: settings.trajectory.kind().to_owned(),
+            mocap_blocked: settings.mocap_blocked,
+            timing: latest.timing,
+            clients: self.clients.load(Ordering::Relaxed),
+            vehicle: self.info.vehicle.clone(),
+            scenario: self.info.scenario.clone(),
+        }
+    }
+
+    /// The newest sample the loop published.
+    #[must_use]
+    pub fn latest_sample(&self) -> Option<TelemetrySample> {
+        lock(&self.latest).sample
+    }
+
+    /// Current parameter values by key.
+    #[must_use]
+    pub fn params(&self) -> BTreeMap<String, ParamValue> {
+        lock(&self.settings)
+            .params
+            .iter()
+            .map(|(k, v)| (k.to_owned(), v))
+            .collect()
+    }
+
+    /// The parameter schema.
+    #[must_use]
+    pub fn schema(&self) -> Vec<ParamSchemaEntry> {
+        ParamSchemaEntry::all()
+    }
+
+    /// The mission trajectory.
+    #[must_use]
+    pub fn trajectory(&self) -> Trajectory {
+        lock(&self.settings).trajectory.clone()
+    }
+
+    /// The mode in use.
+    #[must_use]
+    pub fn mode(&self) -> Mode {
+        lock(&self.settings).mode
+    }
+
+    /// Whether the simulated mocap is blocked.
+    #[must_use]
+    pub fn mocap_blocked(&self) -> bool {
+        lock(&self.settings).mocap_blocked
+    }
+
+    fn flight_state(&self) -> FlightState {
+        lock(&self.latest)
+            .sample
+            .map_or(FlightState::Disarmed, |s| s.state)
+    }
+
+    /// Records and broadcasts an event.
+    fn emit(&self, tick: u64, time_s: f64, who: &str, kind: EventKind) {
+        let mut seq = lock(&self.event_seq);
+        *seq += 1;
+        let event = Event {
+            seq: *seq,
+            tick,
+            time_s,
+            unix_ms: unix_ms(),
+            who: who.to_owned(),
+            kind,
+        };
+        tracing::info!(target: "beeline::events", seq = event.seq, who, "{:?}", event.kind);
+        // No receiver is not an error: nobody is watching.
+        let _ = self.events.send(Arc::new(event));
+    }
+
+    /// Hands `command` to the loop and waits for its reply.
+    async fn submit(&self, command: LoopCommand) -> Result<LoopReply, ErrorBody> {
+        let unavailable = |m: &str| ErrorBody::new(ErrorCode::Unavailable, m);
+        let _permit = self
+            .in_flight
+            .try_acquire()
+            .map_err(|_| unavailable("too many commands waiting for the flight loop"))?;
+        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        let (tx, rx) = oneshot::channel();
+        lock(&self.pending).insert(id, tx);
+        if self
+            .channels
+            .commands
+            .push(Envelope { id, command })
+            .is_err()
+        {
+            lock(&self.pending).remove(&id);
+            return Err(unavailable("the flight loop's command queue is full"));
+        }
+        if let Ok(Ok(reply)) = tokio::time::timeout(REPLY_TIMEOUT, rx).await {
+            Ok(reply)
+        } else {
+            lock(&self.pending).remove(&id);
+            Err(unavailable("the flight loop did not answer in time"))
+        }
+    }
+
+    /// A flight command (`kill` takes its own path and never waits behind other commands).
+    ///
+    /// # Errors
+    /// 409 for an invalid transition or a vehicle that is not ready; 503 when the loop is gone.
+    pub async fn flight_command(
+        &self,
+        command: StateCommand,
+        who: &str,
+    ) -> Result<FlightCommandReply, ErrorBody> {
+        if command == StateCommand::Kill {
+            return self.kill(who).await;
+        }
+        let _writer = self.write_lock.lock().await;
+        let reply = self.submit(LoopCommand::State(command)).await?;
+        let Outcome::State { from, result } = reply.outcome else {
+            return Err(ErrorBody::new(ErrorCode::Internal, "mismatched loop reply"));
+        };
+        match result {
+            Ok(to) => {
+                if to != from {
+                    self.emit(
+                        reply.tick,
+                        reply.time_s,
+                        who,
+                        EventKind::StateChanged { from, to },
+                    );
+                }
+                Ok(FlightCommandReply { state: to })
+            }
+            Err(e) => {
+                let code = match e {
+                    CommandError::Transition(_) => ErrorCode::InvalidTransition,
+                    CommandError::NotReady(_) => ErrorCode::NotReady,
+                };
+                Err(ErrorBody {
+                    state: Some(from),
+                    ..ErrorBody::new(code, e.to_string())
+                })
+            }
+        }
+    }
+
+    /// Kills at the loop's next tick, ahead of anything queued.
+    async fn kill(&self, who: &str) -> Result<FlightCommandReply, ErrorBody> {
+        let (tx, rx) = oneshot::channel();
+        lock(&self.kill_waiters).push((who.to_owned(), tx));
+        self.channels.request_kill();
+        match tokio::time::timeout(REPLY_TIMEOUT, rx).await {
+            Ok(Ok(_)) => Ok(FlightCommandReply {
+                state: FlightState::Killed,
+            }),
+            _ => Err(ErrorBody::new(
+                ErrorCode::Unavailable,
+                "the kill is requested but the flight loop did not confirm it in time",
+            )),
+        }
+    }
+
+    /// Applies a batch of parameter changes atomically, certifying the position gains.
+    ///
+    /// # Errors
+    /// 422 with one detail per bad entry (unknown key, wrong type, out of bounds, ground-only in
+    /// flight, uncertifiable gains); nothing changes then.
+    pub async fn patch_params(
+        &self,
+        changes: BTreeMap<String, ParamValue>,
+        who: &str,
+    ) -> Result<ParamsApplied, ErrorBody> {
+        let _writer = self.write_lock.lock().await;
+        let list: Vec<(String, ParamValue)> = changes.into_iter().collect();
+        let in_flight = self.flight_state().is_in_flight();
+        let (current, dt_s) = {
+            let s = lock(&self.settings);
+            (s.params.clone(), s.config.dt_s)
+        };
+        let (next, applied) = current
+            .with_changes(&list, in_flight)
+            .map_err(|d| invalid("parameters refused; nothing was changed", d))?;
+        let config =
+            FlightConfig::from_params(&next, &self.info.nominal_vehicle, dt_s).map_err(|d| {
+                invalid(
+                    "the new parameter set does not certify; nothing was changed",
+                    d,
+                )
+            })?;
+        let mut reply_tick = None;
+        if !applied.is_empty() {
+            let ground_only = applied
+                .iter()
+                .any(|c| controller::params::spec(&c.key).is_some_and(|(_, s)| !s.in_flight));
+            let reply = self
+                .submit(LoopCommand::Config {
+                    config: config.clone(),
+                    ground_only,
+                })
+                .await?;
+            match reply.outcome {
+                Outcome::Config(Ok(old)) => drop(old),
+                Outcome::Config(Err(_refused)) => {
+                    return Err(invalid(
+                        "the vehicle took off meanwhile; ground-only parameters were not changed",
+                        applied
+                            .iter()
+                            .map(|c| ParamError::new(&c.key, &c.new, "cannot be changed in flight"))
+                            .collect(),
+                    ));
+                }
+                _ => return Err(ErrorBody::new(ErrorCode::Internal, "mismatched loop reply")),
+            }
+            reply_tick = Some((reply.tick, reply.time_s));
+            let mut s = lock(&self.settings);
+            s.params = next.clone();
+            s.config = config;
+        }
+        if let Some((tick, time_s)) = reply_tick {
+            self.emit(
+                tick,
+                time_s,
+                who,
+                EventKind::ParamsChanged {
+                    changes: applied.clone(),
+                },
+            );
+        }
+        Ok(ParamsApplied {
+            applied: list
+                .iter()
+                .filter_map(|(k, _)| next.get(k).map(|v| (k.clone(), v)))
+                .collect(),
+            changes: applied,
+        })
+    }
+
+    /// Replaces the mission trajectory after validating it against the geofence and the
+    /// vehicle's limits; mid-flight it blends in smoothly.
+    ///
+    /// # Errors
+    /// 422 naming the offending field.
+    pub async fn set_trajectory(
+        &self,
+        trajectory: Trajectory,
+        who: &str,
+    ) -> Result<Trajectory, ErrorBody> {
+        let _writer = self.write_lock.lock().await;
+        let limits = lock(&self.settings).config.trajectory_limits;
+        trajectory.validate(&limits).map_err(|e| {
+            invalid(
+                "trajectory refused; nothing was changed",
+                vec![ParamError::new(e.field(), trajectory.kind(), e.to_string())],
+            )
+        })?;
+        let reply = self
+            .submit(LoopCommand::Trajectory(trajectory.clone()))
+            .await?;
+        drop(reply.outcome);
+        let old = std::mem::replace(&mut lock(&self.settings).trajectory, trajectory.clone());
+        self.emit(
+            reply.tick,
+            reply.time_s,
+            who,
+            EventKind::TrajectoryChanged {
+                old,
+                new: trajectory.clone(),
+            },
+        );
+        Ok(trajectory)
+    }
+
+    /// Switches controller and estimator, bumplessly.
+    ///
+    /// # Errors
+    /// 503 when the loop is gone.
+    pub async fn set_mode(&self, mode: Mode, who: &str) -> Result<Mode, ErrorBody> {
+        let _writer = self.write_lock.lock().await;
+        let reply = self.submit(LoopCommand::Mode(mode)).await?;
+        let Outcome::Mode(old) = reply.outcome else {
+            return Err(ErrorBody::new(ErrorCode::Internal, "mismatched loop reply"));
+        };
+        lock(&self.settings).mode = mode;
+        if old != mode {
+            self.emit(
+                reply.tick,
+                reply.time_s,
+                who,
+                EventKind::ModeChanged { old, new: mode },
+            );
+        }
+        Ok(mode)
+    }
+
+    /// Blocks or restores the simulated mocap (a dropout drill).
+    ///
+    /// # Errors
+    /// 503 when the loop is gone.
+    pub async fn set_mocap_blocked(
+        &self,
+        block: MocapBlock,
+        who: &str,
+    ) -> Result<MocapBlock, ErrorBody> {
+        let _writer = self.write_lock.lock().await;
+        let reply = self
+            .submit(LoopCommand::MocapBlocked(block.blocked))
+            .await?;
+        let changed = {
+            let mut s = lock(&self.settings);
+            std::mem::replace(&mut s.mocap_blocked, block.blocked) != block.blocked
+        };
+        if changed {
+            self.emit(
+                reply.tick,
+                reply.time_s,
+                who,
+                EventKind::MocapBlocked {
+                    blocked: block.blocked,
+                },
+            );
+        }
+        Ok(block)
+    }
+}
+
+/// Unregisters a WebSocket client when dropped.
+#[derive(Debug)]
+pub struct ClientGuard(Arc<Hub>);
+
+impl Drop for ClientGuard {
+    fn drop(&mut self) {
+        self.0.clients.fetch_sub(1, Ordering::Relaxed);
+    }
+}

@@ -1,0 +1,196 @@
+//! `beeline serve`: the ground station — the flight loop thread, the hub and the HTTP server —
+//! as one [`Station`] that the CLI runs until Ctrl-C and tests start in-process.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context;
+use controller::sim::Simulation;
+use controller::vehicle::VehicleParams;
+use tokio::task::JoinHandle;
+
+use crate::api;
+use crate::config::{Overrides, Resolved, ServerConfig};
+use crate::flight_loop::{self, LoopChannels, LoopCore, LoopHandle, RealtimeOutcome};
+use crate::hub::{self, Hub, HubInit, StationInfo};
+
+/// A running ground station.
+#[derive(Debug)]
+pub struct Station {
+    /// The address it listens on.
+    pub addr: SocketAddr,
+    /// The hub (for in-process tests and tools).
+    pub hub: Arc<Hub>,
+    /// What the OS granted the loop thread.
+    pub realtime: RealtimeOutcome,
+    flight_loop: Option<LoopHandle>,
+    pump: JoinHandle<()>,
+    server: JoinHandle<()>,
+    shutdown: Option<tokio::sync::oneshot::Sender<()>>,
+}
+
+fn log_realtime(r: &RealtimeOutcome) {
+    match &r.priority {
+        Some(Ok(p)) => tracing::info!("flight loop runs with real-time priority ({p})"),
+        Some(Err(e)) => tracing::warn!("flight loop runs without real-time priority: {e}"),
+        None => tracing::info!("flight loop: real-time priority not requested"),
+    }
+    match &r.pinning {
+        Some(Ok(c)) => tracing::info!("flight loop pinned to core {c}"),
+        Some(Err(e)) => tracing::warn!("flight loop not pinned: {e}"),
+        None => tracing::info!("flight loop: core pinning not requested"),
+    }
+}
+
+impl Station {
+    /// Starts the loop, the hub and the server on `resolved.addr` (port 0 picks a free port).
+    ///
+    /// # Errors
+    /// An invalid scenario, a thread that cannot start, an address that cannot be bound.
+    pub async fn start(resolved: &Resolved) -> anyhow::Result<Self> {
+        let sim = Simulation::new(
+            resolved.flight_config.clone(),
+            resolved.mode,
+            resolved.trajectory.clone(),
+            &resolved.scenario,
+            resolved.seed,
+        )
+        .with_context(|| format!("scenario {}", resolved.scenario_name))?;
+        let channels = Arc::new(LoopChannels::new(
+            resolved.command_queue,
+            resolved.telemetry_ring,
+        ));
+        let core = LoopCore::new(sim, Arc::clone(&channels));
+        let handle = flight_loop::spawn(core, resolved.pacing, resolved.placement)
+            .context("cannot start the flight-loop thread")?;
+        let realtime = handle.realtime.clone();
+        log_realtime(&realtime);
+        let hub = Arc::new(Hub::new(
+            channels,
+            HubInit {
+                token: resolved.token.clone(),
+                info: StationInfo {
+                    vehicle: "sim".to_owned(),
+                    scenario: resolved.scenario_name.clone(),
+                    nominal_vehicle: VehicleParams::bee_plus_plus(),
+                },
+                params: resolved.params.clone(),
+                config: resolved.flight_config.clone(),
+                trajectory: resolved.trajectory.clone(),
+                mode: resolved.mode,
+            },
+        ));
+        let pump = tokio::spawn(hub::run_pump(Arc::clone(&hub)));
+        let listener = tokio::net::TcpListener::bind(resolved.addr)
+            .await
+            .with_context(|| format!("cannot listen on {}", resolved.addr))?;
+        let addr = listener.local_addr()?;
+        let router = api::app(
+            Arc::clone(&hub),
+            resolved.dashboard_dir.clone(),
+            resolved.body_limit_bytes,
+        );
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        let server = tokio::spawn(async move {
+            let serve = axum::serve(
+                listener,
+                router.into_make_service_with_connect_info::<SocketAddr>(),
+            )
+            .with_graceful_shutdown(async move {
+                let _ = rx.await;
+            });
+            if let Err(e) = serve.await {
+                tracing::error!("HTTP server stopped: {e}");
+            }
+        });
+        tracing::info!(
+            "Beeline ground station on http://{addr}/ (paced: {}, speed {}×, scenario {})",
+            resolved.pacing.paced,
+            resolved.pacing.speed,
+            resolved.scenario_name
+        );
+        Ok(Self {
+            addr,
+            hub,
+            realtime,
+            flight_loop: Some(handle),
+            pump,
+            server,
+            shutdown: Some(tx),
+        })
+    }
+
+    /// Stops the server (open connections get a second to close), the pump and the loop.
+    pub async fn stop(mut self) {
+        if let Some(tx) = self.shutdown.take() {
+            let _ = tx.send(());
+        }
+        let server = &mut self.server;
+        if tokio::time::timeout(Duration::from_secs(1), &mut *server)
+            .await
+            .is_err()
+        {
+            server.abort();
+        }
+        self.pump.abort();
+        if let Some(h) = self.flight_loop.take() {
+            // Joining a thread blocks: do it off the runtime's workers.
+            let _ = tokio::task::spawn_blocking(move || h.stop()).await;
+        }
+    }
+}
+
+/// `beeline serve` flags.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ServeArgs {
+    /// Bind address HOST:PORT (overrides the configuration and BEELINE_ADDR).
+    #[arg(long)]
+    pub addr: Option<String>,
+    /// Operator token (overrides the configuration and BEELINE_TOKEN).
+    #[arg(long)]
+    pub token: Option<String>,
+    /// Configuration file (default: the built-in assets/beeline.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+/// Runs the station until Ctrl-C.
+///
+/// # Errors
+/// Bad configuration, or a station that cannot start.
+pub fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).try_init();
+    let config = match &args.config {
+        Some(path) => ServerConfig::load(path)?,
+        None => ServerConfig::builtin(),
+    };
+    let overrides = Overrides::from_env_and(&Overrides {
+        addr: args.addr.clone(),
+        token: args.token.clone(),
+    });
+    let resolved = config.resolve(&overrides)?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .thread_name("beeline-io")
+        .build()
+        .context("cannot start the async runtime")?;
+    runtime.block_on(async {
+        let station = Station::start(&resolved).await?;
+        if resolved.token_generated {
+            println!(
+                "\n    Beeline ground station: http://{}/\n    Operator token (printed once; set BEELINE_TOKEN to choose it): {}\n",
+                station.addr, resolved.token
+            );
+        }
+        tokio::signal::ctrl_c()
+            .await
+            .context("cannot wait for Ctrl-C")?;
+        tracing::info!("shutting down");
+        station.stop().await;
+        Ok(())
+    })
+}

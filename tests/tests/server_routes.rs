@@ -1,0 +1,372 @@
+//! Every REST route in-process through the router (`server::api::app`): each success and each
+//! error shape, and that a refused request changes nothing.
+
+use std::time::Duration;
+
+use serde_json::json;
+use tests::{TOKEN, json as body, request, start, test_config};
+
+/// Arms as soon as the attitude estimator has warmed up.
+async fn arm(station: &server::serve::Station) {
+    for _ in 0..200 {
+        let a = request(station, "POST", "/api/flight/arm", Some(TOKEN), None).await;
+        if a.status == 200 {
+            assert_eq!(a.json["state"], "armed");
+            return;
+        }
+        assert_eq!(a.json["code"], "not_ready", "{}", a.text);
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    panic!("the vehicle never became ready to arm");
+}
+
+fn assert_error_shape(a: &tests::Answer, status: u16, code: &str) {
+    assert_eq!(a.status.as_u16(), status, "{}", a.text);
+    assert!(
+        a.content_type.starts_with("application/json"),
+        "{}",
+        a.content_type
+    );
+    assert_eq!(a.json["code"], code, "{}", a.text);
+    assert!(a.json["message"].as_str().is_some_and(|m| !m.is_empty()));
+    assert!(a.json["details"].is_array(), "{}", a.text);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn status_schema_and_values_describe_the_running_station() {
+    let station = start(&test_config(4.0)).await;
+    tokio::time::sleep(Duration::from_millis(1300)).await;
+    let s = request(&station, "GET", "/api/status", None, None).await;
+    assert_eq!(s.status, 200);
+    assert_eq!(s.json["state"], "disarmed");
+    assert_eq!(
+        s.json["mode"],
+        json!({"controller": "mrac", "estimator": "ekf"})
+    );
+    assert!(s.json["tick"].as_u64().unwrap() > 1000, "{}", s.text);
+    assert!(
+        s.json["timing"]["ticks"].as_u64().unwrap() > 0,
+        "a timing window was published"
+    );
+    assert_eq!(s.json["vehicle"], "sim");
+    let schema = request(&station, "GET", "/api/params/schema", None, None).await;
+    let entries = schema.json.as_array().unwrap();
+    assert_eq!(entries.len(), controller::params::REGISTRY.len());
+    let kp = entries
+        .iter()
+        .find(|e| e["key"] == "position.kp_xy")
+        .unwrap();
+    for field in ["unit", "default", "min", "max", "step", "in_flight", "doc"] {
+        assert!(!kp[field].is_null(), "schema entry lacks {field}");
+    }
+    let values = request(&station, "GET", "/api/params", None, None).await;
+    assert_eq!(values.json["position.kp_xy"], kp["default"]);
+    let doc = request(&station, "GET", "/api/openapi.json", None, None).await;
+    assert_eq!(doc.json["openapi"], "3.1.0");
+    for (method, path) in server::api::ROUTES {
+        assert!(
+            !doc.json["paths"][path][method].is_null(),
+            "{method} {path} undocumented"
+        );
+    }
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_documented_route_is_served() {
+    let station = start(&test_config(4.0)).await;
+    for (method, path) in server::api::ROUTES {
+        let path = path.replace("{command}", "disarm");
+        let a = request(
+            &station,
+            &method.to_uppercase(),
+            &path,
+            Some(TOKEN),
+            body(&json!({})),
+        )
+        .await;
+        assert!(
+            a.status != 404 && a.status != 405,
+            "{method} {path} answered {}: {}",
+            a.status,
+            a.text
+        );
+    }
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn parameter_patches_apply_atomically_or_not_at_all() {
+    let station = start(&test_config(4.0)).await;
+    let before = request(&station, "GET", "/api/params", None, None)
+        .await
+        .json;
+    let patch = json!({"position.kp_xy": 2.5e-4, "mrac.gamma": 1e-3});
+    // No or a wrong token: 401, nothing applied.
+    let a = request(&station, "PATCH", "/api/params", None, body(&patch)).await;
+    assert_error_shape(&a, 401, "unauthorized");
+    let a = request(
+        &station,
+        "PATCH",
+        "/api/params",
+        Some("wrong-token-x"),
+        body(&patch),
+    )
+    .await;
+    assert_error_shape(&a, 401, "unauthorized");
+    // Bad entries: all reported, with bounds; nothing applied, not even the good one.
+    let bad = json!({"position.kp_xy": 2.5e-4, "position.kd_xy": -1.0, "no.such": 1, "position.anti_windup": "maybe"});
+    let a = request(&station, "PATCH", "/api/params", Some(TOKEN), body(&bad)).await;
+    assert_error_shape(&a, 422, "invalid");
+    let details = a.json["details"].as_array().unwrap();
+    let keys: Vec<&str> = details.iter().map(|d| d["key"].as_str().unwrap()).collect();
+    assert!(
+        keys.contains(&"position.kd_xy")
+            && keys.contains(&"no.such")
+            && keys.contains(&"position.anti_windup"),
+        "{keys:?}"
+    );
+    let kd = details
+        .iter()
+        .find(|d| d["key"] == "position.kd_xy")
+        .unwrap();
+    assert!(kd["min"].is_number() && kd["max"].is_number() && kd["value"] == "-1");
+    // An uncertifiable gain set is rejected with the reason.
+    let a = request(
+        &station,
+        "PATCH",
+        "/api/params",
+        Some(TOKEN),
+        body(&json!({"position.kd_z": 5e-5})),
+    )
+    .await;
+    assert_error_shape(&a, 422, "invalid");
+    assert!(a.text.contains("Hurwitz"), "{}", a.text);
+    // Malformed bodies: 400, 415, 413.
+    let a = request(
+        &station,
+        "PATCH",
+        "/api/params",
+        Some(TOKEN),
+        Some(b"{\"position.kp_xy\": ".to_vec()),
+    )
+    .await;
+    assert_error_shape(&a, 400, "bad_request");
+    let a = request(
+        &station,
+        "PATCH",
+        "/api/params",
+        Some(TOKEN),
+        body(&json!([1, 2])),
+    )
+    .await;
+    assert_error_shape(&a, 400, "bad_request");
+    let a = request(
+        &station,
+        "PATCH",
+        "/api/params",
+        Some(TOKEN),
+        Some(b"{\"position.kp_xy\": 1e999}".to_vec()),
+    )
+    .await;
+    assert_error_shape(&a, 400, "bad_request");
+    let mut huge = b"{\"position.kp_xy\": \"".to_vec();
+    huge.resize(10 * 1024 * 1024, b'a');
+    huge.extend_from_slice(b"\"}");
+    let a = request(&station, "PATCH", "/api/params", Some(TOKEN), Some(huge)).await;
+    assert_error_shape(&a, 413, "payload_too_large");
+    assert_eq!(
+        request(&station, "GET", "/api/params", None, None)
+            .await
+            .json,
+        before,
+        "nothing changed"
+    );
+    // A good patch: 200 with the applied values and the changes.
+    let a = request(&station, "PATCH", "/api/params", Some(TOKEN), body(&patch)).await;
+    assert_eq!(a.status, 200, "{}", a.text);
+    assert_eq!(a.json["applied"], patch);
+    assert_eq!(a.json["changes"].as_array().unwrap().len(), 2);
+    let after = request(&station, "GET", "/api/params", None, None)
+        .await
+        .json;
+    assert_eq!(after["position.kp_xy"], 2.5e-4);
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn trajectory_and_mode_are_validated_before_they_reach_the_loop() {
+    let station = start(&test_config(4.0)).await;
+    let a = request(&station, "GET", "/api/trajectory", None, None).await;
+    assert_eq!(a.json["kind"], "hover");
+    let outside = json!({"kind": "hover", "position_m": [5.0, 0.0, 0.1], "yaw_rad": 0.0});
+    let a = request(
+        &station,
+        "PUT",
+        "/api/trajectory",
+        Some(TOKEN),
+        body(&outside),
+    )
+    .await;
+    assert_error_shape(&a, 422, "invalid");
+    assert_eq!(
+        a.json["details"][0]["key"], "hover.position_m",
+        "{}",
+        a.text
+    );
+    let fast = json!({"kind": "circle", "center_m": [0.0, 0.0, 0.1], "radius_m": 0.1, "rate_rad_s": 50.0, "phase_rad": 0.0, "yaw_rad": 0.0});
+    let a = request(&station, "PUT", "/api/trajectory", Some(TOKEN), body(&fast)).await;
+    assert_error_shape(&a, 422, "invalid");
+    let unknown =
+        json!({"kind": "hover", "position_m": [0.0, 0.0, 0.1], "yaw_rad": 0.0, "speed": 1});
+    let a = request(
+        &station,
+        "PUT",
+        "/api/trajectory",
+        Some(TOKEN),
+        body(&unknown),
+    )
+    .await;
+    assert_error_shape(&a, 400, "bad_request");
+    assert!(
+        a.text.contains("speed"),
+        "names the unknown field: {}",
+        a.text
+    );
+    let wrong_type = json!({"kind": "hover", "position_m": "here", "yaw_rad": 0.0});
+    let a = request(
+        &station,
+        "PUT",
+        "/api/trajectory",
+        Some(TOKEN),
+        body(&wrong_type),
+    )
+    .await;
+    assert_error_shape(&a, 400, "bad_request");
+    assert_eq!(
+        request(&station, "GET", "/api/trajectory", None, None)
+            .await
+            .json["kind"],
+        "hover"
+    );
+    let circle = json!({"kind": "circle", "center_m": [0.0, 0.0, 0.1], "radius_m": 0.1, "rate_rad_s": 1.0, "phase_rad": 0.0, "yaw_rad": 0.0});
+    let a = request(
+        &station,
+        "PUT",
+        "/api/trajectory",
+        Some(TOKEN),
+        body(&circle),
+    )
+    .await;
+    assert_eq!(a.status, 200, "{}", a.text);
+    assert_eq!(
+        request(&station, "GET", "/api/trajectory", None, None)
+            .await
+            .json,
+        circle
+    );
+
+    let a = request(
+        &station,
+        "PUT",
+        "/api/mode",
+        Some(TOKEN),
+        body(&json!({"controller": "pid", "estimator": "ekf"})),
+    )
+    .await;
+    assert_error_shape(&a, 400, "bad_request");
+    let a = request(
+        &station,
+        "PUT",
+        "/api/mode",
+        None,
+        body(&json!({"controller": "benchmark", "estimator": "lpf"})),
+    )
+    .await;
+    assert_error_shape(&a, 401, "unauthorized");
+    let mode = json!({"controller": "benchmark", "estimator": "lpf"});
+    let a = request(&station, "PUT", "/api/mode", Some(TOKEN), body(&mode)).await;
+    assert_eq!((a.status.as_u16(), &a.json), (200, &mode));
+    assert_eq!(
+        request(&station, "GET", "/api/mode", None, None).await.json,
+        mode
+    );
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn flight_commands_follow_the_state_machine_and_kill_latches() {
+    let station = start(&test_config(4.0)).await;
+    let a = request(&station, "POST", "/api/flight/takeoff", Some(TOKEN), None).await;
+    assert_error_shape(&a, 409, "invalid_transition");
+    assert_eq!(a.json["state"], "disarmed");
+    let a = request(&station, "POST", "/api/flight/hover", Some(TOKEN), None).await;
+    assert_error_shape(&a, 404, "not_found");
+    let a = request(&station, "POST", "/api/flight/arm", None, None).await;
+    assert_error_shape(&a, 401, "unauthorized");
+    arm(&station).await;
+    let a = request(&station, "POST", "/api/flight/takeoff", Some(TOKEN), None).await;
+    assert_eq!(
+        (a.status.as_u16(), &a.json["state"]),
+        (200, &json!("taking_off")),
+        "{}",
+        a.text
+    );
+    let a = request(&station, "POST", "/api/flight/kill", Some(TOKEN), None).await;
+    assert_eq!(
+        (a.status.as_u16(), &a.json["state"]),
+        (200, &json!("killed")),
+        "{}",
+        a.text
+    );
+    for command in ["arm", "takeoff", "land", "disarm"] {
+        let a = request(
+            &station,
+            "POST",
+            &format!("/api/flight/{command}"),
+            Some(TOKEN),
+            None,
+        )
+        .await;
+        assert_error_shape(&a, 409, "invalid_transition");
+        assert_eq!(a.json["state"], "killed", "kill latches against {command}");
+    }
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    assert_eq!(
+        request(&station, "GET", "/api/status", None, None)
+            .await
+            .json["state"],
+        "killed"
+    );
+    let a = request(&station, "POST", "/api/flight/reset", Some(TOKEN), None).await;
+    assert_eq!(a.json["state"], "disarmed", "{}", a.text);
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unknown_routes_methods_and_the_missing_dashboard_answer_clearly() {
+    let station = start(&test_config(4.0)).await;
+    let a = request(&station, "GET", "/api/nothing/here", None, None).await;
+    assert_error_shape(&a, 404, "not_found");
+    let a = request(&station, "DELETE", "/api/status", Some(TOKEN), None).await;
+    assert_error_shape(&a, 405, "method_not_allowed");
+    let a = request(&station, "GET", "/api/ws", None, None).await;
+    assert_error_shape(&a, 400, "bad_request");
+    let a = request(
+        &station,
+        "PUT",
+        "/api/sim/mocap",
+        Some(TOKEN),
+        Some(b"blocked".to_vec()),
+    )
+    .await;
+    assert_error_shape(&a, 400, "bad_request");
+    let a = request(&station, "GET", "/", None, None).await;
+    assert_eq!(a.status, 200);
+    assert!(
+        a.text.contains("has not been built") && a.text.contains("/api/status"),
+        "{}",
+        a.text
+    );
+    station.stop().await;
+}
