@@ -6,9 +6,8 @@ use controller::params::ParamChange;
 use controller::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
 
-/// One event.
+/// One event (its `kind` is flattened in: `{"seq": …, "type": "state_changed", "from": …}`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Event {
     /// Sequence number, from 1, without gaps: a client can tell whether it missed one.
     pub seq: u64,

@@ -1,0 +1,136 @@
+//! The flight loop allocates nothing after start-up (DESIGN §3): every tick — with commands of
+//! every kind in the queue, a kill, a full telemetry ring — runs under a counting allocator and
+//! must leave its counters unchanged. (One test in this binary, so no other test allocates
+//! concurrently.)
+
+use std::alloc::System;
+use std::sync::Arc;
+
+use controller::flight::{
+    FlightConfig, FlightState, Mode, PositionController, RateEstimator, StateCommand,
+};
+use controller::params::{ParamSet, ParamValue};
+use controller::scenario::Scenario;
+use controller::sim::Simulation;
+use controller::trajectory::Trajectory;
+use controller::vehicle::VehicleParams;
+use server::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopCore, Outcome};
+use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
+
+#[global_allocator]
+static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
+
+/// Runs `ticks` ticks and returns how many allocations, reallocations and frees they made.
+fn counted(core: &mut LoopCore, ticks: usize) -> (usize, usize, usize) {
+    let region = Region::new(GLOBAL);
+    for _ in 0..ticks {
+        core.tick(1);
+    }
+    let c = region.change();
+    (c.allocations, c.reallocations, c.deallocations)
+}
+
+fn push(core: &LoopCore, id: u64, command: LoopCommand) {
+    assert!(
+        core.channels()
+            .commands
+            .push(Envelope { id, command })
+            .is_ok()
+    );
+}
+
+#[test]
+fn the_flight_loop_tick_never_allocates_after_start_up() {
+    let config = FlightConfig::paper();
+    let sim = Simulation::new(
+        config.clone(),
+        Mode::PAPER,
+        Trajectory::paper_hover(),
+        &Scenario::paper(),
+        3,
+    )
+    .unwrap();
+    let channels = Arc::new(LoopChannels::new(16, 64));
+    let mut core = LoopCore::new(sim, Arc::clone(&channels));
+    let drain = |ch: &LoopChannels| {
+        while ch.telemetry.pop().is_some() {}
+        let mut replies = Vec::new();
+        while let Some(r) = ch.replies.pop() {
+            replies.push(r);
+        }
+        replies
+    };
+    // Start-up: warm the estimator on the ground (not counted).
+    for _ in 0..200 {
+        core.tick(1);
+        drain(&channels);
+    }
+    // Arm and take off through the queue; fly with a draining consumer.
+    push(&core, 1, LoopCommand::State(StateCommand::Arm));
+    push(&core, 2, LoopCommand::State(StateCommand::Takeoff));
+    let mut total = (0, 0, 0);
+    for _ in 0..60 {
+        let c = counted(&mut core, 100);
+        total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
+        drain(&channels);
+    }
+    assert_eq!(core.sim().flight().state(), FlightState::Flying);
+    // Every other command kind, prepared off the loop, applied at the next tick.
+    let stiffer = ParamSet::defaults()
+        .with("position.kp_xy", ParamValue::Number(2.0e-2))
+        .unwrap();
+    let new_config =
+        FlightConfig::from_params(&stiffer, &VehicleParams::bee_plus_plus(), config.dt_s).unwrap();
+    push(
+        &core,
+        3,
+        LoopCommand::Config {
+            config: new_config,
+            ground_only: false,
+        },
+    );
+    push(
+        &core,
+        4,
+        LoopCommand::Trajectory(Trajectory::paper_circle()),
+    );
+    push(
+        &core,
+        5,
+        LoopCommand::Mode(Mode {
+            controller: PositionController::Benchmark,
+            estimator: RateEstimator::Lpf,
+        }),
+    );
+    push(&core, 6, LoopCommand::MocapBlocked(false));
+    push(&core, 7, LoopCommand::State(StateCommand::Arm)); // refused: flying
+    let c = counted(&mut core, 1);
+    total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
+    let replies = drain(&channels);
+    assert_eq!(replies.len(), 5);
+    assert!(matches!(replies[0].outcome, Outcome::Config(Ok(_))));
+    assert!(matches!(
+        replies[4].outcome,
+        Outcome::State { result: Err(_), .. }
+    ));
+    // A full telemetry ring (nobody drains for 500 ticks): drops, counted, no allocation.
+    let c = counted(&mut core, 500);
+    total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
+    assert!(
+        channels
+            .telemetry_drops
+            .load(std::sync::atomic::Ordering::Relaxed)
+            > 400
+    );
+    drain(&channels);
+    // Kill through its flag.
+    channels.request_kill();
+    let c = counted(&mut core, 10);
+    total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
+    assert_eq!(core.sim().flight().state(), FlightState::Killed);
+    assert_eq!(
+        total,
+        (0, 0, 0),
+        "allocations, reallocations, frees in the loop"
+    );
+}
