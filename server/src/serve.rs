@@ -87,6 +87,10 @@ impl Station {
             .await
             .with_context(|| format!("cannot listen on {}", resolved.addr))?;
         let addr = listener.local_addr()?;
+        // Telemetry frames are small and latency-bound: no Nagle coalescing.
+        let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
+            let _ = tcp.set_nodelay(true);
+        });
         let router = api::app(
             Arc::clone(&hub),
             resolved.dashboard_dir.clone(),

@@ -32,7 +32,7 @@ async fn index(State(app): State<Arc<AppState>>, req: Request) -> Response {
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>Beeline</title></head><body>\
          <h1>Beeline ground station</h1>\
          <p>The web dashboard has not been built: <code>{dir}/index.html</code> does not exist. \
-         Build it with <code>cargo run -p xtask -- dashboard</code> (see README.md) and reload.</p>\
+         README.md (section Dashboard) says how to build it; then reload this page.</p>\
          <p>The API works regardless: <a href=\"/api/status\">/api/status</a>, \
          <a href=\"/api/openapi.json\">/api/openapi.json</a>, WebSocket <code>/api/ws</code>.</p>\
          </body></html>"

@@ -1,0 +1,296 @@
+//! `beeline-load`: the ground station's load test (issue 4's performance figures).
+//!
+//! Against a running `beeline serve`, it connects 16 WebSocket clients at 100 Hz and one at
+//! 2 kHz (binary telemetry), polls `GET /api/status` at 50 requests/s, and flies: auth, arm,
+//! take off, hover, then the circle, for `--seconds` of flight. It measures the telemetry
+//! latency from the tick (the sample's source stamp) to receipt, and collects the loop's own
+//! per-second timing windows from the status. Before the load it probes the machine's own
+//! scheduling noise (a thread that only reads the clock). Prints one JSON report.
+//!
+//! `cargo run --release -p tests --bin beeline-load -- --addr 127.0.0.1:8080 --token T --seconds 60`
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use futures_util::{SinkExt, StreamExt};
+use protocol::api::LoopTiming;
+use protocol::telemetry::decode_frame;
+use serde_json::json;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::sync::Mutex;
+use tokio_tungstenite::tungstenite::Message;
+
+struct Args {
+    addr: String,
+    token: String,
+    seconds: f64,
+    slow_clients: usize,
+    probe_seconds: f64,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut a = Args {
+        addr: "127.0.0.1:8080".to_owned(),
+        token: String::new(),
+        seconds: 60.0,
+        slow_clients: 16,
+        probe_seconds: 5.0,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(flag) = it.next() {
+        let mut value = || it.next().ok_or(format!("{flag} needs a value"));
+        match flag.as_str() {
+            "--addr" => a.addr = value()?,
+            "--token" => a.token = value()?,
+            "--seconds" => a.seconds = value()?.parse().map_err(|e| format!("--seconds: {e}"))?,
+            "--clients" => a.slow_clients = value()?.parse().map_err(|e| format!("--clients: {e}"))?,
+            "--probe-seconds" => {
+                a.probe_seconds = value()?.parse().map_err(|e| format!("--probe-seconds: {e}"))?;
+            }
+            other => {
+                return Err(format!(
+                    "unknown flag {other}; use --addr --token --seconds --clients --probe-seconds"
+                ));
+            }
+        }
+    }
+    if a.token.is_empty() {
+        return Err("--token is required (the operator token the station printed)".to_owned());
+    }
+    Ok(a)
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+/// Percentiles of `v` (sorted in place), in the unit of `v`.
+fn percentiles(v: &mut [f64]) -> serde_json::Value {
+    if v.is_empty() {
+        return json!(null);
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, reason = "an index")]
+        let i = ((v.len() - 1) as f64 * q).round() as usize;
+        v[i]
+    };
+    json!({"n": v.len(), "p50": at(0.5), "p99": at(0.99), "max": at(1.0)})
+}
+
+/// The machine's own scheduling noise: a thread that only reads the clock in a loop for `d`,
+/// and the gaps it sees between consecutive readings (time it was not running). Whatever the
+/// flight loop does, its wake-ups cannot be more punctual than this.
+fn probe_scheduling_gaps(d: Duration) -> serde_json::Value {
+    let start = Instant::now();
+    let mut last = start;
+    let thresholds_us = [50_u64, 200, 1000, 5000, 20000];
+    let mut over = [0_u64; 5];
+    let mut max = Duration::ZERO;
+    while last - start < d {
+        let now = Instant::now();
+        let gap = now - last;
+        max = max.max(gap);
+        for (n, t) in over.iter_mut().zip(thresholds_us) {
+            if gap > Duration::from_micros(t) {
+                *n += 1;
+            }
+        }
+        last = now;
+    }
+    json!({"seconds": d.as_secs_f64(), "gaps_over_50us": over[0], "gaps_over_200us": over[1],
+        "gaps_over_1ms": over[2], "gaps_over_5ms": over[3], "gaps_over_20ms": over[4],
+        "max_gap_us": max.as_secs_f64() * 1e6})
+}
+
+type Ws = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+async fn connect(addr: &str, rate_hz: u32) -> Ws {
+    let url = format!("ws://{addr}/api/ws?rate_hz={rate_hz}&format=binary");
+    tokio_tungstenite::connect_async_with_config(url, None, true)
+        .await
+        .expect("WebSocket connects")
+        .0
+}
+
+/// Receives telemetry until `stop`, recording tick-to-receipt latency in ms and the skip count.
+async fn watch(mut ws: Ws, stop: Arc<AtomicBool>) -> (Vec<f64>, u64, u64) {
+    let mut latencies = Vec::new();
+    let (mut skipped, mut samples) = (0, 0);
+    while !stop.load(Ordering::Relaxed) {
+        let Ok(Some(Ok(m))) = tokio::time::timeout(Duration::from_millis(200), ws.next()).await else {
+            continue;
+        };
+        if let Message::Binary(b) = m {
+            let received = now_ns();
+            if let Ok(frame) = decode_frame(&b) {
+                skipped += frame.skipped;
+                for s in frame.samples {
+                    samples += 1;
+                    latencies.push(received.saturating_sub(s.unix_time_ns) as f64 * 1e-6);
+                }
+            }
+        }
+    }
+    (latencies, samples, skipped)
+}
+
+async fn call(ws: &mut Ws, request: serde_json::Value) -> serde_json::Value {
+    ws.send(Message::Text(request.to_string().into())).await.expect("send");
+    loop {
+        match ws.next().await {
+            Some(Ok(Message::Text(t))) => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap_or_default();
+                if v["type"] == "reply" && v["id"] == request["id"] {
+                    return v;
+                }
+            }
+            Some(Ok(_)) => {}
+            _ => panic!("operator connection closed"),
+        }
+    }
+}
+
+/// One keep-alive HTTP/1.1 GET; returns the body.
+async fn get(stream: &mut tokio::net::TcpStream, addr: &str, path: &str) -> Option<String> {
+    let req = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n");
+    stream.write_all(req.as_bytes()).await.ok()?;
+    let mut buf = Vec::new();
+    let mut chunk = [0_u8; 8192];
+    loop {
+        let n = stream.read(&mut chunk).await.ok()?;
+        if n == 0 {
+            return None;
+        }
+        buf.extend_from_slice(&chunk[..n]);
+        let text = String::from_utf8_lossy(&buf);
+        if let Some(head_end) = text.find("\r\n\r\n") {
+            let len: usize = text[..head_end]
+                .lines()
+                .find_map(|l| l.to_ascii_lowercase().strip_prefix("content-length:").map(|v| v.trim().parse().unwrap_or(0)))
+                .unwrap_or(0);
+            if buf.len() >= head_end + 4 + len {
+                return Some(String::from_utf8_lossy(&buf[head_end + 4..head_end + 4 + len]).into_owned());
+            }
+        }
+    }
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+#[expect(clippy::too_many_lines, reason = "one load scenario, told in order")]
+async fn main() {
+    let args = match parse_args() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("beeline-load: {e}");
+            std::process::exit(2);
+        }
+    };
+    let probe = probe_scheduling_gaps(Duration::from_secs_f64(args.probe_seconds));
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut watchers = Vec::new();
+    for _ in 0..args.slow_clients {
+        watchers.push(tokio::spawn(watch(connect(&args.addr, 100).await, Arc::clone(&stop))));
+    }
+    let fast = tokio::spawn(watch(connect(&args.addr, 2000).await, Arc::clone(&stop)));
+
+    // REST polling at 50 requests/s; it also collects the loop's timing windows.
+    let timings: Arc<Mutex<Vec<LoopTiming>>> = Arc::default();
+    let poller = {
+        let (stop, timings, addr) = (Arc::clone(&stop), Arc::clone(&timings), args.addr.clone());
+        tokio::spawn(async move {
+            let mut stream = tokio::net::TcpStream::connect(&addr).await.expect("HTTP connects");
+            let mut tick = tokio::time::interval(Duration::from_millis(20));
+            let mut latencies = Vec::new();
+            let mut last_ticks = (0, 0.0);
+            while !stop.load(Ordering::Relaxed) {
+                tick.tick().await;
+                let t0 = Instant::now();
+                let Some(body) = get(&mut stream, &addr, "/api/status").await else { break };
+                latencies.push(t0.elapsed().as_secs_f64() * 1e3);
+                let status: serde_json::Value = serde_json::from_str(&body).unwrap_or_default();
+                if let Ok(t) = serde_json::from_value::<LoopTiming>(status["timing"].clone()) {
+                    let key = (t.overruns_total, t.step_max_us);
+                    if t.ticks > 0 && key != last_ticks {
+                        last_ticks = key;
+                        timings.lock().await.push(t);
+                    }
+                }
+            }
+            latencies
+        })
+    };
+
+    // The operator flies: hover, then the circle.
+    let mut op = connect(&args.addr, 0).await;
+    let _hello = op.next().await;
+    let mut id = 0;
+    let mut next = |v: serde_json::Value| {
+        id += 1;
+        let mut v = v;
+        v["id"] = id.into();
+        v
+    };
+    let r = call(&mut op, next(json!({"type": "auth", "token": args.token}))).await;
+    assert_eq!(r["ok"], true, "auth refused: {r}");
+    loop {
+        let r = call(&mut op, next(json!({"type": "command", "command": "arm"}))).await;
+        if r["ok"] == true {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let r = call(&mut op, next(json!({"type": "command", "command": "takeoff"}))).await;
+    assert_eq!(r["ok"], true, "takeoff refused: {r}");
+    let started = Instant::now();
+    let flight = Duration::from_secs_f64(args.seconds);
+    tokio::time::sleep(flight / 3).await;
+    let circle = json!({"kind": "circle", "center_m": [0.0, 0.0, 0.1], "radius_m": 0.1, "rate_rad_s": 1.0, "phase_rad": 0.0, "yaw_rad": 0.0});
+    let r = call(&mut op, next(json!({"type": "set_trajectory", "trajectory": circle}))).await;
+    assert_eq!(r["ok"], true, "{r}");
+    tokio::time::sleep(flight.saturating_sub(started.elapsed())).await;
+    let status = call(&mut op, next(json!({"type": "get_status"}))).await;
+    let _ = call(&mut op, next(json!({"type": "command", "command": "land"}))).await;
+    stop.store(true, Ordering::Relaxed);
+
+    let mut slow_latency = Vec::new();
+    let (mut slow_samples, mut slow_skipped) = (0, 0);
+    for w in watchers {
+        let (l, n, s) = w.await.expect("watcher");
+        slow_latency.extend(l);
+        slow_samples += n;
+        slow_skipped += s;
+    }
+    let (mut fast_latency, fast_samples, fast_skipped) = fast.await.expect("watcher");
+    let mut rest = poller.await.expect("poller");
+    let timings = timings.lock().await.clone();
+    // The windows that started after take-off.
+    let worst = |f: fn(&LoopTiming) -> f64| timings.iter().map(f).fold(0.0, f64::max);
+    let report = json!({
+        "flight_s": args.seconds,
+        "state_at_end": status["result"]["state"],
+        "clients": {"100_hz": args.slow_clients, "2000_hz": 1},
+        "loop": {
+            "windows": timings.len(),
+            "overruns": timings.last().map_or(0, |t| t.overruns_total),
+            "telemetry_drops": timings.last().map_or(0, |t| t.telemetry_drops_total),
+            "lateness_p99_us_worst_window": worst(|t| t.lateness_p99_us),
+            "lateness_p50_us_worst_window": worst(|t| t.lateness_p50_us),
+            "lateness_max_us": worst(|t| t.lateness_max_us),
+            "step_median_us_worst_window": worst(|t| t.step_median_us),
+            "step_max_us": worst(|t| t.step_max_us),
+        },
+        "telemetry_latency_ms": {
+            "2000_hz": percentiles(&mut fast_latency),
+            "100_hz": percentiles(&mut slow_latency),
+        },
+        "telemetry_samples": {"2000_hz": fast_samples, "100_hz": slow_samples},
+        "telemetry_skipped": {"2000_hz": fast_skipped, "100_hz": slow_skipped},
+        "rest_status_latency_ms": percentiles(&mut rest),
+        "machine_probe_before_load": probe,
+    });
+    println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+}
