@@ -3,8 +3,8 @@
 
 use controller::estimate::LatencyMode;
 use controller::flight::{
-    FailsafeReason, FlightConfig, FlightState, Mode, PositionController, RateEstimator,
-    StateCommand,
+    FailsafeAction, FailsafeReason, FlightConfig, FlightState, Mode, PositionController,
+    RateEstimator, StateCommand,
 };
 use controller::math::Vec3;
 use controller::metrics::{RmsAccumulator, TimeWindow};
@@ -392,6 +392,40 @@ fn losing_mocap_in_flight_triggers_the_tracking_lost_failsafe_and_a_descent() {
         sim.step();
     }
     assert_eq!(sim.command(StateCommand::Reset), Ok(FlightState::Disarmed));
+}
+
+#[test]
+fn each_failsafe_takes_its_own_configured_action() {
+    // Stale mocap configured to kill, the geofence to descend: losing the mocap kills at once.
+    let config = config_with(&[
+        (
+            "failsafe.action_mocap_stale",
+            ParamValue::Text("kill".to_owned()),
+        ),
+        (
+            "failsafe.action_geofence",
+            ParamValue::Text("descend".to_owned()),
+        ),
+    ]);
+    assert_eq!(
+        config.failsafe.action(FailsafeReason::Geofence),
+        FailsafeAction::Descend
+    );
+    assert_eq!(
+        config.failsafe.action(FailsafeReason::NonFinite),
+        FailsafeAction::Kill
+    );
+    let mut sim = hovering_sim(Mode::PAPER);
+    drop(sim.flight_mut().set_config(config));
+    sim.set_mocap_blocked(true);
+    let t_lost = sim.time_s();
+    let mut last = sim.step();
+    while sim.time_s() < t_lost + 0.2 && last.flight.state != FlightState::Killed {
+        last = sim.step();
+    }
+    assert_eq!(last.flight.state, FlightState::Killed);
+    assert_eq!(last.flight.failsafe, Some(FailsafeReason::MocapStale));
+    assert!(last.flight.voltages_v.iter().all(|v| v.to_bits() == 0));
 }
 
 #[test]

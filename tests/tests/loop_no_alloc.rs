@@ -1,7 +1,7 @@
 //! The flight loop allocates nothing after start-up (DESIGN §3): every tick — with commands of
 //! every kind in the queue, a kill, a full telemetry ring — runs under a counting allocator and
-//! must leave its counters unchanged. (One test in this binary, so no other test allocates
-//! concurrently.)
+//! must leave its counters unchanged. The counters are global, so this binary has no test
+//! harness (`harness = false`): no other thread exists that could allocate meanwhile.
 
 use std::alloc::System;
 use std::sync::Arc;
@@ -39,7 +39,11 @@ fn push(core: &LoopCore, id: u64, command: LoopCommand) {
     );
 }
 
-#[test]
+fn main() {
+    the_flight_loop_tick_never_allocates_after_start_up();
+    println!("test the_flight_loop_tick_never_allocates_after_start_up ... ok");
+}
+
 fn the_flight_loop_tick_never_allocates_after_start_up() {
     let config = FlightConfig::paper();
     let sim = Simulation::new(
@@ -49,7 +53,7 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
         &Scenario::paper(),
         3,
     )
-    .unwrap();
+    .expect("valid test setup");
     let channels = Arc::new(LoopChannels::new(16, 64));
     let mut core = LoopCore::new(sim, Arc::clone(&channels));
     let drain = |ch: &LoopChannels| {
@@ -78,9 +82,10 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
     // Every other command kind, prepared off the loop, applied at the next tick.
     let stiffer = ParamSet::defaults()
         .with("position.kp_xy", ParamValue::Number(2.0e-2))
-        .unwrap();
+        .expect("valid test setup");
     let new_config =
-        FlightConfig::from_params(&stiffer, &VehicleParams::bee_plus_plus(), config.dt_s).unwrap();
+        FlightConfig::from_params(&stiffer, &VehicleParams::bee_plus_plus(), config.dt_s)
+            .expect("valid test setup");
     push(
         &core,
         3,

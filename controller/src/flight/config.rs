@@ -71,7 +71,7 @@ impl Mode {
     }
 }
 
-/// What a failsafe does (`failsafe.action`).
+/// What a failsafe does (`failsafe.action_*`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FailsafeAction {
@@ -92,10 +92,29 @@ pub struct FailsafeParams {
     pub geofence_min_m: Vec3,
     /// Geofence box, maximum corner in 𝒩, m.
     pub geofence_max_m: Vec3,
-    /// The action.
-    pub action: FailsafeAction,
+    /// What the stale-mocap failsafe does.
+    pub action_mocap_stale: FailsafeAction,
+    /// What the geofence failsafe does.
+    pub action_geofence: FailsafeAction,
+    /// What the tilt failsafe does.
+    pub action_tilt: FailsafeAction,
     /// Vertical speed of the failsafe descent, m/s.
     pub descent_rate_m_s: f64,
+}
+
+impl FailsafeParams {
+    /// The configured action for `reason`; a non-finite estimate or command always kills (a
+    /// descent needs finite numbers).
+    #[must_use]
+    pub fn action(&self, reason: super::FailsafeReason) -> FailsafeAction {
+        use super::FailsafeReason as R;
+        match reason {
+            R::MocapStale => self.action_mocap_stale,
+            R::Geofence => self.action_geofence,
+            R::Tilt => self.action_tilt,
+            R::NonFinite => FailsafeAction::Kill,
+        }
+    }
 }
 
 /// Durations of the automatic flight phases.
@@ -391,16 +410,21 @@ impl Builder<'_> {
         let p = self.p;
         let half_xy = p.real("failsafe.geofence_xy_m");
         let z_max = p.real("failsafe.geofence_z_max_m");
+        let action = |key| {
+            if p.choice(key) == 1 {
+                FailsafeAction::Kill
+            } else {
+                FailsafeAction::Descend
+            }
+        };
         let failsafe = FailsafeParams {
             mocap_stale_s: p.real("failsafe.mocap_stale_s"),
             tilt_limit_rad: p.real("failsafe.tilt_limit_rad"),
             geofence_min_m: Vec3::new(-half_xy, -half_xy, -0.05),
             geofence_max_m: Vec3::new(half_xy, half_xy, z_max),
-            action: if p.choice("failsafe.action") == 1 {
-                FailsafeAction::Kill
-            } else {
-                FailsafeAction::Descend
-            },
+            action_mocap_stale: action("failsafe.action_mocap_stale"),
+            action_geofence: action("failsafe.action_geofence"),
+            action_tilt: action("failsafe.action_tilt"),
             descent_rate_m_s: p.real("failsafe.descent_rate_m_s"),
         };
         // Trajectories keep 2 cm inside the failsafe box (and may sink 2 cm when landing).

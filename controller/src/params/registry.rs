@@ -94,7 +94,7 @@ pub const RBF_LAYOUTS: &[&str] = &["diagonal", "random"];
 pub const LATENCY_MODES: &[&str] = &["none", "extrapolate", "replay"];
 /// Names of `lpf.discretisation`.
 pub const DISCRETISATIONS: &[&str] = &["backward_euler", "tustin", "zoh"];
-/// Names of `failsafe.action`.
+/// Names of the `failsafe.action_*` choices.
 pub const FAILSAFE_ACTIONS: &[&str] = &["descend", "kill"];
 
 /// The registry.
@@ -741,11 +741,25 @@ pub const REGISTRY: &[ParamSpec] = &[
         "Ceiling of the arena box",
     ),
     choice(
-        "failsafe.action",
+        "failsafe.action_mocap_stale",
         FAILSAFE_ACTIONS,
         0,
         true,
-        "What a failsafe does: controlled descent or kill",
+        "What the stale-mocap failsafe does: blind level descent or kill",
+    ),
+    choice(
+        "failsafe.action_geofence",
+        FAILSAFE_ACTIONS,
+        0,
+        true,
+        "What the geofence failsafe does: position-controlled descent or kill",
+    ),
+    choice(
+        "failsafe.action_tilt",
+        FAILSAFE_ACTIONS,
+        0,
+        true,
+        "What the tilt failsafe does: position-controlled descent or kill (a non-finite estimate always kills)",
     ),
     real(
         "failsafe.descent_rate_m_s",

@@ -44,9 +44,13 @@ fn parse_args() -> Result<Args, String> {
             "--addr" => a.addr = value()?,
             "--token" => a.token = value()?,
             "--seconds" => a.seconds = value()?.parse().map_err(|e| format!("--seconds: {e}"))?,
-            "--clients" => a.slow_clients = value()?.parse().map_err(|e| format!("--clients: {e}"))?,
+            "--clients" => {
+                a.slow_clients = value()?.parse().map_err(|e| format!("--clients: {e}"))?;
+            }
             "--probe-seconds" => {
-                a.probe_seconds = value()?.parse().map_err(|e| format!("--probe-seconds: {e}"))?;
+                a.probe_seconds = value()?
+                    .parse()
+                    .map_err(|e| format!("--probe-seconds: {e}"))?;
             }
             other => {
                 return Err(format!(
@@ -74,7 +78,11 @@ fn percentiles(v: &mut [f64]) -> serde_json::Value {
     }
     v.sort_by(f64::total_cmp);
     let at = |q: f64| {
-        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss, reason = "an index")]
+        #[expect(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "an index"
+        )]
         let i = ((v.len() - 1) as f64 * q).round() as usize;
         v[i]
     };
@@ -106,7 +114,8 @@ fn probe_scheduling_gaps(d: Duration) -> serde_json::Value {
         "max_gap_us": max.as_secs_f64() * 1e6})
 }
 
-type Ws = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+type Ws =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
 async fn connect(addr: &str, rate_hz: u32) -> Ws {
     let url = format!("ws://{addr}/api/ws?rate_hz={rate_hz}&format=binary");
@@ -121,7 +130,8 @@ async fn watch(mut ws: Ws, stop: Arc<AtomicBool>) -> (Vec<f64>, u64, u64) {
     let mut latencies = Vec::new();
     let (mut skipped, mut samples) = (0, 0);
     while !stop.load(Ordering::Relaxed) {
-        let Ok(Some(Ok(m))) = tokio::time::timeout(Duration::from_millis(200), ws.next()).await else {
+        let Ok(Some(Ok(m))) = tokio::time::timeout(Duration::from_millis(200), ws.next()).await
+        else {
             continue;
         };
         if let Message::Binary(b) = m {
@@ -139,7 +149,9 @@ async fn watch(mut ws: Ws, stop: Arc<AtomicBool>) -> (Vec<f64>, u64, u64) {
 }
 
 async fn call(ws: &mut Ws, request: serde_json::Value) -> serde_json::Value {
-    ws.send(Message::Text(request.to_string().into())).await.expect("send");
+    ws.send(Message::Text(request.to_string().into()))
+        .await
+        .expect("send");
     loop {
         match ws.next().await {
             Some(Ok(Message::Text(t))) => {
@@ -170,10 +182,16 @@ async fn get(stream: &mut tokio::net::TcpStream, addr: &str, path: &str) -> Opti
         if let Some(head_end) = text.find("\r\n\r\n") {
             let len: usize = text[..head_end]
                 .lines()
-                .find_map(|l| l.to_ascii_lowercase().strip_prefix("content-length:").map(|v| v.trim().parse().unwrap_or(0)))
+                .find_map(|l| {
+                    l.to_ascii_lowercase()
+                        .strip_prefix("content-length:")
+                        .map(|v| v.trim().parse().unwrap_or(0))
+                })
                 .unwrap_or(0);
             if buf.len() >= head_end + 4 + len {
-                return Some(String::from_utf8_lossy(&buf[head_end + 4..head_end + 4 + len]).into_owned());
+                return Some(
+                    String::from_utf8_lossy(&buf[head_end + 4..head_end + 4 + len]).into_owned(),
+                );
             }
         }
     }
@@ -193,7 +211,10 @@ async fn main() {
     let stop = Arc::new(AtomicBool::new(false));
     let mut watchers = Vec::new();
     for _ in 0..args.slow_clients {
-        watchers.push(tokio::spawn(watch(connect(&args.addr, 100).await, Arc::clone(&stop))));
+        watchers.push(tokio::spawn(watch(
+            connect(&args.addr, 100).await,
+            Arc::clone(&stop),
+        )));
     }
     let fast = tokio::spawn(watch(connect(&args.addr, 2000).await, Arc::clone(&stop)));
 
@@ -202,14 +223,18 @@ async fn main() {
     let poller = {
         let (stop, timings, addr) = (Arc::clone(&stop), Arc::clone(&timings), args.addr.clone());
         tokio::spawn(async move {
-            let mut stream = tokio::net::TcpStream::connect(&addr).await.expect("HTTP connects");
+            let mut stream = tokio::net::TcpStream::connect(&addr)
+                .await
+                .expect("HTTP connects");
             let mut tick = tokio::time::interval(Duration::from_millis(20));
             let mut latencies = Vec::new();
             let mut last_ticks = (0, 0.0);
             while !stop.load(Ordering::Relaxed) {
                 tick.tick().await;
                 let t0 = Instant::now();
-                let Some(body) = get(&mut stream, &addr, "/api/status").await else { break };
+                let Some(body) = get(&mut stream, &addr, "/api/status").await else {
+                    break;
+                };
                 latencies.push(t0.elapsed().as_secs_f64() * 1e3);
                 let status: serde_json::Value = serde_json::from_str(&body).unwrap_or_default();
                 if let Ok(t) = serde_json::from_value::<LoopTiming>(status["timing"].clone()) {
@@ -243,13 +268,21 @@ async fn main() {
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    let r = call(&mut op, next(json!({"type": "command", "command": "takeoff"}))).await;
+    let r = call(
+        &mut op,
+        next(json!({"type": "command", "command": "takeoff"})),
+    )
+    .await;
     assert_eq!(r["ok"], true, "takeoff refused: {r}");
     let started = Instant::now();
     let flight = Duration::from_secs_f64(args.seconds);
     tokio::time::sleep(flight / 3).await;
     let circle = json!({"kind": "circle", "center_m": [0.0, 0.0, 0.1], "radius_m": 0.1, "rate_rad_s": 1.0, "phase_rad": 0.0, "yaw_rad": 0.0});
-    let r = call(&mut op, next(json!({"type": "set_trajectory", "trajectory": circle}))).await;
+    let r = call(
+        &mut op,
+        next(json!({"type": "set_trajectory", "trajectory": circle})),
+    )
+    .await;
     assert_eq!(r["ok"], true, "{r}");
     tokio::time::sleep(flight.saturating_sub(started.elapsed())).await;
     let status = call(&mut op, next(json!({"type": "get_status"}))).await;
@@ -292,5 +325,8 @@ async fn main() {
         "rest_status_latency_ms": percentiles(&mut rest),
         "machine_probe_before_load": probe,
     });
-    println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&report).unwrap_or_default()
+    );
 }

@@ -36,9 +36,7 @@ impl FlightController {
     pub(super) fn enter_failsafe(&mut self, reason: FailsafeReason, time_s: f64, position: &Vec3) {
         self.failsafe = Some(reason);
         self.failsafe_started_s = time_s;
-        if self.config.failsafe.action == FailsafeAction::Kill
-            || reason == FailsafeReason::NonFinite
-        {
+        if self.config.failsafe.action(reason) == FailsafeAction::Kill {
             self.state = FlightState::Killed;
             return;
         }
