@@ -50,6 +50,10 @@ impl Station {
     /// # Errors
     /// An invalid scenario, a thread that cannot start, an address that cannot be bound.
     pub async fn start(resolved: &Resolved) -> anyhow::Result<Self> {
+        // Bind first: a taken port must fail before any thread or task starts.
+        let listener = tokio::net::TcpListener::bind(resolved.addr)
+            .await
+            .with_context(|| format!("cannot listen on {}", resolved.addr))?;
         let sim = Simulation::new(
             resolved.flight_config.clone(),
             resolved.mode,
@@ -83,9 +87,6 @@ impl Station {
             },
         ));
         let pump = tokio::spawn(hub::run_pump(Arc::clone(&hub)));
-        let listener = tokio::net::TcpListener::bind(resolved.addr)
-            .await
-            .with_context(|| format!("cannot listen on {}", resolved.addr))?;
         let addr = listener.local_addr()?;
         // Telemetry frames are small and latency-bound: no Nagle coalescing.
         let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {

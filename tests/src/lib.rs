@@ -31,6 +31,12 @@ pub fn scratch_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// A dashboard folder that does not exist (the station then serves its "not built" page).
+#[must_use]
+pub fn no_dashboard_dir() -> PathBuf {
+    std::env::temp_dir().join("beeline-no-dashboard-here")
+}
+
 /// The configuration of a test station: loopback on a free port, the test token, paced at
 /// `speed`× real time without spinning, real-time priority and pinning (tests share the cores).
 #[must_use]
@@ -38,7 +44,7 @@ pub fn test_config(speed: f64) -> ServerConfig {
     let mut c = ServerConfig::builtin();
     "127.0.0.1:0".clone_into(&mut c.server.addr);
     c.server.token = Some(TOKEN.to_owned());
-    c.server.dashboard_dir = scratch_dir("no-dashboard");
+    c.server.dashboard_dir = no_dashboard_dir();
     c.flight_loop.speed = speed;
     c.flight_loop.spin_window_us = 0.0;
     c.flight_loop.realtime_priority = false;
@@ -81,7 +87,7 @@ pub async fn request(
     token: Option<&str>,
     body: Option<Vec<u8>>,
 ) -> Answer {
-    let app = server::api::app(station.hub.clone(), scratch_dir("no-dashboard"), 64 * 1024);
+    let app = server::api::app(station.hub.clone(), no_dashboard_dir(), 64 * 1024);
     let mut b = Request::builder().method(method).uri(path);
     if let Some(t) = token {
         b = b.header("authorization", format!("Bearer {t}"));

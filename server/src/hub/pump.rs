@@ -4,7 +4,6 @@
 
 use std::collections::VecDeque;
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use controller::flight::FlightState;
@@ -19,7 +18,10 @@ const LOOP_WHO: &str = "loop";
 struct Pump {
     hub: Arc<Hub>,
     pending: VecDeque<LoopReply>,
+    /// The state events have reported so far (replies and samples, in tick order).
     state: FlightState,
+    /// The state of the newest sample (for the take-off time).
+    sample_state: FlightState,
     batch: Vec<TelemetrySample>,
 }
 
@@ -31,6 +33,7 @@ pub async fn run_pump(hub: Arc<Hub>) {
         hub,
         pending: VecDeque::new(),
         state: FlightState::Disarmed,
+        sample_state: FlightState::Disarmed,
         batch: Vec::with_capacity(256),
     };
     loop {
@@ -60,9 +63,10 @@ impl Pump {
             if s.state != self.state {
                 self.loop_changed_state(s);
             }
-            if s.state == FlightState::TakingOff && takeoff.is_none() {
+            if s.state == FlightState::TakingOff && self.sample_state != FlightState::TakingOff {
                 takeoff = Some(s.time_s);
             }
+            self.sample_state = s.state;
         }
         if batch.is_empty() {
             // No telemetry (it was dropped, or the loop has stopped): answer the writers anyway.
@@ -82,14 +86,8 @@ impl Pump {
             if let Some(t) = timings.last() {
                 latest.timing = *t;
             }
-            let airborne_before = latest.takeoff_time_s.is_some();
-            if let Some(t0) = takeoff {
-                let restarted = batch
-                    .first()
-                    .is_some_and(|s| s.state == FlightState::TakingOff);
-                if !airborne_before || !restarted {
-                    latest.takeoff_time_s = Some(t0);
-                }
+            if takeoff.is_some() {
+                latest.takeoff_time_s = takeoff;
             }
         }
         for t in &timings {
@@ -110,7 +108,6 @@ impl Pump {
         }
         self.batch = batch;
         self.batch.clear();
-        let _ = ch.reply_drops.load(Ordering::Relaxed);
     }
 
     fn resolve(&mut self, reply: LoopReply) {
