@@ -48,8 +48,8 @@ pub struct ServerSection {
     pub token: Option<String>,
     /// Largest request body, bytes.
     pub body_limit_bytes: usize,
-    /// Folder of the built dashboard.
-    pub dashboard_dir: PathBuf,
+    /// Serve the dashboard from this folder instead of the embedded build.
+    pub dashboard_dir: Option<PathBuf>,
 }
 
 impl Default for ServerSection {
@@ -58,7 +58,7 @@ impl Default for ServerSection {
             addr: "127.0.0.1:8080".to_owned(),
             token: None,
             body_limit_bytes: 64 * 1024,
-            dashboard_dir: PathBuf::from("ui/dist"),
+            dashboard_dir: None,
         }
     }
 }
@@ -217,8 +217,8 @@ pub struct Resolved {
     pub token_generated: bool,
     /// Request body limit, bytes.
     pub body_limit_bytes: usize,
-    /// Dashboard folder.
-    pub dashboard_dir: PathBuf,
+    /// Where the dashboard comes from.
+    pub dashboard: crate::api::DashboardSource,
     /// Loop pacing.
     pub pacing: Pacing,
     /// Loop thread placement.
@@ -376,7 +376,10 @@ impl ServerConfig {
             token,
             token_generated,
             body_limit_bytes: self.server.body_limit_bytes,
-            dashboard_dir: self.server.dashboard_dir.clone(),
+            dashboard: self.server.dashboard_dir.clone().map_or(
+                crate::api::DashboardSource::Embedded,
+                crate::api::DashboardSource::Dir,
+            ),
             pacing,
             placement,
             telemetry_ring: l.telemetry_ring,

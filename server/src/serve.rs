@@ -94,7 +94,7 @@ impl Station {
         });
         let router = api::app(
             Arc::clone(&hub),
-            resolved.dashboard_dir.clone(),
+            resolved.dashboard.clone(),
             resolved.body_limit_bytes,
         );
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();

@@ -1,6 +1,8 @@
 //! Shared helpers for Beeline's end-to-end tests (see `tests/tests/`): scratch folders, an
 //! in-process ground station, HTTP requests through the router, and a WebSocket client.
 
+pub mod browser;
+
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -44,7 +46,7 @@ pub fn test_config(speed: f64) -> ServerConfig {
     let mut c = ServerConfig::builtin();
     "127.0.0.1:0".clone_into(&mut c.server.addr);
     c.server.token = Some(TOKEN.to_owned());
-    c.server.dashboard_dir = no_dashboard_dir();
+    c.server.dashboard_dir = None;
     c.flight_loop.speed = speed;
     c.flight_loop.spin_window_us = 0.0;
     c.flight_loop.realtime_priority = false;
@@ -87,7 +89,11 @@ pub async fn request(
     token: Option<&str>,
     body: Option<Vec<u8>>,
 ) -> Answer {
-    let app = server::api::app(station.hub.clone(), no_dashboard_dir(), 64 * 1024);
+    let app = server::api::app(
+        station.hub.clone(),
+        server::api::DashboardSource::Embedded,
+        64 * 1024,
+    );
     let mut b = Request::builder().method(method).uri(path);
     if let Some(t) = token {
         b = b.header("authorization", format!("Bearer {t}"));

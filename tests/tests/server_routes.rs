@@ -361,12 +361,78 @@ async fn unknown_routes_methods_and_the_missing_dashboard_answer_clearly() {
     )
     .await;
     assert_error_shape(&a, 400, "bad_request");
-    let a = request(&station, "GET", "/", None, None).await;
-    assert_eq!(a.status, 200);
-    assert!(
-        a.text.contains("has not been built") && a.text.contains("/api/status"),
-        "{}",
-        a.text
+    // Without a dashboard (a folder without one), `/` says so and points at the API.
+    let app = server::api::app(
+        station.hub.clone(),
+        server::api::DashboardSource::Dir(tests::no_dashboard_dir()),
+        64 * 1024,
     );
+    let request = axum::http::Request::get("/")
+        .body(axum::body::Body::empty())
+        .unwrap();
+    let response = tower::ServiceExt::oneshot(app, request).await.unwrap();
+    assert_eq!(response.status(), 200);
+    let body = axum::body::to_bytes(response.into_body(), 1 << 20)
+        .await
+        .unwrap();
+    let text = String::from_utf8_lossy(&body);
+    assert!(
+        text.contains("not available") && text.contains("/api/status"),
+        "{text}"
+    );
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_embedded_dashboard_is_served_compressed() {
+    assert!(
+        server::api::dashboard::embedded(),
+        "this build embeds the dashboard"
+    );
+    let station = start(&test_config(4.0)).await;
+    let app = server::api::app(
+        station.hub.clone(),
+        server::api::DashboardSource::Embedded,
+        64 * 1024,
+    );
+    for (path, content_type) in [
+        ("/", "text/html"),
+        ("/ui.js", "text/javascript"),
+        ("/ui_bg.wasm", "application/wasm"),
+    ] {
+        let request = axum::http::Request::get(path)
+            .header("accept-encoding", "gzip, br")
+            .body(axum::body::Body::empty())
+            .unwrap();
+        let response = tower::ServiceExt::oneshot(app.clone(), request)
+            .await
+            .unwrap();
+        assert_eq!(response.status(), 200, "{path}");
+        let h = response.headers();
+        assert!(
+            h["content-type"]
+                .to_str()
+                .unwrap()
+                .starts_with(content_type),
+            "{path}"
+        );
+        assert_eq!(h["content-encoding"], "gzip", "{path}");
+        let body = axum::body::to_bytes(response.into_body(), 64 << 20)
+            .await
+            .unwrap();
+        assert_eq!(&body[..2], &[0x1f, 0x8b], "{path} is gzip");
+    }
+    let request = axum::http::Request::get("/ui_bg.wasm")
+        .body(axum::body::Body::empty())
+        .unwrap();
+    let response = tower::ServiceExt::oneshot(app, request).await.unwrap();
+    assert!(
+        response.headers().get("content-encoding").is_none(),
+        "plain for clients without gzip"
+    );
+    let body = axum::body::to_bytes(response.into_body(), 64 << 20)
+        .await
+        .unwrap();
+    assert_eq!(&body[..4], b"\0asm");
     station.stop().await;
 }

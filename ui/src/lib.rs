@@ -1,5 +1,21 @@
-//! Beeline web dashboard. The dashboard issue turns this crate into the eframe/wgpu app;
-//! until then it only re-exports the protocol version it was built against.
+//! # Beeline web dashboard
+//!
+//! An eframe/egui app compiled to `wasm32-unknown-unknown` with the wgpu renderer (WebGPU where
+//! the browser has it, WebGL2 otherwise), served by `beeline serve` at `/`. It talks to the
+//! station over one WebSocket (`/api/ws`): telemetry at 500 Hz as binary frames, events, and the
+//! operator's commands.
+//!
+//! The state handling — [`ring`], [`decimate`], [`forms`], [`commands`], [`state`] — is plain
+//! Rust, built and tested on the host. The drawing and the browser link exist only on wasm32.
+
+pub mod commands;
+pub mod decimate;
+pub mod forms;
+pub mod ring;
+pub mod state;
+
+#[cfg(target_arch = "wasm32")]
+mod web;
 
 /// The wire-protocol version this dashboard speaks.
 pub const PROTOCOL_VERSION: u32 = protocol::PROTOCOL_VERSION;

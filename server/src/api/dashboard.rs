@@ -1,11 +1,14 @@
-//! `/`: the built web dashboard (the `ui` crate) when it exists, otherwise a page that says how
-//! to build it — the API works either way. Unknown `/api` paths get the JSON 404.
+//! `/`: the web dashboard (the `ui` crate), built by `server/build.rs` and embedded in the binary,
+//! served gzip-compressed to browsers that accept it; or, when configured, the files of a folder
+//! (for dashboard development). Without either, `/` says how to get it — the API works anyway.
+//! Unknown `/api` paths get the JSON 404.
 
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use axum::Router;
 use axum::extract::{Request, State};
-use axum::http::{StatusCode, Uri};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, Uri, header};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use protocol::api::ErrorCode;
@@ -15,24 +18,111 @@ use tower_http::services::ServeDir;
 use super::AppState;
 use super::error::ApiError;
 
+/// Where the dashboard's files come from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DashboardSource {
+    /// The build embedded in this binary (the default).
+    Embedded,
+    /// A folder with `index.html`, `ui.js`, `ui_bg.wasm` (and optionally `.gz` siblings).
+    Dir(PathBuf),
+}
+
+/// One embedded file: URL path, content type, bytes, gzip bytes.
+type Asset = (&'static str, &'static str, &'static [u8], &'static [u8]);
+
+#[cfg(beeline_dashboard)]
+macro_rules! asset {
+    ($name:literal, $content_type:literal) => {
+        (
+            concat!("/", $name),
+            $content_type,
+            include_bytes!(concat!(env!("OUT_DIR"), "/dashboard/", $name)),
+            include_bytes!(concat!(env!("OUT_DIR"), "/dashboard/", $name, ".gz")),
+        )
+    };
+}
+
+/// The embedded dashboard (empty when the build skipped it).
+#[cfg(beeline_dashboard)]
+const ASSETS: &[Asset] = &[
+    asset!("index.html", "text/html; charset=utf-8"),
+    asset!("ui.js", "text/javascript; charset=utf-8"),
+    asset!("ui_bg.wasm", "application/wasm"),
+];
+#[cfg(not(beeline_dashboard))]
+const ASSETS: &[Asset] = &[];
+
+/// True when this binary carries the dashboard.
+#[must_use]
+pub fn embedded() -> bool {
+    !ASSETS.is_empty()
+}
+
+/// The dashboard's own route (`/`).
 pub fn routes() -> Router<Arc<AppState>> {
     Router::new().route("/", get(index))
 }
 
-fn built(app: &AppState) -> bool {
-    app.dashboard_dir.join("index.html").is_file()
+fn dir_with_index(app: &AppState) -> Option<&PathBuf> {
+    match &app.dashboard {
+        DashboardSource::Dir(d) if d.join("index.html").is_file() => Some(d),
+        _ => None,
+    }
 }
 
-async fn index(State(app): State<Arc<AppState>>, req: Request) -> Response {
-    if built(&app) {
-        return serve_file(&app, req).await;
+fn accepts_gzip(headers: &HeaderMap) -> bool {
+    headers
+        .get_all(header::ACCEPT_ENCODING)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .any(|e| {
+            let mut parts = e.split(';');
+            let name = parts.next().unwrap_or("").trim();
+            let refused = parts.any(|p| p.trim().replace(' ', "") == "q=0");
+            (name == "gzip" || name == "*") && !refused
+        })
+}
+
+fn embedded_response(path: &str, headers: &HeaderMap) -> Option<Response> {
+    let path = if path == "/" { "/index.html" } else { path };
+    let (_, content_type, raw, gz) = ASSETS.iter().find(|a| a.0 == path)?;
+    let gzip = accepts_gzip(headers);
+    let mut r = if gzip { gz.to_vec() } else { raw.to_vec() }.into_response();
+    let h = r.headers_mut();
+    h.insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+    h.insert(header::VARY, HeaderValue::from_static("accept-encoding"));
+    if gzip {
+        h.insert(header::CONTENT_ENCODING, HeaderValue::from_static("gzip"));
     }
-    let dir = app.dashboard_dir.display();
+    Some(r)
+}
+
+async fn from_dir(dir: &PathBuf, req: Request) -> Response {
+    match ServeDir::new(dir).precompressed_gzip().oneshot(req).await {
+        Ok(r) if r.status() != StatusCode::NOT_FOUND => r.into_response(),
+        _ => ApiError::new(ErrorCode::NotFound, "no such file in the dashboard").into_response(),
+    }
+}
+
+fn not_built(app: &AppState) -> Response {
+    let why = match &app.dashboard {
+        DashboardSource::Dir(d) => format!(
+            "the configured folder <code>{}</code> has no <code>index.html</code>",
+            d.display()
+        ),
+        DashboardSource::Embedded => {
+            "this binary was built with <code>BEELINE_SKIP_DASHBOARD</code> set".to_owned()
+        }
+    };
     Html(format!(
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>Beeline</title></head><body>\
          <h1>Beeline ground station</h1>\
-         <p>The web dashboard has not been built: <code>{dir}/index.html</code> does not exist. \
-         README.md (section Dashboard) says how to build it; then reload this page.</p>\
+         <p>The web dashboard is not available: {why}. Build the station without \
+         <code>BEELINE_SKIP_DASHBOARD</code> (<code>cargo run --release -p server --bin beeline</code> \
+         builds the dashboard too) or point <code>[server] dashboard_dir</code> at a built dashboard, \
+         then reload.</p>\
          <p>The API works regardless: <a href=\"/api/status\">/api/status</a>, \
          <a href=\"/api/openapi.json\">/api/openapi.json</a>, WebSocket <code>/api/ws</code>.</p>\
          </body></html>"
@@ -40,18 +130,47 @@ async fn index(State(app): State<Arc<AppState>>, req: Request) -> Response {
     .into_response()
 }
 
-async fn serve_file(app: &AppState, req: Request) -> Response {
-    match ServeDir::new(&app.dashboard_dir).oneshot(req).await {
-        Ok(r) if r.status() != StatusCode::NOT_FOUND => r.into_response(),
-        _ => ApiError::new(ErrorCode::NotFound, "no such file in the dashboard").into_response(),
+async fn index(State(app): State<Arc<AppState>>, req: Request) -> Response {
+    serve(&app, req).await.unwrap_or_else(|| not_built(&app))
+}
+
+async fn serve(app: &AppState, req: Request) -> Option<Response> {
+    if let Some(dir) = dir_with_index(app) {
+        return Some(from_dir(dir, req).await);
     }
+    if app.dashboard == DashboardSource::Embedded {
+        return embedded_response(req.uri().path(), req.headers());
+    }
+    None
 }
 
 /// Everything no route matched.
 pub async fn fallback(State(app): State<Arc<AppState>>, uri: Uri, req: Request) -> Response {
-    if uri.path() == "/api" || uri.path().starts_with("/api/") || !built(&app) {
-        return ApiError::new(ErrorCode::NotFound, format!("no route {}", uri.path()))
-            .into_response();
+    let not_found =
+        || ApiError::new(ErrorCode::NotFound, format!("no route {}", uri.path())).into_response();
+    if uri.path() == "/api" || uri.path().starts_with("/api/") {
+        return not_found();
     }
-    serve_file(&app, req).await
+    serve(&app, req).await.unwrap_or_else(not_found)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gzip_is_used_only_when_accepted() {
+        let mut h = HeaderMap::new();
+        assert!(!accepts_gzip(&h));
+        h.insert(
+            header::ACCEPT_ENCODING,
+            HeaderValue::from_static("br, gzip;q=0.8"),
+        );
+        assert!(accepts_gzip(&h));
+        h.insert(
+            header::ACCEPT_ENCODING,
+            HeaderValue::from_static("gzip;q=0, br"),
+        );
+        assert!(!accepts_gzip(&h));
+    }
 }

@@ -6,13 +6,12 @@
 //! nothing from here reaches the flight loop except through the hub's validated operations.
 
 pub mod auth;
-mod dashboard;
+pub mod dashboard;
 pub mod error;
 pub mod openapi;
 pub mod rest;
 pub mod ws;
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use axum::Router;
@@ -24,6 +23,7 @@ use protocol::api::ErrorCode;
 use tower_http::catch_panic::CatchPanicLayer;
 
 use crate::hub::Hub;
+pub use dashboard::DashboardSource;
 use error::ApiError;
 
 /// What every handler shares.
@@ -31,8 +31,8 @@ use error::ApiError;
 pub struct AppState {
     /// The hub.
     pub hub: Arc<Hub>,
-    /// The built dashboard, if any.
-    pub dashboard_dir: PathBuf,
+    /// Where the dashboard comes from.
+    pub dashboard: DashboardSource,
 }
 
 /// Every route of the API as (method, path): the OpenAPI document describes exactly these, and a
@@ -53,9 +53,10 @@ pub const ROUTES: &[(&str, &str)] = &[
     ("get", "/api/ws"),
 ];
 
-/// The router: the whole API over `hub`, with `body_limit` bytes per request body.
-pub fn app(hub: Arc<Hub>, dashboard_dir: PathBuf, body_limit: usize) -> Router {
-    let state = Arc::new(AppState { hub, dashboard_dir });
+/// The router: the whole API over `hub`, the dashboard from `dashboard`, with `body_limit`
+/// bytes per request body.
+pub fn app(hub: Arc<Hub>, dashboard: DashboardSource, body_limit: usize) -> Router {
+    let state = Arc::new(AppState { hub, dashboard });
     let api = Router::new()
         .route("/api/status", get(rest::status))
         .route("/api/params/schema", get(rest::params_schema))

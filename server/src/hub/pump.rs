@@ -12,6 +12,9 @@ use protocol::{EventKind, TelemetrySample};
 use super::{Hub, lock};
 use crate::flight_loop::{KILL_REPLY_ID, LoopReply, Outcome};
 
+/// Overrun warnings are summed up over at least this much flight time, s (one per second would
+/// drown the event log on a machine that stalls often).
+const WARNING_PERIOD_S: f64 = 10.0;
 /// Who the loop's own decisions are attributed to in events.
 const LOOP_WHO: &str = "loop";
 
@@ -23,6 +26,10 @@ struct Pump {
     /// The state of the newest sample (for the take-off time).
     sample_state: FlightState,
     batch: Vec<TelemetrySample>,
+    /// Overruns since the last warning event, and the worst lateness among them.
+    overruns_unreported: u64,
+    worst_lateness_us: f64,
+    last_warning_s: f64,
 }
 
 /// Runs the pump until the task is aborted.
@@ -35,6 +42,9 @@ pub async fn run_pump(hub: Arc<Hub>) {
         state: FlightState::Disarmed,
         sample_state: FlightState::Disarmed,
         batch: Vec::with_capacity(256),
+        overruns_unreported: 0,
+        worst_lateness_us: 0.0,
+        last_warning_s: 0.0,
     };
     loop {
         interval.tick().await;
@@ -91,15 +101,27 @@ impl Pump {
             }
         }
         for t in &timings {
-            if t.overruns > 0 {
-                let (tick, time_s) = batch.last().map_or((0, 0.0), |s| (s.tick, s.time_s));
-                hub.emit(tick, time_s, LOOP_WHO, EventKind::Warning {
+            self.overruns_unreported += u64::from(t.overruns);
+            self.worst_lateness_us = self.worst_lateness_us.max(t.lateness_max_us);
+        }
+        let (tick, time_s) = batch.last().map_or((0, 0.0), |s| (s.tick, s.time_s));
+        if self.overruns_unreported > 0 && time_s - self.last_warning_s >= WARNING_PERIOD_S {
+            hub.emit(
+                tick,
+                time_s,
+                LOOP_WHO,
+                EventKind::Warning {
                     message: format!(
-                        "{} loop overruns in the last {} ticks (step max {:.0} µs, lateness max {:.0} µs)",
-                        t.overruns, t.ticks, t.step_max_us, t.lateness_max_us
+                        "{} loop overruns in the last {:.0} s (worst lateness {:.1} ms)",
+                        self.overruns_unreported,
+                        time_s - self.last_warning_s,
+                        self.worst_lateness_us * 1e-3
                     ),
-                });
-            }
+                },
+            );
+            self.last_warning_s = time_s;
+            self.overruns_unreported = 0;
+            self.worst_lateness_us = 0.0;
         }
         if !batch.is_empty() {
             let shared: Arc<[TelemetrySample]> = Arc::from(batch.as_slice());

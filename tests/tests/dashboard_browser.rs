@@ -1,0 +1,146 @@
+//! The dashboard in a real headless Chromium (WebGL2 through SwiftShader) against an in-process
+//! station: it loads without console errors, connects, draws a non-blank 3D view, and an
+//! operator's keyboard shortcuts (arm, take off) change the flight state seen through REST.
+//! Saves a screenshot as `target/test-artifacts/dashboard.png` and prints the dashboard's own
+//! performance figures. Without Chromium the test fails
+//! when `CI` is set, so CI can never pass by skipping it.
+
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use tests::browser::{Browser, find_chromium};
+use tests::{TOKEN, request, scratch_dir, start, test_config};
+
+async fn status(browser: &mut Browser) -> Value {
+    let text = browser
+        .eval("window.beelineStatus || null")
+        .await
+        .unwrap_or(Value::Null);
+    text.as_str()
+        .and_then(|t| serde_json::from_str(t).ok())
+        .unwrap_or(Value::Null)
+}
+
+/// Distinct colours in the rectangle, from a PNG.
+fn distinct_colours(png_bytes: &[u8], (x0, y0, x1, y1): (u32, u32, u32, u32)) -> usize {
+    let decoder = png::Decoder::new(std::io::Cursor::new(png_bytes));
+    let mut reader = decoder.read_info().expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("a frame");
+    let channels = info.color_type.samples();
+    let mut colours = HashSet::new();
+    for y in y0..y1.min(info.height) {
+        for x in x0..x1.min(info.width) {
+            let i = (y as usize * info.width as usize + x as usize) * channels;
+            colours.insert(buf[i..i + 3].to_vec());
+        }
+    }
+    colours.len()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_dashboard_connects_draws_and_flies_from_the_keyboard() {
+    let Some(chromium) = find_chromium() else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "Chromium is missing, and CI must run this test"
+        );
+        eprintln!(
+            "\n*** SKIPPED: no Chromium found (install Debian's `chromium` or set BEELINE_CHROMIUM) ***\n"
+        );
+        return;
+    };
+    let station = start(&test_config(1.0)).await;
+    let mut browser = Browser::launch(&chromium, &scratch_dir("chromium-profile"))
+        .await
+        .unwrap();
+    let opened = Instant::now();
+    browser
+        .open(&format!("http://{}/?token={TOKEN}", station.addr))
+        .await
+        .unwrap();
+
+    // It loads, connects, takes the token and draws telemetry.
+    let mut s = Value::Null;
+    while opened.elapsed() < Duration::from_mins(2) {
+        s = status(&mut browser).await;
+        if s["connected"] == true
+            && s["operator"] == true
+            && s["samples"].as_u64().unwrap_or(0) > 500
+        {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+    assert!(
+        s["connected"] == true && s["operator"] == true,
+        "page status: {s}; errors: {:?}",
+        browser.errors
+    );
+    let load_s = opened.elapsed().as_secs_f64();
+
+    // The operator arms and takes off from the keyboard (focus the canvas first).
+    browser.click(700.0, 250.0).await.unwrap();
+    let mut flying = String::new();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut pressed_takeoff = false;
+    while Instant::now() < deadline {
+        let state = request(&station, "GET", "/api/status", None, None)
+            .await
+            .json["state"]
+            .as_str()
+            .unwrap_or_default()
+            .to_owned();
+        match state.as_str() {
+            "disarmed" => browser.press('a').await.unwrap(),
+            "armed" if !pressed_takeoff => {
+                browser.press('t').await.unwrap();
+                pressed_takeoff = true;
+            }
+            "taking_off" | "flying" => {
+                flying = state;
+                break;
+            }
+            _ => {}
+        }
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
+    assert!(
+        !flying.is_empty(),
+        "the keyboard did not take off; page: {}",
+        status(&mut browser).await
+    );
+    // `BEELINE_MEASURE=1` keeps flying until the plots hold a full 30-s window at 500 Hz (the
+    // performance figures of the README); otherwise a few seconds suffice for the assertions.
+    let settle = if std::env::var_os("BEELINE_MEASURE").is_some() {
+        33
+    } else {
+        3
+    };
+    tokio::time::sleep(Duration::from_secs(settle)).await;
+
+    // A non-blank 3D view, saved as an artefact.
+    let png = browser.screenshot().await.unwrap();
+    let artefacts =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/test-artifacts");
+    std::fs::create_dir_all(&artefacts).unwrap();
+    std::fs::write(artefacts.join("dashboard.png"), &png).unwrap();
+    let colours = distinct_colours(&png, (360, 60, 1100, 420));
+    assert!(colours > 20, "the 3D view looks blank ({colours} colours)");
+
+    let s = status(&mut browser).await;
+    eprintln!(
+        "dashboard: loaded and connected in {load_s:.1} s; first telemetry {} ms after page start; \
+         frame CPU p95 {} ms (panels, 3D, plots: {}); {} fps (headless, SwiftShader); 3D view {colours} colours",
+        s["first_telemetry_ms"], s["frame_cpu_p95_ms"], s["sections_p95_ms"], s["fps"]
+    );
+    assert_eq!(s["bad_frames"], 0);
+    assert!(
+        browser.errors.is_empty(),
+        "console errors: {:?}",
+        browser.errors
+    );
+    browser.close().await;
+    station.stop().await;
+}

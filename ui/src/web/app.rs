@@ -1,0 +1,202 @@
+//! The eframe app: drains the link into the state once per frame, runs the keyboard shortcuts,
+//! lays out the panels, and publishes a small status object on `window.beelineStatus` for
+//! scripts and browser tests.
+
+use eframe::egui;
+use protocol::{ClientRequest, StateCommand};
+
+use super::link::{Incoming, Link, station_url};
+use super::panels;
+use super::perf::{Perf, now_ms};
+use super::plots::Plots;
+use super::viewer3d::Viewer;
+use crate::commands;
+use crate::state::{Connection, DashState, TELEMETRY_RATE_HZ};
+
+/// How often the status document is refreshed (loop timing history), ms.
+const STATUS_PERIOD_MS: f64 = 1000.0;
+
+/// The dashboard.
+pub struct Dashboard {
+    /// What the dashboard knows.
+    pub state: DashState,
+    link: Link,
+    /// The operator token as typed (or from `?token=`).
+    pub token: String,
+    /// The 3D viewer.
+    pub viewer: Viewer,
+    /// The plots.
+    pub plots: Plots,
+    /// Frame timing.
+    pub perf: Perf,
+    /// Show the debug overlay.
+    pub show_perf: bool,
+    last_status_ms: f64,
+}
+
+fn token_from_url() -> Option<String> {
+    let search = web_sys::window()?.location().search().ok()?;
+    web_sys::UrlSearchParams::new_with_str(&search)
+        .ok()?
+        .get("token")
+}
+
+impl Dashboard {
+    /// Creates the app and the viewer's pipelines.
+    #[must_use]
+    pub fn new(cc: &eframe::CreationContext<'_>) -> Self {
+        cc.egui_ctx.set_theme(egui::Theme::Dark);
+        Self {
+            state: DashState::default(),
+            link: Link::new(station_url()),
+            token: token_from_url().unwrap_or_default(),
+            viewer: Viewer::new(cc.wgpu_render_state.as_ref()),
+            plots: Plots::new(),
+            perf: Perf::new(),
+            show_perf: true,
+            last_status_ms: 0.0,
+        }
+    }
+
+    /// Sends a request (dropped with a notice when the link is down).
+    pub fn send(&mut self, request: ClientRequest) {
+        let text = self.state.outbox.message(request);
+        if !self.link.send(&text) {
+            self.state.notice = Some("not connected: the request was not sent".to_owned());
+        }
+    }
+
+    /// Sends a flight command (the server checks the token; the page says why it refused).
+    pub fn command(&mut self, c: StateCommand) {
+        self.send(commands::command(c));
+    }
+
+    /// Presents the token.
+    pub fn authenticate(&mut self) {
+        if !self.token.trim().is_empty() {
+            let token = self.token.clone();
+            self.send(commands::auth(&token));
+        }
+    }
+
+    fn drain_link(&mut self, now: f64) {
+        for m in self.link.poll(now) {
+            match m {
+                Incoming::Opened => {
+                    self.send(commands::subscribe(TELEMETRY_RATE_HZ));
+                    self.authenticate();
+                }
+                Incoming::Text(t) => {
+                    if let Err(e) = self.state.apply_text(&t) {
+                        self.state.notice = Some(format!("unreadable server message: {e}"));
+                    }
+                }
+                Incoming::Binary(b) => {
+                    self.state.apply_frame(&b);
+                    if self.perf.first_telemetry_ms.is_none() && !self.state.samples.is_empty() {
+                        self.perf.first_telemetry_ms = Some(now);
+                    }
+                }
+                Incoming::Closed => self.state.disconnected(),
+            }
+        }
+        if self.state.connection == Connection::Open && now - self.last_status_ms > STATUS_PERIOD_MS
+        {
+            self.last_status_ms = now;
+            self.send(ClientRequest::GetStatus {});
+        }
+        if let (Some(status), Some(s)) = (&self.state.status, self.state.latest())
+            && self
+                .plots
+                .timing
+                .last()
+                .is_none_or(|(_, t)| *t != status.timing)
+        {
+            self.plots.timing.push((s.time_s, status.timing));
+        }
+    }
+
+    fn shortcuts(&mut self, ctx: &egui::Context) {
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        let pressed = |k| ctx.input(|i| i.key_pressed(k));
+        // Kill first, so it is never behind another shortcut of the same frame.
+        if pressed(egui::Key::K) || pressed(egui::Key::Escape) {
+            self.command(StateCommand::Kill);
+        }
+        for (key, c) in [
+            (egui::Key::A, StateCommand::Arm),
+            (egui::Key::T, StateCommand::Takeoff),
+            (egui::Key::L, StateCommand::Land),
+            (egui::Key::R, StateCommand::Reset),
+            (egui::Key::D, StateCommand::Disarm),
+        ] {
+            if pressed(key) {
+                self.command(c);
+            }
+        }
+    }
+
+    fn publish_status(&self) {
+        let Some(window) = web_sys::window() else {
+            return;
+        };
+        let s = &self.state;
+        let status = serde_json::json!({
+            "connected": s.connection == Connection::Open,
+            "operator": s.operator,
+            "state": s.flight_state(),
+            "samples": s.samples.len(),
+            "events": s.events.len(),
+            "bad_frames": s.bad_frames,
+            "first_telemetry_ms": self.perf.first_telemetry_ms,
+            "frame_cpu_p95_ms": self.perf.cpu_p95_ms(),
+            "sections_p95_ms": self.perf.sections_p95_ms(),
+            "fps": self.perf.fps(),
+            "notice": s.notice,
+        });
+        let _ = js_sys::Reflect::set(&window, &"beelineStatus".into(), &status.to_string().into());
+    }
+}
+
+impl eframe::App for Dashboard {
+    fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
+        self.drain_link(now_ms());
+        self.shortcuts(ctx);
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let start = now_ms();
+        panels::top_bar(self, ui);
+        panels::operator_panel(self, ui);
+        panels::event_panel(self, ui);
+        let panels_done = now_ms();
+        self.perf.section(0, panels_done - start);
+        egui::CentralPanel::default().show(ui, |ui| {
+            let height = ui.available_height();
+            let (lo, hi) = panels::geofence(&self.state);
+            #[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
+            let weight = controller::vehicle::VehicleParams::bee_plus_plus().weight_n() as f32;
+            ui.allocate_ui(egui::vec2(ui.available_width(), height * 0.5), |ui| {
+                self.viewer.show(
+                    ui,
+                    &self.state.samples,
+                    self.state.trajectory.as_ref(),
+                    (lo, hi),
+                    weight,
+                );
+            });
+            let viewer_done = now_ms();
+            self.perf.section(1, viewer_done - panels_done);
+            self.plots.show(ui, &self.state);
+            self.perf.section(2, now_ms() - viewer_done);
+        });
+        if self.show_perf {
+            panels::perf_overlay(self, ui);
+        }
+        ui.ctx().request_repaint();
+        self.perf.frame(start, now_ms() - start);
+        self.publish_status();
+    }
+}

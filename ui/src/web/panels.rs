@@ -1,0 +1,433 @@
+//! The panels: status bar with KILL, operator controls (token, flight commands, mode, trajectory,
+//! gains generated from the schema), the event log and the debug overlay.
+
+use controller::flight::{PositionController, RateEstimator};
+use eframe::egui;
+use protocol::{FlightState, Mode, ParamValue, StateCommand};
+
+use super::app::Dashboard;
+use crate::commands;
+use crate::forms::{TrajectoryKind, display};
+use crate::state::{Connection, DashState};
+
+fn state_color(s: FlightState) -> egui::Color32 {
+    match s {
+        FlightState::Flying | FlightState::TakingOff | FlightState::Landing => {
+            egui::Color32::from_rgb(90, 220, 120)
+        }
+        FlightState::Failsafe | FlightState::Killed => egui::Color32::from_rgb(255, 80, 80),
+        FlightState::Armed => egui::Color32::from_rgb(255, 200, 80),
+        _ => egui::Color32::LIGHT_GRAY,
+    }
+}
+
+fn number(state: &DashState, key: &str, fallback: f64) -> f64 {
+    match state.params.get(key) {
+        Some(ParamValue::Number(x)) => *x,
+        _ => fallback,
+    }
+}
+
+/// The failsafe box from the parameters, m.
+#[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
+pub fn geofence(state: &DashState) -> ([f32; 3], [f32; 3]) {
+    let xy = number(state, "failsafe.geofence_xy_m", 0.5) as f32;
+    let z = number(state, "failsafe.geofence_z_max_m", 0.6) as f32;
+    ([-xy, -xy, 0.0], [xy, xy, z])
+}
+
+/// Connection, state, mode, flight time, RMS, loop health, notices — and KILL.
+pub fn top_bar(app: &mut Dashboard, ui: &mut egui::Ui) {
+    egui::Panel::top("status").show(ui, |ui| {
+        ui.horizontal_wrapped(|ui| {
+            let kill = egui::Button::new(
+                egui::RichText::new("  KILL (K)  ")
+                    .strong()
+                    .color(egui::Color32::WHITE),
+            )
+            .fill(egui::Color32::from_rgb(200, 30, 30));
+            if ui
+                .add(kill)
+                .on_hover_text(
+                    "cuts the actuators at once; latched until reset (shortcut K or Esc)",
+                )
+                .clicked()
+            {
+                app.command(StateCommand::Kill);
+            }
+            let s = &app.state;
+            let (text, color) = match s.connection {
+                Connection::Open => ("connected", egui::Color32::from_rgb(90, 220, 120)),
+                Connection::Connecting => ("connecting…", egui::Color32::YELLOW),
+                Connection::Closed => (
+                    "disconnected — retrying",
+                    egui::Color32::from_rgb(255, 80, 80),
+                ),
+            };
+            ui.colored_label(color, text);
+            ui.separator();
+            let fs = s.flight_state();
+            ui.colored_label(
+                state_color(fs),
+                egui::RichText::new(fs.name().to_uppercase()).strong(),
+            );
+            if let Some(l) = s.latest() {
+                ui.label(format!("{} t = {:.1} s", l.mode.key(), l.time_s));
+            }
+            if let Some(st) = &s.status {
+                ui.label(format!("flight {:.1} s", st.flight_time_s));
+                ui.separator();
+                let t = &st.timing;
+                let health = if t.overruns == 0 {
+                    egui::Color32::from_rgb(90, 220, 120)
+                } else {
+                    egui::Color32::YELLOW
+                };
+                ui.colored_label(
+                    health,
+                    format!(
+                        "loop: step {:.0} µs · lateness p99 {:.0} µs · overruns {}/s · drops {}",
+                        t.step_median_us, t.lateness_p99_us, t.overruns, t.telemetry_drops_total
+                    ),
+                );
+            }
+            let rms = s.rms.rms_m();
+            ui.separator();
+            ui.label(format!(
+                "RMS since take-off {:.2} / {:.2} / {:.2} cm",
+                rms[0] * 100.0,
+                rms[1] * 100.0,
+                rms[2] * 100.0
+            ));
+            if s.skipped > 0 {
+                ui.label(format!("skipped {}", s.skipped));
+            }
+            if let Some(n) = &s.notice {
+                ui.colored_label(egui::Color32::from_rgb(255, 140, 80), n);
+            }
+        });
+    });
+}
+
+/// Token, flight commands, mode, trajectory and gains.
+pub fn operator_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
+    egui::Panel::left("operator")
+        .default_size(330.0)
+        .show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                ui.heading("Operator");
+                ui.horizontal(|ui| {
+                    ui.label("token");
+                    let field = ui.add(
+                        egui::TextEdit::singleline(&mut app.token)
+                            .password(true)
+                            .desired_width(150.0),
+                    );
+                    if ui.button("use").clicked()
+                        || (field.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter)))
+                    {
+                        app.authenticate();
+                    }
+                });
+                if app.state.operator {
+                    ui.colored_label(
+                        egui::Color32::from_rgb(90, 220, 120),
+                        "operator: controls enabled",
+                    );
+                } else {
+                    ui.colored_label(
+                        egui::Color32::GRAY,
+                        "read-only viewer: enter the operator token to fly",
+                    );
+                }
+                let enabled = app.state.operator;
+                ui.add_enabled_ui(enabled, |ui| {
+                    ui.horizontal(|ui| {
+                        for (label, c) in [
+                            ("Arm (A)", StateCommand::Arm),
+                            ("Take off (T)", StateCommand::Takeoff),
+                            ("Land (L)", StateCommand::Land),
+                            ("Reset (R)", StateCommand::Reset),
+                            ("Disarm (D)", StateCommand::Disarm),
+                        ] {
+                            if ui.button(label).clicked() {
+                                app.command(c);
+                            }
+                        }
+                    });
+                    ui.separator();
+                    mode_controls(app, ui);
+                    ui.separator();
+                    trajectory_editor(app, ui);
+                    ui.separator();
+                    gains_editor(app, ui);
+                });
+            });
+        });
+}
+
+fn mode_controls(app: &mut Dashboard, ui: &mut egui::Ui) {
+    let current = app.state.latest().map_or(Mode::PAPER, |s| s.mode);
+    let mut mode = current;
+    ui.horizontal(|ui| {
+        ui.label("controller");
+        ui.selectable_value(&mut mode.controller, PositionController::Mrac, "MRAC");
+        ui.selectable_value(
+            &mut mode.controller,
+            PositionController::Benchmark,
+            "benchmark",
+        );
+    });
+    ui.horizontal(|ui| {
+        ui.label("rates");
+        ui.selectable_value(&mut mode.estimator, RateEstimator::Ekf, "EKF");
+        ui.selectable_value(&mut mode.estimator, RateEstimator::Lpf, "LPF");
+    });
+    if mode != current {
+        app.send(commands::set_mode(mode));
+    }
+}
+
+fn trajectory_editor(app: &mut Dashboard, ui: &mut egui::Ui) {
+    ui.label(egui::RichText::new("Trajectory").strong());
+    if let Some(t) = &app.state.trajectory {
+        ui.label(format!("in force: {}", t.kind()));
+    }
+    let f = &mut app.state.trajectory_form;
+    ui.horizontal(|ui| {
+        ui.selectable_value(&mut f.kind, TrajectoryKind::Hover, "hover");
+        ui.selectable_value(&mut f.kind, TrajectoryKind::Circle, "circle");
+        ui.selectable_value(&mut f.kind, TrajectoryKind::FigureEight, "figure-8");
+        ui.selectable_value(&mut f.kind, TrajectoryKind::Waypoints, "waypoints");
+    });
+    let drag = |ui: &mut egui::Ui, v: &mut f64, label: &str| {
+        ui.add(egui::DragValue::new(v).speed(0.1).prefix(label));
+    };
+    if f.kind != TrajectoryKind::Waypoints {
+        ui.horizontal(|ui| {
+            ui.label(if f.kind == TrajectoryKind::Hover {
+                "point cm"
+            } else {
+                "centre cm"
+            });
+            drag(ui, &mut f.center_cm[0], "x ");
+            drag(ui, &mut f.center_cm[1], "y ");
+            drag(ui, &mut f.center_cm[2], "z ");
+        });
+    }
+    match f.kind {
+        TrajectoryKind::Circle => {
+            ui.horizontal(|ui| {
+                drag(ui, &mut f.radius_cm, "radius cm ");
+                drag(ui, &mut f.rate_rad_s, "rate rad/s ");
+            });
+        }
+        TrajectoryKind::FigureEight => {
+            ui.horizontal(|ui| {
+                drag(ui, &mut f.amplitude_cm[0], "a cm ");
+                drag(ui, &mut f.amplitude_cm[1], "b cm ");
+                drag(ui, &mut f.rate_rad_s, "rate rad/s ");
+            });
+        }
+        TrajectoryKind::Waypoints => {
+            ui.label("one per line: t_s x_cm y_cm z_cm [yaw_deg]");
+            ui.add(
+                egui::TextEdit::multiline(&mut f.waypoints)
+                    .desired_rows(4)
+                    .code_editor(),
+            );
+        }
+        TrajectoryKind::Hover => {}
+    }
+    let apply = ui
+        .horizontal(|ui| {
+            drag(ui, &mut f.yaw_deg, "yaw deg ");
+            ui.button("Apply trajectory").clicked()
+        })
+        .inner;
+    if apply {
+        match app.state.trajectory_form.to_trajectory() {
+            Ok(t) => {
+                app.state.trajectory_error = None;
+                app.send(commands::set_trajectory(t));
+            }
+            Err(e) => app.state.trajectory_error = Some(e),
+        }
+    }
+    if let Some(e) = &app.state.trajectory_error {
+        ui.colored_label(egui::Color32::from_rgb(255, 120, 80), e);
+    }
+}
+
+fn gains_editor(app: &mut Dashboard, ui: &mut egui::Ui) {
+    ui.label(egui::RichText::new("Parameters").strong());
+    let flying = app.state.flight_state().is_in_flight();
+    let pending = app.state.param_form.edits.len();
+    ui.horizontal(|ui| {
+        if ui
+            .add_enabled(pending > 0, egui::Button::new(format!("Apply ({pending})")))
+            .clicked()
+        {
+            let st = &mut app.state;
+            if let Some(batch) = st.param_form.batch(&st.schema, &st.params) {
+                app.send(commands::set_params(batch));
+            }
+        }
+        if ui
+            .add_enabled(pending > 0, egui::Button::new("Revert"))
+            .clicked()
+        {
+            app.state.param_form.revert();
+        }
+    });
+    if let Some(e) = app.state.param_form.errors.get("") {
+        ui.colored_label(egui::Color32::from_rgb(255, 120, 80), e);
+    }
+    let st = &mut app.state;
+    let mut groups: Vec<&str> = Vec::new();
+    for e in &st.schema {
+        let g = e.key.split('.').next().unwrap_or("");
+        if !groups.contains(&g) {
+            groups.push(g);
+        }
+    }
+    for group in groups {
+        let pending_here = st
+            .param_form
+            .edits
+            .keys()
+            .filter(|k| k.starts_with(group))
+            .count();
+        let title = if pending_here > 0 {
+            format!("{group} ({pending_here} pending)")
+        } else {
+            group.to_owned()
+        };
+        egui::CollapsingHeader::new(title)
+            .id_salt(group)
+            .default_open(group == "position")
+            .show(ui, |ui| {
+                for entry in st
+                    .schema
+                    .iter()
+                    .filter(|e| e.key.split('.').next() == Some(group))
+                {
+                    param_row(ui, entry, &st.params, &mut st.param_form, flying);
+                }
+            });
+    }
+}
+
+fn param_row(
+    ui: &mut egui::Ui,
+    entry: &protocol::ParamSchemaEntry,
+    params: &std::collections::BTreeMap<String, ParamValue>,
+    form: &mut crate::forms::ParamForm,
+    flying: bool,
+) {
+    {
+        let current = params.get(&entry.key);
+        let locked = flying && !entry.in_flight;
+        let is_pending = form.is_pending(&entry.key, current);
+        ui.horizontal(|ui| {
+            let name = entry
+                .key
+                .split_once('.')
+                .map_or(entry.key.as_str(), |(_, n)| n);
+            let label = egui::RichText::new(name).monospace();
+            let label = if is_pending {
+                label.color(egui::Color32::from_rgb(255, 200, 80))
+            } else {
+                label
+            };
+            ui.label(label).on_hover_text(format!(
+                "{}\n{} · [{}, {}] step {} · {}",
+                entry.doc,
+                entry.unit,
+                entry.min,
+                entry.max,
+                entry.step,
+                if entry.in_flight {
+                    "editable in flight"
+                } else {
+                    "ground only"
+                }
+            ));
+            let mut text = form
+                .edits
+                .get(&entry.key)
+                .cloned()
+                .unwrap_or_else(|| current.map(display).unwrap_or_default());
+            let edit = ui.add_enabled(
+                !locked,
+                egui::TextEdit::singleline(&mut text).desired_width(90.0),
+            );
+            if edit.changed() {
+                form.edits.insert(entry.key.clone(), text);
+            }
+            ui.label(egui::RichText::new(&entry.unit).small().weak());
+        });
+        if let Some(e) = form.errors.get(&entry.key) {
+            ui.colored_label(egui::Color32::from_rgb(255, 120, 80), e);
+        }
+    }
+}
+
+/// Every change by anyone, newest first.
+pub fn event_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
+    egui::Panel::right("events")
+        .default_size(280.0)
+        .show(ui, |ui| {
+            ui.heading("Events");
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                // The newest hundred: formatting every kept event each frame would cost frame time.
+                for e in app.state.events.iter().rev().take(100) {
+                    let text = serde_json::to_value(&e.kind)
+                        .ok()
+                        .map(|v| {
+                            let kind = v["type"].as_str().unwrap_or("event").replace('_', " ");
+                            let mut rest = v.clone();
+                            if let Some(o) = rest.as_object_mut() {
+                                o.remove("type");
+                            }
+                            format!("{kind} {rest}")
+                        })
+                        .unwrap_or_default();
+                    ui.label(
+                        egui::RichText::new(format!("#{} t={:.2}s {}", e.seq, e.time_s, e.who))
+                            .small()
+                            .weak(),
+                    );
+                    ui.label(egui::RichText::new(text).small());
+                }
+            });
+        });
+}
+
+/// The debug overlay: frame CPU time, FPS, time to first telemetry.
+pub fn perf_overlay(app: &mut Dashboard, ui: &mut egui::Ui) {
+    egui::Window::new("debug")
+        .anchor(egui::Align2::RIGHT_BOTTOM, egui::vec2(-8.0, -8.0))
+        .resizable(false)
+        .collapsible(true)
+        .show(ui.ctx(), |ui| {
+            let p = &app.perf;
+            let [panels, viewer, plots] = p.sections_p95_ms();
+            ui.label(format!(
+                "frame CPU p95 {:.2} ms · {:.0} fps",
+                p.cpu_p95_ms(),
+                p.fps()
+            ));
+            ui.label(format!(
+                "p95: panels {panels:.2} · 3D {viewer:.2} · plots {plots:.2} ms"
+            ));
+            ui.label(format!(
+                "first telemetry {} · samples {}",
+                p.first_telemetry_ms
+                    .map_or("—".to_owned(), |t| format!("{t:.0} ms")),
+                app.state.samples.len()
+            ));
+            ui.checkbox(&mut app.viewer.camera.follow, "camera follows the robot");
+            ui.add(egui::Slider::new(&mut app.viewer.robot_scale, 1.0..=10.0).text("robot ×"));
+        });
+}

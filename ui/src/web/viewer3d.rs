@@ -1,0 +1,660 @@
+//! The live 3D viewer: arena grid, axes with a scale, geofence box, the robot (body and four
+//! wings oriented by the live quaternion), a fading trail, the reference path and the desired
+//! point, arrows for thrust and f_ad; orbit, pan, zoom and follow. Drawn with wgpu through an
+//! `egui_wgpu` paint callback; the pipelines are created once. Geometry is rebuilt on the CPU
+//! each frame (a few thousand vertices) and drawn back to front — the web surface has no depth
+//! buffer — with WebGL2-compatible features only.
+
+use std::sync::Arc;
+
+use eframe::egui;
+use eframe::egui_wgpu::{self, wgpu};
+use protocol::{TelemetrySample, Trajectory};
+
+use crate::ring::Ring;
+
+/// One vertex: position in 𝒩 (m) and RGBA colour.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Vertex {
+    p: [f32; 3],
+    c: [f32; 4],
+}
+
+const ATTRIBUTES: [wgpu::VertexAttribute; 2] =
+    wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4];
+/// Trail length, s.
+const TRAIL_S: f64 = 4.0;
+/// Body height of the drawn robot before scaling, m (Bee++ is about 1.4 cm tall).
+const BODY_M: f32 = 0.014;
+
+type Mat4 = [f32; 16];
+
+fn mul(a: &Mat4, b: &Mat4) -> Mat4 {
+    let mut r = [0.0; 16];
+    for c in 0..4 {
+        for row in 0..4 {
+            r[c * 4 + row] = (0..4).map(|k| a[k * 4 + row] * b[c * 4 + k]).sum();
+        }
+    }
+    r
+}
+
+fn sub3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn normalize(a: [f32; 3]) -> [f32; 3] {
+    let n = dot(a, a).sqrt().max(1e-9);
+    [a[0] / n, a[1] / n, a[2] / n]
+}
+
+/// Right-handed look-at (column-major).
+fn look_at(eye: [f32; 3], target: [f32; 3], up: [f32; 3]) -> Mat4 {
+    let f = normalize(sub3(target, eye));
+    let s = normalize(cross(f, up));
+    let u = cross(s, f);
+    [
+        s[0],
+        u[0],
+        -f[0],
+        0.0,
+        s[1],
+        u[1],
+        -f[1],
+        0.0,
+        s[2],
+        u[2],
+        -f[2],
+        0.0,
+        -dot(s, eye),
+        -dot(u, eye),
+        dot(f, eye),
+        1.0,
+    ]
+}
+
+/// Right-handed perspective with wgpu's 0..1 depth range (column-major).
+fn perspective(fov_y: f32, aspect: f32, near: f32, far: f32) -> Mat4 {
+    let f = 1.0 / (fov_y / 2.0).tan();
+    let mut m = [0.0; 16];
+    m[0] = f / aspect;
+    m[5] = f;
+    m[10] = far / (near - far);
+    m[11] = -1.0;
+    m[14] = near * far / (near - far);
+    m
+}
+
+fn project(m: &Mat4, p: [f32; 3]) -> Option<[f32; 3]> {
+    let v = [p[0], p[1], p[2], 1.0];
+    let mut o = [0.0; 4];
+    for (row, out) in o.iter_mut().enumerate() {
+        *out = (0..4).map(|k| m[k * 4 + row] * v[k]).sum();
+    }
+    (o[3] > 1e-6).then(|| [o[0] / o[3], o[1] / o[3], o[2] / o[3]])
+}
+
+/// Rotates `v` by the unit quaternion `q` (w, x, y, z).
+fn rotate(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
+    let (w, u) = (q[0], [q[1], q[2], q[3]]);
+    let t = cross(u, v).map(|x| 2.0 * x);
+    let c = cross(u, t);
+    [
+        v[0] + w * t[0] + c[0],
+        v[1] + w * t[1] + c[1],
+        v[2] + w * t[2] + c[2],
+    ]
+}
+
+fn add3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+fn scale3(a: [f32; 3], k: f32) -> [f32; 3] {
+    a.map(|x| x * k)
+}
+
+/// The orbit camera.
+#[derive(Debug, Clone, Copy)]
+pub struct Camera {
+    yaw: f32,
+    pitch: f32,
+    distance_m: f32,
+    target: [f32; 3],
+    /// Keep the robot at the centre.
+    pub follow: bool,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Self {
+            yaw: -0.9,
+            pitch: 0.45,
+            distance_m: 0.75,
+            target: [0.0, 0.0, 0.08],
+            follow: false,
+        }
+    }
+}
+
+impl Camera {
+    fn eye(&self) -> [f32; 3] {
+        let (cp, sp) = (self.pitch.cos(), self.pitch.sin());
+        let dir = [cp * self.yaw.cos(), cp * self.yaw.sin(), sp];
+        add3(self.target, scale3(dir, self.distance_m))
+    }
+
+    fn view_proj(&self, aspect: f32) -> Mat4 {
+        let view = look_at(self.eye(), self.target, [0.0, 0.0, 1.0]);
+        mul(&perspective(0.8, aspect, 0.01, 20.0), &view)
+    }
+}
+
+/// What the viewer shows, and its camera.
+pub struct Viewer {
+    /// Camera.
+    pub camera: Camera,
+    /// Drawn robot size relative to the real Bee++.
+    pub robot_scale: f32,
+    ready: bool,
+}
+
+struct Lines(Vec<Vertex>);
+
+impl Lines {
+    fn seg(&mut self, a: [f32; 3], b: [f32; 3], c: [f32; 4]) {
+        self.0.push(Vertex { p: a, c });
+        self.0.push(Vertex { p: b, c });
+    }
+}
+
+#[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
+fn v3(v: &controller::math::Vec3) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+/// Points along `trajectory` for one period (or its whole duration), m.
+fn path_of(trajectory: &Trajectory) -> Vec<[f32; 3]> {
+    let span_s = match trajectory {
+        Trajectory::Circle { rate_rad_s, .. } | Trajectory::FigureEight { rate_rad_s, .. } => {
+            std::f64::consts::TAU / rate_rad_s.abs().max(1e-3)
+        }
+        other => other.duration_s().unwrap_or(0.0),
+    };
+    let n = 160;
+    (0..=n)
+        .map(|i| {
+            v3(&trajectory
+                .sample(span_s * f64::from(i) / f64::from(n))
+                .position_m)
+        })
+        .collect()
+}
+
+struct Gpu {
+    lines: wgpu::RenderPipeline,
+    triangles: wgpu::RenderPipeline,
+    uniforms: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    vertices: wgpu::Buffer,
+    capacity: usize,
+}
+
+fn create_gpu(rs: &egui_wgpu::RenderState) -> Gpu {
+    let device = &rs.device;
+    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("beeline viewer"),
+        source: wgpu::ShaderSource::Wgsl(include_str!("viewer3d.wgsl").into()),
+    });
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("beeline viewer uniforms"),
+        entries: &[wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }],
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("beeline viewer"),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
+    let pipeline = |topology, label| {
+        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(label),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_main"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &ATTRIBUTES,
+                })],
+            },
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_main"),
+                compilation_options: wgpu::PipelineCompilationOptions::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: rs.target_format,
+                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            primitive: wgpu::PrimitiveState {
+                topology,
+                ..wgpu::PrimitiveState::default()
+            },
+            depth_stencil: None,
+            multisample: wgpu::MultisampleState::default(),
+            multiview_mask: None,
+            cache: None,
+        })
+    };
+    let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("beeline viewer uniforms"),
+        size: 64,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("beeline viewer"),
+        layout: &layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: uniforms.as_entire_binding(),
+        }],
+    });
+    let capacity = 16_384;
+    Gpu {
+        lines: pipeline(wgpu::PrimitiveTopology::LineList, "beeline viewer lines"),
+        triangles: pipeline(
+            wgpu::PrimitiveTopology::TriangleList,
+            "beeline viewer triangles",
+        ),
+        uniforms,
+        bind_group,
+        vertices: vertex_buffer(device, capacity),
+        capacity,
+    }
+}
+
+fn vertex_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("beeline viewer vertices"),
+        size: (capacity * std::mem::size_of::<Vertex>()) as u64,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// One frame's draw: back lines, triangles, front lines (arrows), in one vertex upload.
+struct Frame {
+    view_proj: Mat4,
+    vertices: Arc<Vec<Vertex>>,
+    back: std::ops::Range<u32>,
+    tris: std::ops::Range<u32>,
+    front: std::ops::Range<u32>,
+}
+
+impl egui_wgpu::CallbackTrait for Frame {
+    fn prepare(
+        &self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        _screen: &egui_wgpu::ScreenDescriptor,
+        _encoder: &mut wgpu::CommandEncoder,
+        resources: &mut egui_wgpu::CallbackResources,
+    ) -> Vec<wgpu::CommandBuffer> {
+        if let Some(gpu) = resources.get_mut::<Gpu>() {
+            if self.vertices.len() > gpu.capacity {
+                gpu.capacity = self.vertices.len().next_power_of_two();
+                gpu.vertices = vertex_buffer(device, gpu.capacity);
+            }
+            queue.write_buffer(&gpu.uniforms, 0, bytemuck::cast_slice(&self.view_proj));
+            if !self.vertices.is_empty() {
+                queue.write_buffer(&gpu.vertices, 0, bytemuck::cast_slice(&self.vertices));
+            }
+        }
+        Vec::new()
+    }
+
+    fn paint(
+        &self,
+        _info: egui::PaintCallbackInfo,
+        pass: &mut wgpu::RenderPass<'static>,
+        resources: &egui_wgpu::CallbackResources,
+    ) {
+        let Some(gpu) = resources.get::<Gpu>() else {
+            return;
+        };
+        if self.vertices.is_empty() {
+            return;
+        }
+        pass.set_bind_group(0, &gpu.bind_group, &[]);
+        pass.set_vertex_buffer(0, gpu.vertices.slice(..));
+        for (pipeline, range) in [
+            (&gpu.lines, &self.back),
+            (&gpu.triangles, &self.tris),
+            (&gpu.lines, &self.front),
+        ] {
+            if !range.is_empty() {
+                pass.set_pipeline(pipeline);
+                pass.draw(range.clone(), 0..1);
+            }
+        }
+    }
+}
+
+impl Viewer {
+    /// Creates the pipelines once, in the renderer's callback resources.
+    #[must_use]
+    pub fn new(rs: Option<&egui_wgpu::RenderState>) -> Self {
+        let ready = rs.is_some_and(|rs| {
+            let gpu = create_gpu(rs);
+            rs.renderer.write().callback_resources.insert(gpu);
+            true
+        });
+        Self {
+            camera: Camera::default(),
+            robot_scale: 3.0,
+            ready,
+        }
+    }
+
+    /// Draws the scene into `ui`'s remaining space.
+    pub fn show(
+        &mut self,
+        ui: &mut egui::Ui,
+        samples: &Ring<TelemetrySample>,
+        trajectory: Option<&Trajectory>,
+        geofence: ([f32; 3], [f32; 3]),
+        weight_n: f32,
+    ) {
+        let (rect, response) =
+            ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 4.0, egui::Color32::from_rgb(14, 17, 22));
+        if !self.ready {
+            painter.text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                "3D viewer needs wgpu",
+                egui::FontId::proportional(14.0),
+                egui::Color32::LIGHT_RED,
+            );
+            return;
+        }
+        self.handle_input(ui, &response, samples.last());
+        let aspect = (rect.width() / rect.height().max(1.0)).max(0.1);
+        let view_proj = self.camera.view_proj(aspect);
+
+        let mut back = Lines(Vec::with_capacity(4096));
+        arena(&mut back, geofence);
+        if let Some(t) = trajectory {
+            let path = path_of(t);
+            for w in path.windows(2) {
+                back.seg(w[0], w[1], [0.35, 0.75, 1.0, 0.55]);
+            }
+        }
+        let latest = samples.last().copied();
+        if let Some(s) = latest {
+            let t_end = s.time_s;
+            let trail: Vec<&TelemetrySample> =
+                samples.since(|x| x.time_s >= t_end - TRAIL_S).collect();
+            for w in trail.windows(2) {
+                #[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
+                let age = ((t_end - w[1].time_s) / TRAIL_S) as f32;
+                back.seg(
+                    w[0].position_m,
+                    w[1].position_m,
+                    [1.0, 0.8, 0.2, 0.9 * (1.0 - age)],
+                );
+            }
+            let d = 0.008;
+            let r = s.reference_m;
+            for axis in 0..3 {
+                let mut a = r;
+                let mut b = r;
+                a[axis] -= d;
+                b[axis] += d;
+                back.seg(a, b, [0.3, 1.0, 0.5, 1.0]);
+            }
+        }
+        let mut tris = Vec::new();
+        let mut front = Lines(Vec::new());
+        if let Some(s) = latest {
+            robot(&mut tris, &s, self.robot_scale, &self.camera.eye());
+            arrows(&mut front, &s, weight_n);
+        }
+        let mut vertices = back.0;
+        let n_back = vertices.len();
+        vertices.extend_from_slice(&tris);
+        let n_tris = vertices.len();
+        vertices.extend_from_slice(&front.0);
+        let n_all = vertices.len();
+        let as_u32 = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+        ui.painter().add(egui_wgpu::Callback::new_paint_callback(
+            rect,
+            Frame {
+                view_proj,
+                vertices: Arc::new(vertices),
+                back: 0..as_u32(n_back),
+                tris: as_u32(n_back)..as_u32(n_tris),
+                front: as_u32(n_tris)..as_u32(n_all),
+            },
+        ));
+        labels(&painter, rect, &view_proj);
+    }
+
+    fn handle_input(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        latest: Option<&TelemetrySample>,
+    ) {
+        let c = &mut self.camera;
+        if response.dragged_by(egui::PointerButton::Primary) && !ui.input(|i| i.modifiers.shift) {
+            let d = response.drag_delta();
+            c.yaw -= d.x * 0.01;
+            c.pitch = (c.pitch + d.y * 0.01).clamp(-1.5, 1.5);
+        } else if response.dragged() {
+            let d = response.drag_delta();
+            let right = [-c.yaw.sin(), c.yaw.cos(), 0.0];
+            let k = c.distance_m * 0.002;
+            c.target = add3(c.target, add3(scale3(right, -d.x * k), [0.0, 0.0, d.y * k]));
+            c.follow = false;
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            c.distance_m = (c.distance_m * (-scroll * 0.002).exp()).clamp(0.05, 5.0);
+        }
+        if c.follow
+            && let Some(s) = latest
+        {
+            c.target = s.position_m;
+        }
+    }
+}
+
+fn labels(painter: &egui::Painter, rect: egui::Rect, view_proj: &Mat4) {
+    let to_screen = |p: [f32; 3]| {
+        project(view_proj, p).map(|n| {
+            egui::pos2(
+                rect.left() + (n[0] + 1.0) * 0.5 * rect.width(),
+                rect.top() + (1.0 - n[1]) * 0.5 * rect.height(),
+            )
+        })
+    };
+    let font = egui::FontId::proportional(12.0);
+    for (p, text, color) in [
+        (
+            [0.1, 0.0, 0.0],
+            "x 10 cm",
+            egui::Color32::from_rgb(240, 90, 90),
+        ),
+        (
+            [0.0, 0.1, 0.0],
+            "y 10 cm",
+            egui::Color32::from_rgb(90, 220, 90),
+        ),
+        (
+            [0.0, 0.0, 0.1],
+            "z 10 cm",
+            egui::Color32::from_rgb(110, 150, 255),
+        ),
+    ] {
+        if let Some(pos) = to_screen(p) {
+            painter.text(pos, egui::Align2::LEFT_BOTTOM, text, font.clone(), color);
+        }
+    }
+    painter.text(
+        rect.left_bottom() + egui::vec2(8.0, -8.0),
+        egui::Align2::LEFT_BOTTOM,
+        "grid 5 cm · drag: orbit · shift/right-drag: pan · scroll: zoom",
+        egui::FontId::proportional(11.0),
+        egui::Color32::GRAY,
+    );
+}
+
+fn arena(l: &mut Lines, (lo, hi): ([f32; 3], [f32; 3])) {
+    let grid = [0.5, 0.5, 0.55, 0.35];
+    let step = 0.05_f32;
+    #[expect(clippy::cast_possible_truncation, reason = "a few dozen grid lines")]
+    let n = ((hi[0] - lo[0]) / step).round() as i32;
+    for i in 0..=n {
+        #[expect(clippy::cast_precision_loss, reason = "small integers")]
+        let x = lo[0] + step * i as f32;
+        l.seg([x, lo[1], 0.0], [x, hi[1], 0.0], grid);
+    }
+    #[expect(clippy::cast_possible_truncation, reason = "a few dozen grid lines")]
+    let n = ((hi[1] - lo[1]) / step).round() as i32;
+    for i in 0..=n {
+        #[expect(clippy::cast_precision_loss, reason = "small integers")]
+        let y = lo[1] + step * i as f32;
+        l.seg([lo[0], y, 0.0], [hi[0], y, 0.0], grid);
+    }
+    l.seg([0.0; 3], [0.1, 0.0, 0.0], [0.95, 0.35, 0.35, 1.0]);
+    l.seg([0.0; 3], [0.0, 0.1, 0.0], [0.35, 0.9, 0.35, 1.0]);
+    l.seg([0.0; 3], [0.0, 0.0, 0.1], [0.45, 0.6, 1.0, 1.0]);
+    let fence = [1.0, 0.35, 0.2, 0.5];
+    let corner = |i: usize| {
+        [
+            if i & 1 == 0 { lo[0] } else { hi[0] },
+            if i & 2 == 0 { lo[1] } else { hi[1] },
+            if i & 4 == 0 { lo[2].max(0.0) } else { hi[2] },
+        ]
+    };
+    for i in 0..8 {
+        for bit in [1, 2, 4] {
+            if i & bit == 0 {
+                l.seg(corner(i), corner(i | bit), fence);
+            }
+        }
+    }
+}
+
+/// The robot: a four-sided body along b3 and four wings, sorted back to front.
+fn robot(tris: &mut Vec<Vertex>, s: &TelemetrySample, scale: f32, eye: &[f32; 3]) {
+    let q = s.attitude_wxyz;
+    let h = BODY_M * scale;
+    let w = 0.25 * h;
+    let at = |v: [f32; 3]| add3(s.position_m, rotate(q, v));
+    let top = at([0.0, 0.0, 0.5 * h]);
+    let bottom = at([0.0, 0.0, -0.5 * h]);
+    let ring = [[w, 0.0, 0.0], [0.0, w, 0.0], [-w, 0.0, 0.0], [0.0, -w, 0.0]].map(at);
+    let mut faces: Vec<([[f32; 3]; 3], [f32; 4])> = Vec::new();
+    for i in 0..4 {
+        let (a, b) = (ring[i], ring[(i + 1) % 4]);
+        let shade = 0.55 + 0.1 * i as f32;
+        faces.push(([top, a, b], [0.85 * shade, 0.65 * shade, 0.2 * shade, 1.0]));
+        faces.push((
+            [bottom, b, a],
+            [0.6 * shade, 0.45 * shade, 0.15 * shade, 1.0],
+        ));
+    }
+    // Four wings in the stroke plane near the top, in the ±b1/±b2 diagonals.
+    let span = 0.7 * h;
+    for k in 0..4 {
+        let angle = std::f32::consts::FRAC_PI_4 + std::f32::consts::FRAC_PI_2 * k as f32;
+        let (c, sn) = (angle.cos(), angle.sin());
+        let root = at([0.0, 0.0, 0.3 * h]);
+        let tip_a = at([
+            span * c - 0.15 * span * sn,
+            span * sn + 0.15 * span * c,
+            0.3 * h,
+        ]);
+        let tip_b = at([
+            span * c + 0.15 * span * sn,
+            span * sn - 0.15 * span * c,
+            0.1 * h,
+        ]);
+        faces.push(([root, tip_a, tip_b], [0.75, 0.88, 1.0, 0.55]));
+    }
+    let depth = |f: &([[f32; 3]; 3], [f32; 4])| {
+        let c = scale3(add3(add3(f.0[0], f.0[1]), f.0[2]), 1.0 / 3.0);
+        dot(sub3(c, *eye), sub3(c, *eye))
+    };
+    faces.sort_by(|a, b| depth(b).total_cmp(&depth(a)));
+    for (corners, c) in faces {
+        for p in corners {
+            tris.push(Vertex { p, c });
+        }
+    }
+}
+
+/// Thrust along b3 (5 cm per weight) and f_ad in 𝒩 (5 cm per 10 % of the weight).
+fn arrows(l: &mut Lines, s: &TelemetrySample, weight_n: f32) {
+    let weight = weight_n.max(1e-9);
+    let b3 = rotate(s.attitude_wxyz, [0.0, 0.0, 1.0]);
+    let thrust = scale3(b3, 0.05 * s.thrust_n / weight);
+    arrow(l, s.position_m, thrust, [1.0, 0.55, 0.1, 1.0]);
+    let fad = scale3(s.adaptive_force_n, 0.5 / weight);
+    arrow(l, s.position_m, fad, [0.85, 0.3, 1.0, 1.0]);
+}
+
+fn arrow(l: &mut Lines, from: [f32; 3], v: [f32; 3], c: [f32; 4]) {
+    let len = dot(v, v).sqrt();
+    if len < 1e-5 {
+        return;
+    }
+    let to = add3(from, v);
+    l.seg(from, to, c);
+    let dir = normalize(v);
+    let side = normalize(cross(
+        dir,
+        if dir[2].abs() < 0.9 {
+            [0.0, 0.0, 1.0]
+        } else {
+            [1.0, 0.0, 0.0]
+        },
+    ));
+    let head = 0.25 * len.min(0.04);
+    for sgn in [-1.0, 1.0] {
+        l.seg(
+            to,
+            add3(to, add3(scale3(dir, -head), scale3(side, sgn * 0.5 * head))),
+            c,
+        );
+    }
+}
