@@ -187,7 +187,7 @@ pub fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         let station = Station::start(&resolved).await?;
         if resolved.token_generated {
             println!(
-                "\n    Beeline ground station: http://{}/\n    Operator token (printed once; set BEELINE_TOKEN to choose it): {}\n",
+                "\n    Beeline ground station — open the dashboard as the operator:\n        http://{}/?token={}\n    (the operator token is printed once; set BEELINE_TOKEN to choose it)\n",
                 station.addr, resolved.token
             );
         }

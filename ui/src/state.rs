@@ -82,6 +82,8 @@ pub struct DashState {
     pub skipped: u64,
     /// Event log.
     pub events: Ring<Event>,
+    /// The event log as display lines (`header`, `body`), formatted once on arrival.
+    pub event_lines: Ring<(String, String)>,
     /// RMS error since the last take-off.
     pub rms: RunningRms,
     /// The last refusal or failure to show in the status line.
@@ -117,6 +119,7 @@ impl Default for DashState {
             samples: Ring::new(capacity),
             skipped: 0,
             events: Ring::new(EVENT_LOG),
+            event_lines: Ring::new(EVENT_LOG),
             rms: RunningRms::default(),
             notice: None,
             outbox: Outbox::default(),
@@ -126,6 +129,22 @@ impl Default for DashState {
             bad_frames: 0,
         }
     }
+}
+
+/// The log line of an event: `#seq t=… who` and `kind {fields}`.
+#[must_use]
+pub fn event_line(e: &Event) -> (String, String) {
+    let body = serde_json::to_value(&e.kind).map_or_else(
+        |_| String::new(),
+        |mut v| {
+            let kind = v["type"].as_str().unwrap_or("event").replace('_', " ");
+            if let Some(o) = v.as_object_mut() {
+                o.remove("type");
+            }
+            format!("{kind} {v}")
+        },
+    );
+    (format!("#{} t={:.2}s {}", e.seq, e.time_s, e.who), body)
 }
 
 impl DashState {
@@ -227,6 +246,7 @@ impl DashState {
             }
             _ => {}
         }
+        self.event_lines.push(event_line(&event));
         self.events.push(event);
     }
 
@@ -370,6 +390,9 @@ mod tests {
             "unix_ms": 0, "who": "loop", "type": "failsafe", "reason": FailsafeReason::Tilt, "state": "failsafe"}});
         st.apply_text(&ev.to_string()).unwrap();
         assert_eq!(st.events.len(), 2);
+        let (head, body) = st.event_lines.iter().next().unwrap();
+        assert_eq!(head, "#1 t=0.01s rest 127.0.0.1:1");
+        assert!(body.starts_with("params changed {\"changes\":"), "{body}");
         assert!(st.notice.as_deref().unwrap().contains("Tilt"));
         assert!(st.apply_text("{\"type\": \"nonsense\"}").is_err());
     }

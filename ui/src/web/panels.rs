@@ -380,25 +380,10 @@ pub fn event_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
         .show(ui, |ui| {
             ui.heading("Events");
             egui::ScrollArea::vertical().show(ui, |ui| {
-                // The newest hundred: formatting every kept event each frame would cost frame time.
-                for e in app.state.events.iter().rev().take(100) {
-                    let text = serde_json::to_value(&e.kind)
-                        .ok()
-                        .map(|v| {
-                            let kind = v["type"].as_str().unwrap_or("event").replace('_', " ");
-                            let mut rest = v.clone();
-                            if let Some(o) = rest.as_object_mut() {
-                                o.remove("type");
-                            }
-                            format!("{kind} {rest}")
-                        })
-                        .unwrap_or_default();
-                    ui.label(
-                        egui::RichText::new(format!("#{} t={:.2}s {}", e.seq, e.time_s, e.who))
-                            .small()
-                            .weak(),
-                    );
-                    ui.label(egui::RichText::new(text).small());
+                // Formatted once on arrival (`DashState::event_lines`), newest first.
+                for (head, body) in app.state.event_lines.iter().rev() {
+                    ui.label(egui::RichText::new(head).small().weak());
+                    ui.label(egui::RichText::new(body).small());
                 }
             });
         });
