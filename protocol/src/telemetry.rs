@@ -156,16 +156,8 @@ pub enum TelemetryDecodeError {
     },
 }
 
-const STATES: [FlightState; 8] = [
-    FlightState::Disarmed,
-    FlightState::Armed,
-    FlightState::TakingOff,
-    FlightState::Flying,
-    FlightState::Landing,
-    FlightState::Landed,
-    FlightState::Failsafe,
-    FlightState::Killed,
-];
+/// The state codes of the record (byte 24) are the indices in this list.
+const STATES: [FlightState; 8] = FlightState::ALL;
 const REASONS: [FailsafeReason; 4] = [
     FailsafeReason::MocapStale,
     FailsafeReason::Geofence,

@@ -164,22 +164,6 @@ impl Overrides {
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    /// The file cannot be read.
-    #[error("cannot read {path}: {source}")]
-    Read {
-        /// The file.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// The file does not parse (unknown keys included, by name).
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// The parser's message.
-        message: String,
-    },
     /// One setting is out of range.
     #[error("{key} = {value}: {reason}")]
     Invalid {
@@ -193,7 +177,7 @@ pub enum ConfigError {
     /// Registry overrides or the resulting gain set are invalid.
     #[error("[params]: {}", list(.0))]
     Params(Vec<ParamError>),
-    /// A scenario or trajectory input.
+    /// The file cannot be read or parsed, or a scenario or trajectory input is bad.
     #[error(transparent)]
     Input(#[from] InputError),
 }
@@ -247,11 +231,13 @@ impl ServerConfig {
     /// Parses a configuration text; `name` names it in errors.
     ///
     /// # Errors
-    /// [`ConfigError::Parse`] with the parser's message (unknown keys by name).
+    /// [`InputError::Parse`] with the parser's message (unknown keys by name).
     pub fn parse(name: &str, text: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::Parse {
-            path: name.to_owned(),
-            message: e.to_string(),
+        toml::from_str(text).map_err(|e| {
+            ConfigError::Input(InputError::Parse {
+                path: name.to_owned(),
+                message: e.to_string(),
+            })
         })
     }
 
@@ -272,9 +258,11 @@ impl ServerConfig {
     /// # Errors
     /// Unreadable or unparsable.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
-            path: path.display().to_string(),
-            source,
+        let text = std::fs::read_to_string(path).map_err(|source| {
+            ConfigError::Input(InputError::Read {
+                path: path.display().to_string(),
+                source,
+            })
         })?;
         Self::parse(&path.display().to_string(), &text)
     }

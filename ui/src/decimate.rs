@@ -6,51 +6,10 @@
 /// first point before and after the window so that lines reach the edges.
 #[must_use]
 pub fn min_max(points: &[[f64; 2]], x0: f64, x1: f64, columns: usize) -> Vec<[f64; 2]> {
-    let columns = columns.max(1);
-    let start = points.partition_point(|p| p[0] < x0);
-    let end = points.partition_point(|p| p[0] <= x1);
-    let mut out = Vec::with_capacity(2 * columns + 2);
-    if start > 0 {
-        out.push(points[start - 1]);
-    }
-    let inside = &points[start..end];
-    if inside.len() <= 2 * columns {
-        out.extend_from_slice(inside);
-    } else {
-        let width = (x1 - x0) / columns as f64;
-        #[expect(
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss,
-            reason = "a bin index in [0, columns)"
-        )]
-        let bin_of = |x: f64| (((x - x0) / width).max(0.0) as usize).min(columns - 1);
-        let mut i = 0;
-        while i < inside.len() {
-            // x is sorted, so a bin's points are consecutive: group them by their bin index.
-            let bin = bin_of(inside[i][0]);
-            let (mut lo, mut hi) = (i, i);
-            let mut j = i + 1;
-            while j < inside.len() && bin_of(inside[j][0]) == bin {
-                if inside[j][1] < inside[lo][1] {
-                    lo = j;
-                }
-                if inside[j][1] > inside[hi][1] {
-                    hi = j;
-                }
-                j += 1;
-            }
-            let (a, b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
-            out.push(inside[a]);
-            if b != a {
-                out.push(inside[b]);
-            }
-            i = j;
-        }
-    }
-    if end < points.len() {
-        out.push(points[end]);
-    }
-    out
+    let y = |p: &[f64; 2]| p[1];
+    min_max_series(points, |p| p[0], &[&y], x0, x1, columns)
+        .pop()
+        .unwrap_or_default()
 }
 
 /// [`min_max`] for several series over the same items in one pass: `x` gives each item's time
@@ -166,14 +125,19 @@ mod tests {
     }
 
     #[test]
-    fn one_pass_over_several_series_equals_each_series_alone() {
-        let s = series(20_000);
-        let neg = |p: &[f64; 2]| -p[1];
+    fn several_series_decimated_in_one_pass_each_keep_their_own_extremes() {
+        let mut s = series(20_000);
+        s[7_000][1] = 9.0;
         let id = |p: &[f64; 2]| p[1];
+        let neg = |p: &[f64; 2]| -p[1];
         let lines = min_max_series(&s, |p| p[0], &[&id, &neg], 5.0, 35.0, 300);
-        assert_eq!(lines[0], min_max(&s, 5.0, 35.0, 300));
-        let flipped: Vec<[f64; 2]> = s.iter().map(|p| [p[0], -p[1]]).collect();
-        assert_eq!(lines[1], min_max(&flipped, 5.0, 35.0, 300));
+        assert!(lines[0].contains(&[s[7_000][0], 9.0]));
+        assert!(
+            lines[1].contains(&[s[7_000][0], -9.0]),
+            "the negated series keeps its minimum"
+        );
+        assert_eq!(lines[0].len(), lines[1].len());
+        assert!(lines[0].len() <= 602);
     }
 
     #[test]

@@ -29,6 +29,18 @@ pub enum FlightState {
 }
 
 impl FlightState {
+    /// Every state, in the order of the flight.
+    pub const ALL: [Self; 8] = [
+        Self::Disarmed,
+        Self::Armed,
+        Self::TakingOff,
+        Self::Flying,
+        Self::Landing,
+        Self::Landed,
+        Self::Failsafe,
+        Self::Killed,
+    ];
+
     /// True in the states where the actuators are driven.
     #[must_use]
     pub fn is_powered(self) -> bool {
@@ -131,16 +143,7 @@ mod tests {
 
     #[test]
     fn kill_is_accepted_from_every_state() {
-        for s in [
-            FlightState::Disarmed,
-            FlightState::Armed,
-            FlightState::TakingOff,
-            FlightState::Flying,
-            FlightState::Landing,
-            FlightState::Landed,
-            FlightState::Failsafe,
-            FlightState::Killed,
-        ] {
+        for s in FlightState::ALL {
             assert_eq!(
                 next_state(s, StateCommand::Kill, false),
                 Ok(FlightState::Killed)
