@@ -379,11 +379,17 @@ pub fn event_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
         .default_size(280.0)
         .show(ui, |ui| {
             ui.heading("Events");
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                // Formatted once on arrival (`DashState::event_lines`), newest first.
-                for (head, body) in app.state.event_lines.iter().rev() {
+            // Formatted once on arrival (`DashState::event_lines`), newest first; only the rows
+            // in view are laid out, however full the log. Bodies are cut to one line (the
+            // hover shows them whole).
+            let lines = &app.state.event_lines;
+            let row = 2.0 * ui.text_style_height(&egui::TextStyle::Small)
+                + ui.spacing().item_spacing.y * 2.0;
+            egui::ScrollArea::vertical().show_rows(ui, row, lines.len(), |ui, range| {
+                for (head, body) in lines.iter().rev().skip(range.start).take(range.len()) {
                     ui.label(egui::RichText::new(head).small().weak());
-                    ui.label(egui::RichText::new(body).small());
+                    ui.add(egui::Label::new(egui::RichText::new(body).small()).truncate())
+                        .on_hover_text(body);
                 }
             });
         });
