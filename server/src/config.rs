@@ -297,13 +297,22 @@ impl ServerConfig {
             Some(t) => (t.clone(), false),
             None => (generate_token(), true),
         };
-        if !(1024..=16 * 1024 * 1024).contains(&self.server.body_limit_bytes) {
-            return Err(invalid(
-                "server.body_limit_bytes",
-                &self.server.body_limit_bytes,
-                "must be in [1024, 16 MiB]",
-            ));
-        }
+        let within = |key, value: usize, range: std::ops::RangeInclusive<usize>| {
+            if range.contains(&value) {
+                Ok(())
+            } else {
+                Err(invalid(
+                    key,
+                    &value,
+                    &format!("must be in [{}, {}]", range.start(), range.end()),
+                ))
+            }
+        };
+        within(
+            "server.body_limit_bytes",
+            self.server.body_limit_bytes,
+            1024..=16 * 1024 * 1024,
+        )?;
         let l = &self.flight_loop;
         if !(l.spin_window_us.is_finite() && l.spin_window_us >= 0.0) {
             return Err(invalid(
@@ -323,20 +332,8 @@ impl ServerConfig {
             value: String::new(),
             reason: e.to_string(),
         })?;
-        if !(16..=1 << 20).contains(&l.telemetry_ring) {
-            return Err(invalid(
-                "loop.telemetry_ring",
-                &l.telemetry_ring,
-                "must be in [16, 1048576]",
-            ));
-        }
-        if !(1..=4096).contains(&l.command_queue) {
-            return Err(invalid(
-                "loop.command_queue",
-                &l.command_queue,
-                "must be in [1, 4096]",
-            ));
-        }
+        within("loop.telemetry_ring", l.telemetry_ring, 16..=1 << 20)?;
+        within("loop.command_queue", l.command_queue, 1..=4096)?;
         let placement = Placement {
             realtime_priority: l.realtime_priority,
             core: if l.pin_core {

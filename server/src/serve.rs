@@ -23,8 +23,6 @@ pub struct Station {
     pub addr: SocketAddr,
     /// The hub (for in-process tests and tools).
     pub hub: Arc<Hub>,
-    /// What the OS granted the loop thread.
-    pub realtime: RealtimeOutcome,
     flight_loop: Option<LoopHandle>,
     pump: JoinHandle<()>,
     server: JoinHandle<()>,
@@ -69,8 +67,7 @@ impl Station {
         let core = LoopCore::new(sim, Arc::clone(&channels));
         let handle = flight_loop::spawn(core, resolved.pacing, resolved.placement)
             .context("cannot start the flight-loop thread")?;
-        let realtime = handle.realtime.clone();
-        log_realtime(&realtime);
+        log_realtime(&handle.realtime);
         let hub = Arc::new(Hub::new(
             channels,
             HubInit {
@@ -119,7 +116,6 @@ impl Station {
         Ok(Self {
             addr,
             hub,
-            realtime,
             flight_loop: Some(handle),
             pump,
             server,

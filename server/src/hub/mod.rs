@@ -206,12 +206,6 @@ impl Hub {
         }
     }
 
-    /// The newest sample the loop published.
-    #[must_use]
-    pub fn latest_sample(&self) -> Option<TelemetrySample> {
-        lock(&self.latest).sample
-    }
-
     /// Current parameter values by key.
     #[must_use]
     pub fn params(&self) -> BTreeMap<String, ParamValue> {

@@ -5,7 +5,9 @@ mod link;
 mod panels;
 mod perf;
 mod plots;
+mod space;
 mod viewer3d;
+mod viewer_gpu;
 
 use wasm_bindgen::JsCast as _;
 use wasm_bindgen::prelude::wasm_bindgen;

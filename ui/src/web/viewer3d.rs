@@ -1,131 +1,27 @@
 //! The live 3D viewer: arena grid, axes with a scale, geofence box, the robot (body and four
 //! wings oriented by the live quaternion), a fading trail, the reference path and the desired
 //! point, arrows for thrust and f_ad; orbit, pan, zoom and follow. Drawn with wgpu through an
-//! `egui_wgpu` paint callback; the pipelines are created once. Geometry is rebuilt on the CPU
+//! `egui_wgpu` paint callback ([`super::viewer_gpu`]); the pipelines are created once. Geometry
+//! is rebuilt on the CPU
 //! each frame (a few thousand vertices) and drawn back to front — the web surface has no depth
 //! buffer — with WebGL2-compatible features only.
 
 use std::sync::Arc;
 
 use eframe::egui;
-use eframe::egui_wgpu::{self, wgpu};
+use eframe::egui_wgpu;
 use protocol::{TelemetrySample, Trajectory};
 
+use super::space::{
+    Mat4, add3, cross, dot, look_at, mul, normalize, perspective, project, rotate, scale3, sub3,
+};
+use super::viewer_gpu::{Frame, Vertex};
 use crate::ring::Ring;
 
-/// One vertex: position in 𝒩 (m) and RGBA colour.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct Vertex {
-    p: [f32; 3],
-    c: [f32; 4],
-}
-
-const ATTRIBUTES: [wgpu::VertexAttribute; 2] =
-    wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4];
 /// Trail length, s.
 const TRAIL_S: f64 = 4.0;
 /// Body height of the drawn robot before scaling, m (Bee++ is about 1.4 cm tall).
 const BODY_M: f32 = 0.014;
-
-type Mat4 = [f32; 16];
-
-fn mul(a: &Mat4, b: &Mat4) -> Mat4 {
-    let mut r = [0.0; 16];
-    for c in 0..4 {
-        for row in 0..4 {
-            r[c * 4 + row] = (0..4).map(|k| a[k * 4 + row] * b[c * 4 + k]).sum();
-        }
-    }
-    r
-}
-
-fn sub3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn normalize(a: [f32; 3]) -> [f32; 3] {
-    let n = dot(a, a).sqrt().max(1e-9);
-    [a[0] / n, a[1] / n, a[2] / n]
-}
-
-/// Right-handed look-at (column-major).
-fn look_at(eye: [f32; 3], target: [f32; 3], up: [f32; 3]) -> Mat4 {
-    let f = normalize(sub3(target, eye));
-    let s = normalize(cross(f, up));
-    let u = cross(s, f);
-    [
-        s[0],
-        u[0],
-        -f[0],
-        0.0,
-        s[1],
-        u[1],
-        -f[1],
-        0.0,
-        s[2],
-        u[2],
-        -f[2],
-        0.0,
-        -dot(s, eye),
-        -dot(u, eye),
-        dot(f, eye),
-        1.0,
-    ]
-}
-
-/// Right-handed perspective with wgpu's 0..1 depth range (column-major).
-fn perspective(fov_y: f32, aspect: f32, near: f32, far: f32) -> Mat4 {
-    let f = 1.0 / (fov_y / 2.0).tan();
-    let mut m = [0.0; 16];
-    m[0] = f / aspect;
-    m[5] = f;
-    m[10] = far / (near - far);
-    m[11] = -1.0;
-    m[14] = near * far / (near - far);
-    m
-}
-
-fn project(m: &Mat4, p: [f32; 3]) -> Option<[f32; 3]> {
-    let v = [p[0], p[1], p[2], 1.0];
-    let mut o = [0.0; 4];
-    for (row, out) in o.iter_mut().enumerate() {
-        *out = (0..4).map(|k| m[k * 4 + row] * v[k]).sum();
-    }
-    (o[3] > 1e-6).then(|| [o[0] / o[3], o[1] / o[3], o[2] / o[3]])
-}
-
-/// Rotates `v` by the unit quaternion `q` (w, x, y, z).
-fn rotate(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
-    let (w, u) = (q[0], [q[1], q[2], q[3]]);
-    let t = cross(u, v).map(|x| 2.0 * x);
-    let c = cross(u, t);
-    [
-        v[0] + w * t[0] + c[0],
-        v[1] + w * t[1] + c[1],
-        v[2] + w * t[2] + c[2],
-    ]
-}
-
-fn add3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-fn scale3(a: [f32; 3], k: f32) -> [f32; 3] {
-    a.map(|x| x * k)
-}
 
 /// The orbit camera.
 #[derive(Debug, Clone, Copy)]
@@ -204,175 +100,12 @@ fn path_of(trajectory: &Trajectory) -> Vec<[f32; 3]> {
         .collect()
 }
 
-struct Gpu {
-    lines: wgpu::RenderPipeline,
-    triangles: wgpu::RenderPipeline,
-    uniforms: wgpu::Buffer,
-    bind_group: wgpu::BindGroup,
-    vertices: wgpu::Buffer,
-    capacity: usize,
-}
-
-fn create_gpu(rs: &egui_wgpu::RenderState) -> Gpu {
-    let device = &rs.device;
-    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("beeline viewer"),
-        source: wgpu::ShaderSource::Wgsl(include_str!("viewer3d.wgsl").into()),
-    });
-    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some("beeline viewer uniforms"),
-        entries: &[wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::VERTEX,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        }],
-    });
-    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some("beeline viewer"),
-        bind_group_layouts: &[Some(&layout)],
-        immediate_size: 0,
-    });
-    let pipeline = |topology, label| {
-        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some(label),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_main"),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<Vertex>() as u64,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &ATTRIBUTES,
-                })],
-            },
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_main"),
-                compilation_options: wgpu::PipelineCompilationOptions::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: rs.target_format,
-                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            primitive: wgpu::PrimitiveState {
-                topology,
-                ..wgpu::PrimitiveState::default()
-            },
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            multiview_mask: None,
-            cache: None,
-        })
-    };
-    let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("beeline viewer uniforms"),
-        size: 64,
-        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("beeline viewer"),
-        layout: &layout,
-        entries: &[wgpu::BindGroupEntry {
-            binding: 0,
-            resource: uniforms.as_entire_binding(),
-        }],
-    });
-    let capacity = 16_384;
-    Gpu {
-        lines: pipeline(wgpu::PrimitiveTopology::LineList, "beeline viewer lines"),
-        triangles: pipeline(
-            wgpu::PrimitiveTopology::TriangleList,
-            "beeline viewer triangles",
-        ),
-        uniforms,
-        bind_group,
-        vertices: vertex_buffer(device, capacity),
-        capacity,
-    }
-}
-
-fn vertex_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
-    device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("beeline viewer vertices"),
-        size: (capacity * std::mem::size_of::<Vertex>()) as u64,
-        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    })
-}
-
-/// One frame's draw: back lines, triangles, front lines (arrows), in one vertex upload.
-struct Frame {
-    view_proj: Mat4,
-    vertices: Arc<Vec<Vertex>>,
-    back: std::ops::Range<u32>,
-    tris: std::ops::Range<u32>,
-    front: std::ops::Range<u32>,
-}
-
-impl egui_wgpu::CallbackTrait for Frame {
-    fn prepare(
-        &self,
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        _screen: &egui_wgpu::ScreenDescriptor,
-        _encoder: &mut wgpu::CommandEncoder,
-        resources: &mut egui_wgpu::CallbackResources,
-    ) -> Vec<wgpu::CommandBuffer> {
-        if let Some(gpu) = resources.get_mut::<Gpu>() {
-            if self.vertices.len() > gpu.capacity {
-                gpu.capacity = self.vertices.len().next_power_of_two();
-                gpu.vertices = vertex_buffer(device, gpu.capacity);
-            }
-            queue.write_buffer(&gpu.uniforms, 0, bytemuck::cast_slice(&self.view_proj));
-            if !self.vertices.is_empty() {
-                queue.write_buffer(&gpu.vertices, 0, bytemuck::cast_slice(&self.vertices));
-            }
-        }
-        Vec::new()
-    }
-
-    fn paint(
-        &self,
-        _info: egui::PaintCallbackInfo,
-        pass: &mut wgpu::RenderPass<'static>,
-        resources: &egui_wgpu::CallbackResources,
-    ) {
-        let Some(gpu) = resources.get::<Gpu>() else {
-            return;
-        };
-        if self.vertices.is_empty() {
-            return;
-        }
-        pass.set_bind_group(0, &gpu.bind_group, &[]);
-        pass.set_vertex_buffer(0, gpu.vertices.slice(..));
-        for (pipeline, range) in [
-            (&gpu.lines, &self.back),
-            (&gpu.triangles, &self.tris),
-            (&gpu.lines, &self.front),
-        ] {
-            if !range.is_empty() {
-                pass.set_pipeline(pipeline);
-                pass.draw(range.clone(), 0..1);
-            }
-        }
-    }
-}
-
 impl Viewer {
     /// Creates the pipelines once, in the renderer's callback resources.
     #[must_use]
     pub fn new(rs: Option<&egui_wgpu::RenderState>) -> Self {
         let ready = rs.is_some_and(|rs| {
-            let gpu = create_gpu(rs);
-            rs.renderer.write().callback_resources.insert(gpu);
+            super::viewer_gpu::install(rs);
             true
         });
         Self {
