@@ -62,12 +62,12 @@ fn describe(args: &Value) -> String {
 }
 
 impl Browser {
-    /// Starts `chromium` headless with a fresh profile in `profile` and WebGL through
-    /// SwiftShader (BUILD-NOTES' flags), and connects to its DevTools endpoint.
+    /// Starts `chromium` headless with a fresh profile in `profile`, WebGL through SwiftShader
+    /// (BUILD-NOTES' flags) and the `extra` flags, and connects to its DevTools endpoint.
     ///
     /// # Errors
     /// When it does not start or does not announce its endpoint within 30 s.
-    pub async fn launch(chromium: &Path, profile: &Path) -> Result<Self, String> {
+    pub async fn launch(chromium: &Path, profile: &Path, extra: &[&str]) -> Result<Self, String> {
         let mut child = tokio::process::Command::new(chromium)
             .args([
                 "--headless=new",
@@ -82,6 +82,7 @@ impl Browser {
                 "--window-size=1400,900",
                 "--remote-debugging-port=0",
             ])
+            .args(extra)
             .arg(format!("--user-data-dir={}", profile.display()))
             .arg("about:blank")
             .stdout(Stdio::null())

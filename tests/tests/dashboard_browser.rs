@@ -1,9 +1,10 @@
-//! The dashboard in a real headless Chromium (WebGL2 through SwiftShader) against an in-process
-//! station: it loads without console errors, connects, draws a non-blank 3D view, and an
-//! operator's keyboard shortcuts (arm, take off) change the flight state seen through REST.
-//! Saves a screenshot as `target/test-artifacts/dashboard.png` and prints the dashboard's own
-//! performance figures. Without Chromium the test fails
-//! when `CI` is set, so CI can never pass by skipping it.
+//! The dashboard in a real headless Chromium against an in-process station, once through WebGL2
+//! (SwiftShader) and once through WebGPU (Chromium's SwiftShader adapter): it loads without
+//! console errors, connects, draws a non-blank 3D view with the backend it was meant to use, and
+//! an operator's keyboard shortcuts (arm, take off) change the flight state seen through REST.
+//! Saves screenshots as `target/test-artifacts/dashboard-*.png` and prints the dashboard's own
+//! performance figures. Without Chromium the tests fail when `CI` is set, so CI can never pass
+//! by skipping them.
 
 use std::collections::HashSet;
 use std::time::{Duration, Instant};
@@ -39,8 +40,41 @@ fn distinct_colours(png_bytes: &[u8], (x0, y0, x1, y1): (u32, u32, u32, u32)) ->
     colours.len()
 }
 
+/// One browser at a time: two on two cores would only slow each other down.
+static ONE_BROWSER: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_dashboard_connects_draws_and_flies_from_the_keyboard() {
+async fn through_webgl2_the_dashboard_connects_draws_and_flies_from_the_keyboard() {
+    if let Some(s) = fly_the_dashboard("webgl2", &[]).await {
+        assert_eq!(s["backend"], "Gl", "{s}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn through_webgpu_when_the_browser_offers_it_the_dashboard_renders_with_webgpu() {
+    if let Some(s) = fly_the_dashboard(
+        "webgpu",
+        &[
+            "--enable-unsafe-webgpu",
+            "--enable-features=Vulkan",
+            "--use-vulkan=swiftshader",
+            "--use-webgpu-adapter=swiftshader",
+        ],
+    )
+    .await
+    {
+        assert_eq!(s["backend"], "BrowserWebGpu", "{s}");
+    }
+}
+
+/// Loads the dashboard in Chromium started with `flags`, checks it, flies from the keyboard and
+/// returns the page's final status (`None` when Chromium is missing outside CI).
+#[expect(
+    clippy::unwrap_used,
+    clippy::too_many_lines,
+    reason = "the body of both tests"
+)]
+async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
     let Some(chromium) = find_chromium() else {
         assert!(
             std::env::var_os("CI").is_none(),
@@ -49,12 +83,17 @@ async fn the_dashboard_connects_draws_and_flies_from_the_keyboard() {
         eprintln!(
             "\n*** SKIPPED: no Chromium found (install Debian's `chromium` or set BEELINE_CHROMIUM) ***\n"
         );
-        return;
+        return None;
     };
+    let _one = ONE_BROWSER.lock().await;
     let station = start(&test_config(1.0)).await;
-    let mut browser = Browser::launch(&chromium, &scratch_dir("chromium-profile"))
-        .await
-        .unwrap();
+    let mut browser = Browser::launch(
+        &chromium,
+        &scratch_dir(&format!("chromium-profile-{name}")),
+        flags,
+    )
+    .await
+    .unwrap();
     let opened = Instant::now();
     browser
         .open(&format!("http://{}/?token={TOKEN}", station.addr))
@@ -125,15 +164,26 @@ async fn the_dashboard_connects_draws_and_flies_from_the_keyboard() {
     let artefacts =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/test-artifacts");
     std::fs::create_dir_all(&artefacts).unwrap();
-    std::fs::write(artefacts.join("dashboard.png"), &png).unwrap();
+    std::fs::write(artefacts.join(format!("dashboard-{name}.png")), &png).unwrap();
     let colours = distinct_colours(&png, (360, 60, 1100, 420));
-    assert!(colours > 20, "the 3D view looks blank ({colours} colours)");
+    assert!(
+        colours > 20,
+        "the 3D view looks blank ({colours} colours); page: {}; errors: {:?}",
+        status(&mut browser).await,
+        browser.errors
+    );
 
     let s = status(&mut browser).await;
     eprintln!(
-        "dashboard: loaded and connected in {load_s:.1} s; first telemetry {} ms after page start; \
-         frame CPU p95 {} ms (panels, 3D, plots: {}); {} fps (headless, SwiftShader); 3D view {colours} colours",
-        s["first_telemetry_ms"], s["frame_cpu_p95_ms"], s["sections_p95_ms"], s["fps"]
+        "dashboard ({name}, {}): loaded and connected in {load_s:.1} s; first telemetry {} ms after page start; \
+         app p95 {} ms (panels, 3D, plots: {}); whole frame p95 {} ms; {} fps (headless, SwiftShader); \
+         3D view {colours} colours",
+        s["backend"],
+        s["first_telemetry_ms"],
+        s["frame_cpu_p95_ms"],
+        s["sections_p95_ms"],
+        s["whole_frame_p95_ms"],
+        s["fps"]
     );
     assert_eq!(s["bad_frames"], 0);
     assert!(
@@ -143,4 +193,5 @@ async fn the_dashboard_connects_draws_and_flies_from_the_keyboard() {
     );
     browser.close().await;
     station.stop().await;
+    Some(s)
 }

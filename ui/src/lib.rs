@@ -5,14 +5,19 @@
 //! station over one WebSocket (`/api/ws`): telemetry at 500 Hz as binary frames, events, and the
 //! operator's commands.
 //!
-//! The state handling — [`ring`], [`decimate`], [`forms`], [`commands`], [`state`] — is plain
-//! Rust, built and tested on the host. The drawing and the browser link exist only on wasm32.
+//! The state handling — [`ring`], [`columns`], [`forms`], [`commands`], [`state`] — is plain
+//! Rust, and the panels and plots ([`view`]) are egui drawing code; all are built and tested on
+//! the host. The 3D viewer, the eframe runner and the browser link exist only on wasm32.
 
+pub mod columns;
 pub mod commands;
-pub mod decimate;
 pub mod forms;
 pub mod ring;
 pub mod state;
+pub mod view;
+
+#[cfg(test)]
+mod testing;
 
 #[cfg(target_arch = "wasm32")]
 mod web;

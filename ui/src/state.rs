@@ -296,24 +296,11 @@ impl DashState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use protocol::FailsafeReason;
     use protocol::telemetry::encode_frame;
-    use protocol::{FailsafeReason, Mode};
 
     fn sample(tick: u64, state: FlightState, x_m: f32, ref_x_m: f32) -> TelemetrySample {
-        let json = serde_json::json!({
-            "tick": tick, "time_s": tick as f64 * 5e-4, "unix_time_ns": 0, "state": state,
-            "failsafe": null, "mode": Mode::PAPER, "flags": 0,
-            "position_m": [x_m, 0.0, 0.1], "velocity_m_s": [0.0, 0.0, 0.0],
-            "reference_m": [ref_x_m, 0.0, 0.1], "reference_velocity_m_s": [0.0, 0.0, 0.0],
-            "reference_yaw_rad": 0.0, "attitude_wxyz": [1.0, 0.0, 0.0, 0.0],
-            "attitude_rpy_rad": [0.0, 0.0, 0.0], "desired_attitude_wxyz": [1.0, 0.0, 0.0, 0.0],
-            "rate_rad_s": [0.0, 0.0, 0.0], "desired_rate_rad_s": [0.0, 0.0, 0.0],
-            "ekf_rate_rad_s": [0.0, 0.0, 0.0], "lpf_rate_rad_s": [0.0, 0.0, 0.0],
-            "desired_force_n": [0.0, 0.0, 0.0], "adaptive_force_n": [0.0, 0.0, 0.0],
-            "thrust_n": 0.0, "torque_nm": [0.0, 0.0, 0.0], "voltages_v": [0.0, 0.0, 0.0, 0.0],
-            "mocap_age_s": 0.002, "true_position_m": null
-        });
-        serde_json::from_value(json).unwrap()
+        crate::testing::sample(tick, tick as f64 * 5e-4, state, x_m, ref_x_m)
     }
 
     #[test]

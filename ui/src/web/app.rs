@@ -6,12 +6,12 @@ use eframe::egui;
 use protocol::{ClientRequest, StateCommand};
 
 use super::link::{Incoming, Link, station_url};
-use super::panels;
 use super::perf::{Perf, now_ms};
-use super::plots::Plots;
 use super::viewer3d::Viewer;
 use crate::commands;
 use crate::state::{Connection, DashState, TELEMETRY_RATE_HZ};
+use crate::view::plots::Plots;
+use crate::view::{Actions, panels};
 
 /// How often the status document is refreshed (loop timing history), ms.
 const STATUS_PERIOD_MS: f64 = 1000.0;
@@ -32,6 +32,8 @@ pub struct Dashboard {
     /// Show the debug overlay.
     pub show_perf: bool,
     last_status_ms: f64,
+    /// The graphics backend wgpu chose (`BrowserWebGpu` or `Gl`).
+    backend: String,
 }
 
 fn token_from_url() -> Option<String> {
@@ -55,6 +57,10 @@ impl Dashboard {
             perf: Perf::new(),
             show_perf: true,
             last_status_ms: 0.0,
+            backend: cc.wgpu_render_state.as_ref().map_or_else(
+                || "none".to_owned(),
+                |r| format!("{:?}", r.adapter.get_info().backend),
+            ),
         }
     }
 
@@ -116,6 +122,16 @@ impl Dashboard {
         }
     }
 
+    /// Sends what the panels asked for.
+    fn act(&mut self, actions: Actions) {
+        for r in actions.requests {
+            self.send(r);
+        }
+        if actions.authenticate {
+            self.authenticate();
+        }
+    }
+
     fn shortcuts(&mut self, ctx: &egui::Context) {
         if ctx.egui_wants_keyboard_input() {
             return;
@@ -138,6 +154,37 @@ impl Dashboard {
         }
     }
 
+    /// The debug overlay: frame CPU time, FPS, time to first telemetry.
+    /// The debug overlay: frame CPU time, FPS, time to first telemetry.
+    fn perf_overlay(&mut self, ui: &mut egui::Ui) {
+        egui::Window::new("debug")
+            .anchor(egui::Align2::RIGHT_BOTTOM, egui::vec2(-8.0, -8.0))
+            .resizable(false)
+            .collapsible(true)
+            .show(ui.ctx(), |ui| {
+                let p = &self.perf;
+                let [panels, viewer, plots] = p.sections_p95_ms();
+                ui.label(format!(
+                    "app CPU p95 {:.2} ms · whole frame p95 {:.2} ms · {:.0} fps",
+                    p.cpu_p95_ms(),
+                    p.whole_p95_ms(),
+                    p.fps()
+                ));
+                ui.label(format!(
+                    "p95: panels {panels:.2} · 3D {viewer:.2} · plots {plots:.2} ms"
+                ));
+                ui.label(format!(
+                    "first telemetry {} · samples {} · {}",
+                    p.first_telemetry_ms
+                        .map_or("—".to_owned(), |t| format!("{t:.0} ms")),
+                    self.state.samples.len(),
+                    self.backend
+                ));
+                ui.checkbox(&mut self.viewer.camera.follow, "camera follows the robot");
+                ui.add(egui::Slider::new(&mut self.viewer.robot_scale, 1.0..=10.0).text("robot ×"));
+            });
+    }
+
     fn publish_status(&self) {
         let Some(window) = web_sys::window() else {
             return;
@@ -152,8 +199,10 @@ impl Dashboard {
             "bad_frames": s.bad_frames,
             "first_telemetry_ms": self.perf.first_telemetry_ms,
             "frame_cpu_p95_ms": self.perf.cpu_p95_ms(),
+            "whole_frame_p95_ms": self.perf.whole_p95_ms(),
             "sections_p95_ms": self.perf.sections_p95_ms(),
             "fps": self.perf.fps(),
+            "backend": self.backend,
             "notice": s.notice,
         });
         let _ = js_sys::Reflect::set(&window, &"beelineStatus".into(), &status.to_string().into());
@@ -166,11 +215,13 @@ impl eframe::App for Dashboard {
         self.shortcuts(ctx);
     }
 
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let start = now_ms();
-        panels::top_bar(self, ui);
-        panels::operator_panel(self, ui);
-        panels::event_panel(self, ui);
+        let mut actions = Actions::default();
+        panels::top_bar(ui, &self.state, &mut actions);
+        panels::operator_panel(ui, &mut self.state, &mut self.token, &mut actions);
+        panels::event_panel(ui, &self.state);
+        self.act(actions);
         let panels_done = now_ms();
         self.perf.section(0, panels_done - start);
         egui::CentralPanel::default().show(ui, |ui| {
@@ -193,10 +244,14 @@ impl eframe::App for Dashboard {
             self.perf.section(2, now_ms() - viewer_done);
         });
         if self.show_perf {
-            panels::perf_overlay(self, ui);
+            self.perf_overlay(ui);
         }
         ui.ctx().request_repaint();
-        self.perf.frame(start, now_ms() - start);
+        self.perf.frame(
+            start,
+            now_ms() - start,
+            frame.info().cpu_usage.map(f64::from),
+        );
         self.publish_status();
     }
 }

@@ -2,9 +2,7 @@
 
 mod app;
 mod link;
-mod panels;
 mod perf;
-mod plots;
 mod space;
 mod viewer3d;
 mod viewer_gpu;

@@ -1,19 +1,31 @@
-//! The dashboard's own performance, measured inside the app: CPU time per frame and per section
-//! (p95 over the last frames), frames per second, and the time from page load to the first
-//! telemetry drawn.
+//! The dashboard's own performance, measured inside the app: time per frame and per section
+//! (p95 over the frames of the last [`WINDOW_MS`]), frames per second, and the time from page
+//! load to the first telemetry drawn.
 
 use crate::ring::Ring;
 
-/// Frames kept for the statistics.
-const FRAMES: usize = 240;
+/// Frames older than this leave the statistics, ms.
+const WINDOW_MS: f64 = 10_000.0;
+/// At most this many frames are kept (60 fps over the window, with room).
+const FRAMES: usize = 1200;
+
+/// One frame's figures, ms.
+#[expect(clippy::struct_field_names, reason = "every figure is in milliseconds")]
+#[derive(Debug, Clone, Copy, Default)]
+struct FrameRecord {
+    start_ms: f64,
+    /// The app's code: panels, viewer and plots.
+    app_ms: f64,
+    /// Panels, 3D viewer, plots.
+    sections_ms: [f64; 3],
+    /// eframe's figure for the whole previous frame (logic, layout, tessellation, paint).
+    whole_ms: Option<f64>,
+}
 
 /// Frame timing.
-#[expect(clippy::struct_field_names, reason = "every figure is in milliseconds")]
 pub struct Perf {
-    cpu_ms: Ring<f64>,
-    /// CPU time of the panels, the 3D viewer and the plots, per frame, ms.
-    sections_ms: [Ring<f64>; 3],
-    starts_ms: Ring<f64>,
+    frames: Ring<FrameRecord>,
+    open: FrameRecord,
     /// Page load → first telemetry drawn, ms.
     pub first_telemetry_ms: Option<f64>,
 }
@@ -26,8 +38,7 @@ pub fn now_ms() -> f64 {
         .map_or(0.0, |p| p.now())
 }
 
-fn p95(ring: &Ring<f64>) -> f64 {
-    let mut v: Vec<f64> = ring.iter().copied().collect();
+fn p95(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
@@ -46,41 +57,58 @@ impl Perf {
     #[must_use]
     pub fn new() -> Self {
         Self {
-            cpu_ms: Ring::new(FRAMES),
-            sections_ms: [Ring::new(FRAMES), Ring::new(FRAMES), Ring::new(FRAMES)],
-            starts_ms: Ring::new(FRAMES),
+            frames: Ring::new(FRAMES),
+            open: FrameRecord::default(),
             first_telemetry_ms: None,
         }
     }
 
-    /// Records one frame that started at `start_ms` and took `cpu_ms`.
-    pub fn frame(&mut self, start_ms: f64, cpu_ms: f64) {
-        self.cpu_ms.push(cpu_ms);
-        self.starts_ms.push(start_ms);
-    }
-
-    /// Records the time of one section (0 panels, 1 viewer, 2 plots) of this frame.
+    /// Records the time of one section (0 panels, 1 viewer, 2 plots) of the open frame.
     pub fn section(&mut self, i: usize, ms: f64) {
-        self.sections_ms[i].push(ms);
+        self.open.sections_ms[i] = ms;
     }
 
-    /// 95th percentile of the CPU time per frame, ms.
+    /// Closes the frame whose app code started at `start_ms` and took `app_ms`, with eframe's
+    /// figure for the whole previous frame (`whole_s`, s) when it has one.
+    pub fn frame(&mut self, start_ms: f64, app_ms: f64, whole_s: Option<f64>) {
+        self.open.start_ms = start_ms;
+        self.open.app_ms = app_ms;
+        self.open.whole_ms = whole_s.map(|s| s * 1e3);
+        self.frames.push(self.open);
+        self.open = FrameRecord::default();
+    }
+
+    fn recent(&self) -> impl Iterator<Item = &FrameRecord> {
+        let newest = self.frames.last().map_or(0.0, |f| f.start_ms);
+        self.frames.since(move |f| f.start_ms >= newest - WINDOW_MS)
+    }
+
+    /// 95th percentile of the app's time per frame, ms.
     #[must_use]
     pub fn cpu_p95_ms(&self) -> f64 {
-        p95(&self.cpu_ms)
+        p95(self.recent().map(|f| f.app_ms).collect())
+    }
+
+    /// 95th percentile of eframe's whole frame (app code, tessellation, paint submission), ms.
+    #[must_use]
+    pub fn whole_p95_ms(&self) -> f64 {
+        p95(self.recent().filter_map(|f| f.whole_ms).collect())
     }
 
     /// 95th percentiles of the panels, viewer and plots, ms.
     #[must_use]
     pub fn sections_p95_ms(&self) -> [f64; 3] {
-        [0, 1, 2].map(|i| p95(&self.sections_ms[i]))
+        [0, 1, 2].map(|i| p95(self.recent().map(|f| f.sections_ms[i]).collect()))
     }
 
-    /// Frames per second over the kept frames.
+    /// Frames per second over the window.
     #[must_use]
     pub fn fps(&self) -> f64 {
-        match (self.starts_ms.iter().next(), self.starts_ms.last()) {
-            (Some(a), Some(b)) if b > a => (self.starts_ms.len() - 1) as f64 * 1000.0 / (b - a),
+        let mut recent = self.recent();
+        let first = recent.next().map(|f| f.start_ms);
+        let (n, last) = recent.fold((0_usize, None), |(n, _), f| (n + 1, Some(f.start_ms)));
+        match (first, last) {
+            (Some(a), Some(b)) if b > a => n as f64 * 1000.0 / (b - a),
             _ => 0.0,
         }
     }

@@ -1,11 +1,11 @@
 //! The panels: status bar with KILL, operator controls (token, flight commands, mode, trajectory,
-//! gains generated from the schema), the event log and the debug overlay.
+//! gains generated from the schema) and the event log. They read the [`DashState`] and put what
+//! the operator asked for into [`Actions`]; they never talk to the station themselves.
 
 use controller::flight::{PositionController, RateEstimator};
-use eframe::egui;
 use protocol::{FlightState, Mode, ParamValue, StateCommand};
 
-use super::app::Dashboard;
+use super::Actions;
 use crate::commands;
 use crate::forms::{TrajectoryKind, display};
 use crate::state::{Connection, DashState};
@@ -29,6 +29,7 @@ fn number(state: &DashState, key: &str, fallback: f64) -> f64 {
 }
 
 /// The failsafe box from the parameters, m.
+#[must_use]
 #[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
 pub fn geofence(state: &DashState) -> ([f32; 3], [f32; 3]) {
     let xy = number(state, "failsafe.geofence_xy_m", 0.5) as f32;
@@ -37,7 +38,7 @@ pub fn geofence(state: &DashState) -> ([f32; 3], [f32; 3]) {
 }
 
 /// Connection, state, mode, flight time, RMS, loop health, notices — and KILL.
-pub fn top_bar(app: &mut Dashboard, ui: &mut egui::Ui) {
+pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
     egui::Panel::top("status").show(ui, |ui| {
         ui.horizontal_wrapped(|ui| {
             let kill = egui::Button::new(
@@ -53,9 +54,9 @@ pub fn top_bar(app: &mut Dashboard, ui: &mut egui::Ui) {
                 )
                 .clicked()
             {
-                app.command(StateCommand::Kill);
+                actions.command(StateCommand::Kill);
             }
-            let s = &app.state;
+            let s = state;
             let (text, color) = match s.connection {
                 Connection::Open => ("connected", egui::Color32::from_rgb(90, 220, 120)),
                 Connection::Connecting => ("connecting…", egui::Color32::YELLOW),
@@ -110,26 +111,33 @@ pub fn top_bar(app: &mut Dashboard, ui: &mut egui::Ui) {
 }
 
 /// Token, flight commands, mode, trajectory and gains.
-pub fn operator_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
+pub fn operator_panel(
+    ui: &mut egui::Ui,
+    state: &mut DashState,
+    token: &mut String,
+    actions: &mut Actions,
+) {
     egui::Panel::left("operator")
         .default_size(330.0)
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 ui.heading("Operator");
                 ui.horizontal(|ui| {
-                    ui.label("token");
-                    let field = ui.add(
-                        egui::TextEdit::singleline(&mut app.token)
-                            .password(true)
-                            .desired_width(150.0),
-                    );
+                    let label = ui.label("token");
+                    let field = ui
+                        .add(
+                            egui::TextEdit::singleline(token)
+                                .password(true)
+                                .desired_width(150.0),
+                        )
+                        .labelled_by(label.id);
                     if ui.button("use").clicked()
                         || (field.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter)))
                     {
-                        app.authenticate();
+                        actions.authenticate = true;
                     }
                 });
-                if app.state.operator {
+                if state.operator {
                     ui.colored_label(
                         egui::Color32::from_rgb(90, 220, 120),
                         "operator: controls enabled",
@@ -140,7 +148,7 @@ pub fn operator_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
                         "read-only viewer: enter the operator token to fly",
                     );
                 }
-                let enabled = app.state.operator;
+                let enabled = state.operator;
                 ui.add_enabled_ui(enabled, |ui| {
                     ui.horizontal(|ui| {
                         for (label, c) in [
@@ -151,23 +159,23 @@ pub fn operator_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
                             ("Disarm (D)", StateCommand::Disarm),
                         ] {
                             if ui.button(label).clicked() {
-                                app.command(c);
+                                actions.command(c);
                             }
                         }
                     });
                     ui.separator();
-                    mode_controls(app, ui);
+                    mode_controls(ui, state, actions);
                     ui.separator();
-                    trajectory_editor(app, ui);
+                    trajectory_editor(ui, state, actions);
                     ui.separator();
-                    gains_editor(app, ui);
+                    gains_editor(ui, state, actions);
                 });
             });
         });
 }
 
-fn mode_controls(app: &mut Dashboard, ui: &mut egui::Ui) {
-    let current = app.state.latest().map_or(Mode::PAPER, |s| s.mode);
+fn mode_controls(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
+    let current = state.latest().map_or(Mode::PAPER, |s| s.mode);
     let mut mode = current;
     ui.horizontal(|ui| {
         ui.label("controller");
@@ -184,16 +192,16 @@ fn mode_controls(app: &mut Dashboard, ui: &mut egui::Ui) {
         ui.selectable_value(&mut mode.estimator, RateEstimator::Lpf, "LPF");
     });
     if mode != current {
-        app.send(commands::set_mode(mode));
+        actions.requests.push(commands::set_mode(mode));
     }
 }
 
-fn trajectory_editor(app: &mut Dashboard, ui: &mut egui::Ui) {
+fn trajectory_editor(ui: &mut egui::Ui, state: &mut DashState, actions: &mut Actions) {
     ui.label(egui::RichText::new("Trajectory").strong());
-    if let Some(t) = &app.state.trajectory {
+    if let Some(t) = &state.trajectory {
         ui.label(format!("in force: {}", t.kind()));
     }
-    let f = &mut app.state.trajectory_form;
+    let f = &mut state.trajectory_form;
     ui.horizontal(|ui| {
         ui.selectable_value(&mut f.kind, TrajectoryKind::Hover, "hover");
         ui.selectable_value(&mut f.kind, TrajectoryKind::Circle, "circle");
@@ -230,12 +238,13 @@ fn trajectory_editor(app: &mut Dashboard, ui: &mut egui::Ui) {
             });
         }
         TrajectoryKind::Waypoints => {
-            ui.label("one per line: t_s x_cm y_cm z_cm [yaw_deg]");
+            let label = ui.label("one per line: t_s x_cm y_cm z_cm [yaw_deg]");
             ui.add(
                 egui::TextEdit::multiline(&mut f.waypoints)
                     .desired_rows(4)
                     .code_editor(),
-            );
+            )
+            .labelled_by(label.id);
         }
         TrajectoryKind::Hover => {}
     }
@@ -246,44 +255,42 @@ fn trajectory_editor(app: &mut Dashboard, ui: &mut egui::Ui) {
         })
         .inner;
     if apply {
-        match app.state.trajectory_form.to_trajectory() {
+        match state.trajectory_form.to_trajectory() {
             Ok(t) => {
-                app.state.trajectory_error = None;
-                app.send(commands::set_trajectory(t));
+                state.trajectory_error = None;
+                actions.requests.push(commands::set_trajectory(t));
             }
-            Err(e) => app.state.trajectory_error = Some(e),
+            Err(e) => state.trajectory_error = Some(e),
         }
     }
-    if let Some(e) = &app.state.trajectory_error {
+    if let Some(e) = &state.trajectory_error {
         ui.colored_label(egui::Color32::from_rgb(255, 120, 80), e);
     }
 }
 
-fn gains_editor(app: &mut Dashboard, ui: &mut egui::Ui) {
+fn gains_editor(ui: &mut egui::Ui, state: &mut DashState, actions: &mut Actions) {
     ui.label(egui::RichText::new("Parameters").strong());
-    let flying = app.state.flight_state().is_in_flight();
-    let pending = app.state.param_form.edits.len();
+    let flying = state.flight_state().is_in_flight();
+    let pending = state.param_form.edits.len();
     ui.horizontal(|ui| {
         if ui
             .add_enabled(pending > 0, egui::Button::new(format!("Apply ({pending})")))
             .clicked()
+            && let Some(batch) = state.param_form.batch(&state.schema, &state.params)
         {
-            let st = &mut app.state;
-            if let Some(batch) = st.param_form.batch(&st.schema, &st.params) {
-                app.send(commands::set_params(batch));
-            }
+            actions.requests.push(commands::set_params(batch));
         }
         if ui
             .add_enabled(pending > 0, egui::Button::new("Revert"))
             .clicked()
         {
-            app.state.param_form.revert();
+            state.param_form.revert();
         }
     });
-    if let Some(e) = app.state.param_form.errors.get("") {
+    if let Some(e) = state.param_form.errors.get("") {
         ui.colored_label(egui::Color32::from_rgb(255, 120, 80), e);
     }
-    let st = &mut app.state;
+    let st = state;
     let mut groups: Vec<&str> = Vec::new();
     for e in &st.schema {
         let g = e.key.split('.').next().unwrap_or("");
@@ -340,7 +347,7 @@ fn param_row(
             } else {
                 label
             };
-            ui.label(label).on_hover_text(format!(
+            let label = ui.label(label).on_hover_text(format!(
                 "{}\n{} · [{}, {}] step {} · {}",
                 entry.doc,
                 entry.unit,
@@ -358,10 +365,12 @@ fn param_row(
                 .get(&entry.key)
                 .cloned()
                 .unwrap_or_else(|| current.map(display).unwrap_or_default());
-            let edit = ui.add_enabled(
-                !locked,
-                egui::TextEdit::singleline(&mut text).desired_width(90.0),
-            );
+            let edit = ui
+                .add_enabled(
+                    !locked,
+                    egui::TextEdit::singleline(&mut text).desired_width(90.0),
+                )
+                .labelled_by(label.id);
             if edit.changed() {
                 form.edits.insert(entry.key.clone(), text);
             }
@@ -374,7 +383,7 @@ fn param_row(
 }
 
 /// Every change by anyone, newest first.
-pub fn event_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
+pub fn event_panel(ui: &mut egui::Ui, state: &DashState) {
     egui::Panel::right("events")
         .default_size(280.0)
         .show(ui, |ui| {
@@ -382,7 +391,7 @@ pub fn event_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
             // Formatted once on arrival (`DashState::event_lines`), newest first; only the rows
             // in view are laid out, however full the log. Bodies are cut to one line (the
             // hover shows them whole).
-            let lines = &app.state.event_lines;
+            let lines = &state.event_lines;
             let row = 2.0 * ui.text_style_height(&egui::TextStyle::Small)
                 + ui.spacing().item_spacing.y * 2.0;
             egui::ScrollArea::vertical().show_rows(ui, row, lines.len(), |ui, range| {
@@ -392,33 +401,5 @@ pub fn event_panel(app: &mut Dashboard, ui: &mut egui::Ui) {
                         .on_hover_text(body);
                 }
             });
-        });
-}
-
-/// The debug overlay: frame CPU time, FPS, time to first telemetry.
-pub fn perf_overlay(app: &mut Dashboard, ui: &mut egui::Ui) {
-    egui::Window::new("debug")
-        .anchor(egui::Align2::RIGHT_BOTTOM, egui::vec2(-8.0, -8.0))
-        .resizable(false)
-        .collapsible(true)
-        .show(ui.ctx(), |ui| {
-            let p = &app.perf;
-            let [panels, viewer, plots] = p.sections_p95_ms();
-            ui.label(format!(
-                "frame CPU p95 {:.2} ms · {:.0} fps",
-                p.cpu_p95_ms(),
-                p.fps()
-            ));
-            ui.label(format!(
-                "p95: panels {panels:.2} · 3D {viewer:.2} · plots {plots:.2} ms"
-            ));
-            ui.label(format!(
-                "first telemetry {} · samples {}",
-                p.first_telemetry_ms
-                    .map_or("—".to_owned(), |t| format!("{t:.0} ms")),
-                app.state.samples.len()
-            ));
-            ui.checkbox(&mut app.viewer.camera.follow, "camera follows the robot");
-            ui.add(egui::Slider::new(&mut app.viewer.robot_scale, 1.0..=10.0).text("robot ×"));
         });
 }

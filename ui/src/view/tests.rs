@@ -1,0 +1,214 @@
+//! The panels driven through egui_kittest (AccessKit): what an operator clicks and types becomes
+//! the requests the panels hand to the app, and what the state says is what the panels show.
+
+use std::collections::BTreeMap;
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::{NodeT as _, Queryable as _};
+use protocol::{ClientRequest, FlightState, ParamSchemaEntry, ParamValue, StateCommand};
+
+use super::{Actions, panels};
+use crate::state::DashState;
+use crate::testing::sample;
+
+/// The panels' world in a test: the state, the token field and everything asked for so far.
+struct Bench {
+    state: DashState,
+    token: String,
+    asked: Vec<ClientRequest>,
+    authenticate: bool,
+}
+
+fn bench(operator: bool) -> Bench {
+    let state = DashState {
+        schema: ParamSchemaEntry::all(),
+        params: controller::params::ParamSet::defaults()
+            .iter()
+            .map(|(k, v)| (k.to_owned(), v))
+            .collect(),
+        operator,
+        ..DashState::default()
+    };
+    Bench {
+        state,
+        token: String::new(),
+        asked: Vec::new(),
+        authenticate: false,
+    }
+}
+
+fn keep(b: &mut Bench, a: Actions) {
+    b.asked.extend(a.requests);
+    b.authenticate |= a.authenticate;
+}
+
+/// The top bar, the operator panel and the event log, as the app lays them out.
+fn harness(b: Bench) -> Harness<'static, Bench> {
+    Harness::builder()
+        .with_size(egui::vec2(1280.0, 1600.0))
+        .build_ui_state(
+            |ui, b: &mut Bench| {
+                let mut a = Actions::default();
+                panels::top_bar(ui, &b.state, &mut a);
+                panels::operator_panel(ui, &mut b.state, &mut b.token, &mut a);
+                panels::event_panel(ui, &b.state);
+                keep(b, a);
+            },
+            b,
+        )
+}
+
+fn commands(b: &Bench) -> Vec<StateCommand> {
+    b.asked
+        .iter()
+        .filter_map(|r| match r {
+            ClientRequest::Command { command } => Some(*command),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn a_read_only_viewer_says_so_and_its_flight_controls_send_nothing() {
+    let mut h = harness(bench(false));
+    h.run();
+    h.get_by_label("read-only viewer: enter the operator token to fly");
+    let takeoff = h.get_by_label("Take off (T)");
+    assert!(takeoff.accesskit_node().is_disabled());
+    takeoff.click();
+    h.run();
+    assert!(h.state().asked.is_empty(), "{:?}", h.state().asked);
+}
+
+#[test]
+fn kill_is_always_offered_even_to_a_read_only_viewer() {
+    let mut h = harness(bench(false));
+    h.run();
+    let kill = h.get_by_label_contains("KILL (K)");
+    assert!(!kill.accesskit_node().is_disabled());
+    kill.click();
+    h.run();
+    assert_eq!(commands(h.state()), [StateCommand::Kill]);
+}
+
+#[test]
+fn operator_buttons_send_their_flight_commands_in_the_order_clicked() {
+    let mut h = harness(bench(true));
+    h.run();
+    h.get_by_label("operator: controls enabled");
+    for label in ["Arm (A)", "Take off (T)", "Land (L)"] {
+        h.get_by_label(label).click();
+        h.run();
+    }
+    assert_eq!(
+        commands(h.state()),
+        [StateCommand::Arm, StateCommand::Takeoff, StateCommand::Land]
+    );
+}
+
+#[test]
+fn the_token_typed_in_is_presented_when_use_is_clicked() {
+    let mut h = harness(bench(false));
+    h.run();
+    let field = h.get_by_label("token");
+    field.focus();
+    field.type_text("s3cret");
+    h.run();
+    h.get_by_label("use").click();
+    h.run();
+    assert_eq!(h.state().token, "s3cret");
+    assert!(h.state().authenticate);
+}
+
+#[test]
+fn an_edited_gain_is_pending_in_its_group_and_apply_sends_it_as_one_batch() {
+    let mut h = harness(bench(true));
+    h.run();
+    let field = h.get_by_label("kp_xy");
+    field.focus();
+    field.type_text("5");
+    h.run();
+    let typed = h.state().state.param_form.edits["position.kp_xy"].clone();
+    assert!(typed.ends_with('5'), "{typed}");
+    h.get_by_label("position (1 pending)");
+    h.get_by_label("Apply (1)").click();
+    h.run();
+    let batch = h.state().asked.iter().find_map(|r| match r {
+        ClientRequest::SetParams { params } => Some(params.clone()),
+        _ => None,
+    });
+    let expected: f64 = typed.parse().unwrap();
+    assert_eq!(
+        batch,
+        Some(BTreeMap::from([(
+            "position.kp_xy".to_owned(),
+            ParamValue::Number(expected)
+        )]))
+    );
+}
+
+#[test]
+fn the_station_s_refusal_is_shown_next_to_the_field() {
+    let mut b = bench(true);
+    b.state
+        .param_form
+        .edits
+        .insert("position.kp_xy".to_owned(), "2".to_owned());
+    b.state.param_form.errors.insert(
+        "position.kp_xy".to_owned(),
+        "closed loop not Hurwitz".to_owned(),
+    );
+    let mut h = harness(b);
+    h.run();
+    let field = h.get_by_label("kp_xy").rect();
+    let error = h.get_by_label("closed loop not Hurwitz").rect();
+    assert!(
+        error.top() >= field.bottom() - 1.0 && error.top() - field.bottom() < 30.0,
+        "the reason sits right under its field: {field:?} {error:?}"
+    );
+}
+
+#[test]
+fn ground_only_parameters_are_locked_while_flying_and_in_flight_ones_are_not() {
+    let mut b = bench(true);
+    b.state
+        .samples
+        .push(sample(1, 0.5, FlightState::Flying, 0.0, 0.0));
+    let ground_only = b
+        .state
+        .schema
+        .iter()
+        .find(|e| !e.in_flight && e.key.starts_with("position."))
+        .map(|e| e.key.split_once('.').map(|(_, n)| n.to_owned()).unwrap());
+    let mut h = harness(b);
+    h.run();
+    assert!(!h.get_by_label("kp_xy").accesskit_node().is_disabled());
+    if let Some(name) = ground_only {
+        assert!(
+            h.get_by_label(&name).accesskit_node().is_disabled(),
+            "{name}"
+        );
+    }
+    h.get_by_label("FLYING");
+}
+
+#[test]
+fn a_circle_typed_in_centimetres_is_sent_in_metres() {
+    let mut b = bench(true);
+    b.state.trajectory_form.kind = crate::forms::TrajectoryKind::Circle;
+    b.state.trajectory_form.radius_cm = 12.0;
+    let mut h = harness(b);
+    h.run();
+    h.get_by_label("Apply trajectory").click();
+    h.run();
+    let sent = h.state().asked.iter().find_map(|r| match r {
+        ClientRequest::SetTrajectory { trajectory } => Some(trajectory.clone()),
+        _ => None,
+    });
+    let json = serde_json::to_value(sent.expect("a trajectory was sent")).unwrap();
+    assert_eq!(json["kind"], "circle", "{json}");
+    assert!(
+        (json["radius_m"].as_f64().unwrap() - 0.12).abs() < 1e-12,
+        "{json}"
+    );
+}
