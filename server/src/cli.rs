@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
-use controller::flight::{FlightConfig, Mode, PositionController, RateEstimator};
+use controller::flight::{Mode, PositionController, RateEstimator};
 use controller::metrics::{report_cm3_from_m, report_deg3_from_rad};
 use controller::sim::{FlightPlan, fly};
 
@@ -77,6 +77,10 @@ pub struct FlyArgs {
     /// Time flown on the trajectory after take-off and the transfer, s.
     #[arg(long, default_value_t = 20.0)]
     pub duration: f64,
+    /// Overrides a flight parameter's default (`key=value`, repeatable; keys as in
+    /// `GET /api/params/schema`).
+    #[arg(long = "param", value_name = "KEY=VALUE")]
+    pub params: Vec<String>,
     /// Output folder (created).
     #[arg(long)]
     pub out: PathBuf,
@@ -113,6 +117,10 @@ pub struct ExperimentArgs {
     /// Seconds per run instead of the paper's 20 s hover and 30 s circle (for quick checks).
     #[arg(long)]
     pub seconds: Option<f64>,
+    /// Overrides a flight parameter's default for every run and configuration (`key=value`,
+    /// repeatable).
+    #[arg(long = "param", value_name = "KEY=VALUE")]
+    pub params: Vec<String>,
 }
 
 fn mode(controller: ControllerArg, estimator: EstimatorArg) -> Mode {
@@ -162,7 +170,7 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
         bail!("--duration must be in (0, 3600] s, got {}", args.duration);
     }
     let scenario = inputs::scenario(&args.scenario)?;
-    let config = FlightConfig::paper();
+    let config = inputs::flight_config(&args.params)?;
     let trajectory = inputs::trajectory(&args.trajectory, &config.trajectory_limits)?;
     let mode = mode(args.controller, args.estimator);
     create_dir(&args.out)?;
@@ -240,6 +248,8 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     let scenario = inputs::scenario(&args.scenario)?;
     let ProtocolArg::Paper = args.protocol;
     let mut exp = Experiment::paper(&args.scenario, scenario, args.seed);
+    exp.config = inputs::flight_config(&args.params)?;
+    exp.param_overrides.clone_from(&args.params);
     for p in &mut exp.protocols {
         if let Some(runs) = args.runs {
             if runs == 0 {
@@ -259,6 +269,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     });
     create_dir(&args.out)?;
     let outcomes = experiment::run(&exp, jobs, &progress_bar);
+    let flights_s = started.elapsed().as_secs_f64();
     let mut results = experiment::results::tabulate(&exp, &outcomes, 0.0);
     let figures = args.out.join("figures");
     create_dir(&figures)?;
@@ -282,11 +293,14 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
         );
     }
     println!(
-        "{} flights ({} did not complete), {:.0} s of measured flight in {:.2} s → {}",
+        "{} flights ({} did not complete), {:.0} s of measured flight in {:.2} s (flights {:.2} s, \
+         figures and tables {:.2} s) → {}",
         outcomes.runs.len() + outcomes.failures.len(),
         outcomes.failures.len(),
         exp.mission_time_s(),
         results.wall_time_s,
+        flights_s,
+        results.wall_time_s - flights_s,
         args.out.display()
     );
     Ok(())

@@ -4,10 +4,12 @@
 
 use std::path::Path;
 
-use controller::flight::{Mode, PositionController, RateEstimator};
+use controller::flight::{CONTROL_PERIOD_S, FlightConfig, Mode, PositionController, RateEstimator};
 use controller::math::Vec3;
+use controller::params::{ParamError, ParamSet, ParamValue};
 use controller::scenario::{Scenario, ScenarioError};
 use controller::trajectory::{Trajectory, TrajectoryError, TrajectoryLimits};
+use controller::vehicle::VehicleParams;
 
 /// The paper-like scenario as shipped in `assets/scenarios/paper.toml` (SPEC §5; calibrated
 /// for issue 3). `--scenario paper` means this file.
@@ -48,6 +50,9 @@ pub enum InputError {
         /// The first bad field.
         source: TrajectoryError,
     },
+    /// A `--param` is not `key=value`, or the parameters do not make a certifiable configuration.
+    #[error("--param: {}", .0.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "))]
+    Params(Vec<ParamError>),
     /// Neither a known name nor an existing file.
     #[error("{what} {value:?} is neither one of {known} nor a file")]
     Unknown {
@@ -80,6 +85,40 @@ fn parse<T: serde::de::DeserializeOwned>(name: &str, text: &str) -> Result<T, In
         path: name.to_owned(),
         message,
     })
+}
+
+/// The flight configuration: the registry's defaults with `overrides` (`key=value`, the value a
+/// number, `true`/`false` or a choice's name), certified.
+///
+/// # Errors
+/// A malformed pair, an unknown key, a value out of range or of the wrong type, or gains that do
+/// not certify; every problem is named.
+pub fn flight_config(overrides: &[String]) -> Result<FlightConfig, InputError> {
+    let mut changes = Vec::new();
+    let mut errors = Vec::new();
+    for pair in overrides {
+        let Some((key, text)) = pair.split_once('=') else {
+            errors.push(ParamError::new(pair, pair, "expected key=value"));
+            continue;
+        };
+        let text = text.trim();
+        let value = match text {
+            "true" => ParamValue::Bool(true),
+            "false" => ParamValue::Bool(false),
+            _ => text
+                .parse::<f64>()
+                .map_or_else(|_| ParamValue::Text(text.to_owned()), ParamValue::Number),
+        };
+        changes.push((key.trim().to_owned(), value));
+    }
+    if !errors.is_empty() {
+        return Err(InputError::Params(errors));
+    }
+    let (params, _) = ParamSet::defaults()
+        .with_changes(&changes, false)
+        .map_err(InputError::Params)?;
+    FlightConfig::from_params(&params, &VehicleParams::bee_plus_plus(), CONTROL_PERIOD_S)
+        .map_err(InputError::Params)
 }
 
 /// A scenario by built-in name (`calm`, `nominal`, `paper`) or from a TOML/JSON file, validated.

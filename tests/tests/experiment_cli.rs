@@ -20,6 +20,7 @@ fn experiment(out: &Path) -> Value {
         jobs: Some(2),
         runs: Some(RUNS),
         seconds: Some(SECONDS),
+        params: Vec::new(),
     })
     .expect("the shortened experiment runs");
     for file in ["results.json", "report.md"] {
@@ -147,10 +148,58 @@ fn fly_refuses_an_unknown_scenario_and_writes_nothing() {
         seed: 1,
         duration: 1.0,
         out: out.join("x"),
+        params: Vec::new(),
     })
     .unwrap_err();
     assert!(err.to_string().contains("hurricane"), "{err}");
     assert!(!out.join("x").exists());
+}
+
+fn fly_hover(out: &Path, params: &[&str]) -> Result<Value, String> {
+    server::cli::run_fly(&FlyArgs {
+        trajectory: "hover".into(),
+        controller: ControllerArg::Benchmark,
+        estimator: EstimatorArg::Ekf,
+        scenario: "paper".into(),
+        seed: 3,
+        duration: 1.0,
+        out: out.to_path_buf(),
+        params: params.iter().map(|p| (*p).to_owned()).collect(),
+    })
+    .map_err(|e| e.to_string())?;
+    let text = std::fs::read_to_string(out.join("summary.json")).map_err(|e| e.to_string())?;
+    serde_json::from_str(&text).map_err(|e| e.to_string())
+}
+
+#[test]
+fn a_bad_parameter_override_is_refused_by_name_and_writes_nothing() {
+    let out = scratch_dir("fly-bad-param");
+    for (bad, named) in [
+        ("position.kp_xy=-1", "position.kp_xy"),
+        ("position.no_such_gain=1", "position.no_such_gain"),
+        ("position.kp_xy", "key=value"),
+        (
+            "attitude.gyroscopic_compensation=maybe",
+            "attitude.gyroscopic_compensation",
+        ),
+    ] {
+        let err = fly_hover(&out.join("x"), &[bad]).unwrap_err();
+        assert!(err.contains(named), "{bad}: {err}");
+        assert!(!out.join("x").exists(), "{bad} wrote files");
+    }
+}
+
+#[test]
+fn a_parameter_override_changes_the_flight_it_is_given_to() {
+    let out = scratch_dir("fly-param");
+    let default = fly_hover(&out.join("default"), &[]).expect("default flight");
+    let again = fly_hover(&out.join("again"), &["position.kp_xy=0.018"]).expect("same value");
+    let softer = fly_hover(&out.join("softer"), &["position.kp_xy=0.009"]).expect("softer");
+    assert_eq!(
+        default, again,
+        "overriding with the default changes nothing"
+    );
+    assert_ne!(default["rms_cm"], softer["rms_cm"], "{default} vs {softer}");
 }
 
 /// Flies run 0 again through `beeline fly` and recomputes its RMS error from the CSV.
@@ -163,6 +212,7 @@ fn fly_csv_agrees_with(run0: &Value, fly_out: &Path) {
         seed: run0["seed"].as_u64().expect("well-formed test output"),
         duration: SECONDS,
         out: fly_out.to_path_buf(),
+        params: Vec::new(),
     })
     .expect("fly");
     let summary: Value = serde_json::from_str(

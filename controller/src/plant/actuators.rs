@@ -17,6 +17,17 @@ use serde::{Deserialize, Serialize};
 
 use crate::vehicle::{WING_COUNT, wrench_from_lifts};
 
+/// The envelope lag's factors over one interval (see [`ActuatorParams::lag_over`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LagFactors {
+    /// The interval, s.
+    pub dt_s: f64,
+    /// `e^{−dt/τ}` per wing.
+    pub decay: [f64; WING_COUNT],
+    /// `(1 − e^{−dt/τ})/(dt/τ)` per wing.
+    pub average: [f64; WING_COUNT],
+}
+
 /// True actuator parameters of one flight.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ActuatorParams {
@@ -91,20 +102,49 @@ impl ActuatorParams {
         }
     }
 
+    /// The first-order lag's factors over an interval of `dt_s` per wing: the envelope's decay
+    /// `e^{−dt/τ}` and the interval-average weight `(1 − e^{−dt/τ})/(dt/τ)`. They depend only on
+    /// the interval, so the plant computes them once per control tick for all its substeps.
+    #[must_use]
+    pub fn lag_over(&self, dt_s: f64) -> LagFactors {
+        let mut f = LagFactors {
+            dt_s,
+            decay: [1.0; WING_COUNT],
+            average: [1.0; WING_COUNT],
+        };
+        if self.lag_enabled {
+            for i in 0..WING_COUNT {
+                let x = dt_s / self.time_constant_s[i];
+                f.decay[i] = (-x).exp();
+                f.average[i] = -(-x).exp_m1() / x;
+            }
+        }
+        f
+    }
+
     /// Advances the envelopes over `[t_s, t_s + dt_s]` under the held voltages and returns the
     /// delivered lift averaged over the interval (exact for the first-order lag), N.
     pub fn advance(&self, state: &mut ActuatorState, t_s: f64, dt_s: f64) -> [f64; WING_COUNT] {
+        self.advance_with(state, t_s, &self.lag_over(dt_s))
+    }
+
+    /// [`Self::advance`] with the lag factors of the interval computed beforehand
+    /// ([`Self::lag_over`]).
+    pub fn advance_with(
+        &self,
+        state: &mut ActuatorState,
+        t_s: f64,
+        lag: &LagFactors,
+    ) -> [f64; WING_COUNT] {
         let mut mean = [0.0; WING_COUNT];
         for (i, m) in mean.iter_mut().enumerate() {
             let v = state.applied_voltage_v[i];
-            let target = self.lift_gain_at(i, t_s + 0.5 * dt_s) * v * v;
+            let target = self.lift_gain_at(i, t_s + 0.5 * lag.dt_s) * v * v;
             let start = state.envelope_lift_n[i];
             let average = if self.lag_enabled {
-                let x = dt_s / self.time_constant_s[i];
-                let decay = (-x).exp();
-                state.envelope_lift_n[i] = target + (start - target) * decay;
+                state.envelope_lift_n[i] = target + (start - target) * lag.decay[i];
                 // ∫ of the exponential approach over the interval, divided by dt.
-                target + (start - target) * (-(-x).exp_m1()) / x
+                target + (start - target) * lag.average[i]
             } else {
                 state.envelope_lift_n[i] = target;
                 target

@@ -32,7 +32,7 @@ use crate::mocap::MocapFrame;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::vehicle::{VehicleParams, WING_COUNT};
 
-use actuators::{ActuatorParams, ActuatorState};
+use actuators::{ActuatorParams, ActuatorState, LagFactors};
 use ground::{GroundParams, GroundState, update_anchors};
 use loads::{LoadBreakdown, LoadInputs, evaluate};
 use mocap_model::{MocapModel, MocapParams, MocapStats};
@@ -221,21 +221,27 @@ impl Plant {
                 .apply_voltages(&mut self.actuators, voltages_v);
             let substeps = self.scenario.physics.substeps_per_tick;
             let h = tick_dt_s / f64::from(substeps);
+            let lag = self.actuator_params.lag_over(h);
             for k in 0..substeps {
                 let t0 = start_s + f64::from(k) * h;
-                if !self.substep(t0, h) {
+                if !self.substep(t0, h, &lag) {
                     self.diverged = true;
                     break;
                 }
             }
+            // The OU wind moves once per control tick (0.5 ms ≪ its 0.5-s correlation time):
+            // held over the tick's substeps, it costs three normal draws per tick, not per substep.
+            self.wind.advance(tick_dt_s);
         }
         self.time_s = start_s + tick_dt_s;
         self.refresh_wrench();
     }
 
     /// One physics step from `t0` of length `h`; false if the result was not finite.
-    fn substep(&mut self, t0: f64, h: f64) -> bool {
-        let lifts = self.actuator_params.advance(&mut self.actuators, t0, h);
+    fn substep(&mut self, t0: f64, h: f64, lag: &LagFactors) -> bool {
+        let lifts = self
+            .actuator_params
+            .advance_with(&mut self.actuators, t0, lag);
         let inputs = LoadInputs {
             truth: &self.truth,
             scenario: &self.scenario,
@@ -260,7 +266,6 @@ impl Plant {
         }
         self.state = next;
         self.legs_in_contact = self.update_contacts();
-        self.wind.advance(h);
         true
     }
 

@@ -52,6 +52,8 @@ pub struct Experiment {
     pub modes: Vec<Mode>,
     /// The flight configuration (gains, filters) shared by every run.
     pub config: FlightConfig,
+    /// The `key=value` parameter overrides `config` was built with (empty: the defaults).
+    pub param_overrides: Vec<String>,
     /// Keep every n-th tick of run 0 of each protocol and configuration for the figures.
     pub trace_decimation: u64,
 }
@@ -84,6 +86,7 @@ impl Experiment {
             ],
             modes: crate::inputs::PAPER_MODES.to_vec(),
             config: FlightConfig::paper(),
+            param_overrides: Vec::new(),
             trace_decimation: 20,
         }
     }
@@ -290,6 +293,12 @@ pub fn run(
 ) -> Outcomes {
     let work = experiment.jobs();
     let total = work.len();
+    // Longest flights first, so that no core is left with a long flight at the end.
+    let mut order: Vec<usize> = (0..total).collect();
+    order.sort_by(|&a, &b| {
+        let length = |i: usize| experiment.protocols[work[i].protocol].mission_s;
+        length(b).total_cmp(&length(a))
+    });
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel();
     let mut slots: Vec<Option<Result<RunOutcome, RunError>>> = Vec::new();
@@ -297,11 +306,10 @@ pub fn run(
     std::thread::scope(|scope| {
         for _ in 0..jobs.clamp(1, total.max(1)) {
             let tx = tx.clone();
-            let (work, next) = (&work, &next);
+            let (work, order, next) = (&work, &order, &next);
             scope.spawn(move || {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(job) = work.get(i) else { break };
+                while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    let job = &work[i];
                     let outcome = measure(
                         experiment,
                         job.protocol,

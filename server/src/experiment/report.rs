@@ -38,6 +38,14 @@ pub fn render(experiment: &Experiment, results: &Results) -> String {
         results.wall_time_s,
         experiment.mission_time_s()
     );
+    if !experiment.param_overrides.is_empty() {
+        let _ = writeln!(
+            md,
+            "Parameters changed from the registry's defaults, for every run and configuration: \
+             `{}`.\n",
+            experiment.param_overrides.join("`, `")
+        );
+    }
     let _ = writeln!(
         md,
         "**Windows.** RMS errors are per axis of the *true* position error, over the protocol \
@@ -172,14 +180,30 @@ fn discussion(md: &mut String, results: &Results) {
         hover.get("benchmark+ekf"),
         paper_hover.and_then(|p| p.get("benchmark+ekf")),
     ) {
-        let ratio: Vec<String> = (0..3)
-            .map(|a| format!("{} {:.2}×", AXES[a], b.rms_cm.mean[a] / pb.rms_cm.mean[a]))
+        let ratios: Vec<f64> = (0..3)
+            .map(|a| b.rms_cm.mean[a] / pb.rms_cm.mean[a])
             .collect();
+        let ratio: Vec<String> = (0..3)
+            .map(|a| format!("{} {:.2}×", AXES[a], ratios[a]))
+            .collect();
+        let outside: Vec<&str> = (0..3)
+            .filter(|&a| !(0.7..=1.3).contains(&ratios[a]))
+            .map(|a| AXES[a])
+            .collect();
+        let verdict = if outside.is_empty() {
+            "That is within the calibration target of ±30 % on every axis.".to_owned()
+        } else {
+            format!(
+                "The calibration target, ±30 % on every axis, is not met on {}: the scenario's \
+                 disturbances move the simulated vehicle less than the lab's moved the robot (see \
+                 the model gaps below).",
+                outside.join(", ")
+            )
+        };
         let _ = writeln!(
             md,
             "* **Calibration.** The same-prototype benchmark (benchmark+EKF) hovers with {} of \
-             the paper's RMS error. The calibration target is within ±30 % on every axis; where \
-             the ratio is far below 1 the scenario's disturbances are weaker than the lab's.",
+             the paper's RMS error. {verdict}",
             ratio.join(", ")
         );
     }
@@ -223,6 +247,26 @@ fn discussion(md: &mut String, results: &Results) {
                 r.join(", ")
             );
         }
+    }
+    let failed: usize = results
+        .protocols
+        .values()
+        .flat_map(|p| p.values())
+        .map(|c| c.failures.len())
+        .sum();
+    if failed > 0 {
+        let vehicle = controller::vehicle::VehicleParams::bee_plus_plus();
+        let _ = writeln!(
+            md,
+            "* **Flights that did not complete.** {failed} flight(s) ended in a failsafe. The \
+             simulated Bee++ has small margins: it hovers at {:.0} V of its {:.0}-V drive, so with \
+             per-wing lift gains 10–20 % low the wings that must rise for a torque saturate, and \
+             with the {:.0}-ms envelope lag and the mocap latency on top the attitude loop can stop \
+             tracking and diverge in the stronger gusts of a realisation.",
+            controller::plant::nominal_hover_voltage_v(&vehicle),
+            vehicle.voltage_max_v,
+            vehicle.actuator_time_constant_s * 1e3,
+        );
     }
     let _ = writeln!(
         md,
