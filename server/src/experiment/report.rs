@@ -248,6 +248,21 @@ fn discussion(md: &mut String, results: &Results) {
             );
         }
     }
+    failures_line(md, results);
+    let _ = writeln!(
+        md,
+        "* **Known model gaps.** The paper's lateral errors (2–3 cm at K_p = 0.018 N/m) imply \
+         lateral force errors of 0.3–0.5 mN — a third to half of the weight — near and below the \
+         loop's bandwidth (its dynamic stiffness there is ≈ 0.02 N/m), which the stroke-averaged \
+         model with SPEC's disturbance magnitudes does not produce; the n1 > n2 asymmetry the paper \
+         attributes to clap-and-fling needs the scenario's `roll_authority_rel`/`pitch_authority_rel` \
+         knobs. Where the simulated numbers are far below the paper's, that is the reason, not a \
+         controller that is better than the lab's."
+    );
+}
+
+/// The discussion's word on flights that ended in a failsafe (nothing when none did).
+fn failures_line(md: &mut String, results: &Results) {
     let failed: usize = results
         .protocols
         .values()
@@ -268,14 +283,4 @@ fn discussion(md: &mut String, results: &Results) {
             vehicle.actuator_time_constant_s * 1e3,
         );
     }
-    let _ = writeln!(
-        md,
-        "* **Known model gaps.** The paper's lateral errors (2–3 cm at K_p = 0.018 N/m) imply \
-         lateral force errors of 0.3–0.5 mN — a third to half of the weight — near and below the \
-         loop's bandwidth (its dynamic stiffness there is ≈ 0.02 N/m), which the stroke-averaged \
-         model with SPEC's disturbance magnitudes does not produce; the n1 > n2 asymmetry the paper \
-         attributes to clap-and-fling needs the scenario's `roll_authority_rel`/`pitch_authority_rel` \
-         knobs. Where the simulated numbers are far below the paper's, that is the reason, not a \
-         controller that is better than the lab's."
-    );
 }

@@ -154,8 +154,7 @@ impl Dashboard {
         }
     }
 
-    /// The debug overlay: frame CPU time, FPS, time to first telemetry.
-    /// The debug overlay: frame CPU time, FPS, time to first telemetry.
+    /// The debug overlay: frame time, FPS, time to first telemetry, the graphics backend.
     fn perf_overlay(&mut self, ui: &mut egui::Ui) {
         egui::Window::new("debug")
             .anchor(egui::Align2::RIGHT_BOTTOM, egui::vec2(-8.0, -8.0))
@@ -165,7 +164,7 @@ impl Dashboard {
                 let p = &self.perf;
                 let [panels, viewer, plots] = p.sections_p95_ms();
                 ui.label(format!(
-                    "app CPU p95 {:.2} ms · whole frame p95 {:.2} ms · {:.0} fps",
+                    "app p95 {:.2} ms · whole frame p95 {:.2} ms · {:.0} fps",
                     p.cpu_p95_ms(),
                     p.whole_p95_ms(),
                     p.fps()
