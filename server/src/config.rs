@@ -11,7 +11,6 @@ use controller::flight::{CONTROL_PERIOD_S, FlightConfig, Mode, PositionControlle
 use controller::params::{ParamError, ParamSet, ParamValue};
 use controller::scenario::Scenario;
 use controller::trajectory::Trajectory;
-use controller::vehicle::VehicleParams;
 use serde::Deserialize;
 
 use crate::flight_loop::{Pacing, Placement, last_core};
@@ -268,10 +267,6 @@ impl ServerConfig {
     }
 
     /// Validates everything and applies `overrides`.
-    #[expect(
-        clippy::too_many_lines,
-        reason = "one check per setting, in file order"
-    )]
     ///
     /// # Errors
     /// The first bad setting, or every bad parameter.
@@ -347,12 +342,7 @@ impl ServerConfig {
             .iter()
             .map(|(k, v)| (k.clone(), v.clone()))
             .collect();
-        let (params, _) = ParamSet::defaults()
-            .with_changes(&changes, false)
-            .map_err(ConfigError::Params)?;
-        let flight_config =
-            FlightConfig::from_params(&params, &VehicleParams::bee_plus_plus(), CONTROL_PERIOD_S)
-                .map_err(ConfigError::Params)?;
+        let (params, flight_config) = inputs::certified(&changes).map_err(ConfigError::Params)?;
         let scenario = inputs::scenario(&self.vehicle.scenario)?;
         let trajectory =
             inputs::trajectory(&self.vehicle.trajectory, &flight_config.trajectory_limits)?;

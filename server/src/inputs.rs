@@ -114,11 +114,23 @@ pub fn flight_config(overrides: &[String]) -> Result<FlightConfig, InputError> {
     if !errors.is_empty() {
         return Err(InputError::Params(errors));
     }
-    let (params, _) = ParamSet::defaults()
-        .with_changes(&changes, false)
-        .map_err(InputError::Params)?;
-    FlightConfig::from_params(&params, &VehicleParams::bee_plus_plus(), CONTROL_PERIOD_S)
+    certified(&changes)
+        .map(|(_, config)| config)
         .map_err(InputError::Params)
+}
+
+/// The registry's defaults with `changes`, and the flight configuration they make for the
+/// nominal Bee++ at 2 kHz, certified.
+///
+/// # Errors
+/// Every unknown key, bad value or uncertifiable gain set, each named.
+pub fn certified(
+    changes: &[(String, ParamValue)],
+) -> Result<(ParamSet, FlightConfig), Vec<ParamError>> {
+    let (params, _) = ParamSet::defaults().with_changes(changes, false)?;
+    let config =
+        FlightConfig::from_params(&params, &VehicleParams::bee_plus_plus(), CONTROL_PERIOD_S)?;
+    Ok((params, config))
 }
 
 /// A scenario by built-in name (`calm`, `nominal`, `paper`) or from a TOML/JSON file, validated.

@@ -122,15 +122,10 @@ impl ActuatorParams {
         f
     }
 
-    /// Advances the envelopes over `[t_s, t_s + dt_s]` under the held voltages and returns the
-    /// delivered lift averaged over the interval (exact for the first-order lag), N.
-    pub fn advance(&self, state: &mut ActuatorState, t_s: f64, dt_s: f64) -> [f64; WING_COUNT] {
-        self.advance_with(state, t_s, &self.lag_over(dt_s))
-    }
-
-    /// [`Self::advance`] with the lag factors of the interval computed beforehand
-    /// ([`Self::lag_over`]).
-    pub fn advance_with(
+    /// Advances the envelopes over `[t_s, t_s + lag.dt_s]` under the held voltages and returns
+    /// the delivered lift averaged over the interval (exact for the first-order lag), N. `lag`
+    /// holds the interval's factors from [`Self::lag_over`].
+    pub fn advance(
         &self,
         state: &mut ActuatorState,
         t_s: f64,
@@ -216,10 +211,11 @@ mod tests {
         let mut coarse = ActuatorState::default();
         p.apply_voltages(&mut coarse, &[200.0; WING_COUNT]);
         let mut fine = coarse;
-        let mean = p.advance(&mut coarse, 0.0, 4e-3)[2];
+        let mean = p.advance(&mut coarse, 0.0, &p.lag_over(4e-3))[2];
         let mut sum = 0.0;
+        let step = p.lag_over(1e-6);
         for k in 0..4000 {
-            sum += p.advance(&mut fine, f64::from(k) * 1e-6, 1e-6)[2];
+            sum += p.advance(&mut fine, f64::from(k) * 1e-6, &step)[2];
         }
         assert!(
             (mean - sum / 4000.0).abs() < 1e-9 * mean,

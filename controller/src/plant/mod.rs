@@ -239,9 +239,7 @@ impl Plant {
 
     /// One physics step from `t0` of length `h`; false if the result was not finite.
     fn substep(&mut self, t0: f64, h: f64, lag: &LagFactors) -> bool {
-        let lifts = self
-            .actuator_params
-            .advance_with(&mut self.actuators, t0, lag);
+        let lifts = self.actuator_params.advance(&mut self.actuators, t0, lag);
         let inputs = LoadInputs {
             truth: &self.truth,
             scenario: &self.scenario,

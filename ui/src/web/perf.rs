@@ -104,11 +104,9 @@ impl Perf {
     /// Frames per second over the window.
     #[must_use]
     pub fn fps(&self) -> f64 {
-        let mut recent = self.recent();
-        let first = recent.next().map(|f| f.start_ms);
-        let (n, last) = recent.fold((0_usize, None), |(n, _), f| (n + 1, Some(f.start_ms)));
-        match (first, last) {
-            (Some(a), Some(b)) if b > a => n as f64 * 1000.0 / (b - a),
+        let starts: Vec<f64> = self.recent().map(|f| f.start_ms).collect();
+        match (starts.first(), starts.last()) {
+            (Some(a), Some(b)) if b > a => (starts.len() - 1) as f64 * 1000.0 / (b - a),
             _ => 0.0,
         }
     }
