@@ -17,7 +17,9 @@
 //! * [`trajectory`]: take-off, hover, the paper's circle, figure-eight, waypoints, landing;
 //! * [`params`]: the parameter registry, validation and gain certification;
 //! * [`metrics`]: RMS, experimental standard deviation and the vibration metric ν;
-//! * [`flight`]: the one flight step that the server loop, batch runs and tests all call.
+//! * [`flight`]: the one flight step that the server loop, batch runs and tests all call;
+//! * [`sim`] and [`trim`]: the closed loop of a simulated flight, and the hover trim calibration
+//!   a lab flies before its experiments.
 //!
 //! Units are SI throughout; frames and quaternions follow SPEC §0 (n3 up, Hamilton, scalar first,
 //! `q = q_NB`).
@@ -33,4 +35,5 @@ pub mod plant;
 pub mod scenario;
 pub mod sim;
 pub mod trajectory;
+pub mod trim;
 pub mod vehicle;

@@ -12,6 +12,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use controller::flight::{Mode, PositionController, RateEstimator};
 use controller::metrics::{report_cm3_from_m, report_deg3_from_rad};
 use controller::sim::{FlightPlan, fly};
+use controller::trim::{TrimPlan, calibrate_hover};
 
 use crate::experiment::{self, Experiment, window_metrics};
 use crate::flight_log::CsvWriter;
@@ -36,6 +37,25 @@ pub enum Command {
     /// Run the ground station: the 2 kHz flight loop with the simulated Bee++, the REST and
     /// WebSocket API, and the dashboard (the default).
     Serve(crate::serve::ServeArgs),
+}
+
+/// Hover trim before flying (SPEC §1.3 step 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TrimArg {
+    /// Fly a calibration hover on the same vehicle (seed) first and give the mixer the per-wing
+    /// lift gains it found, as a lab trims a prototype.
+    Hover,
+    /// Fly the untrimmed vehicle with the nominal lift gains.
+    None,
+}
+
+impl TrimArg {
+    fn plan(self) -> Option<TrimPlan> {
+        match self {
+            Self::Hover => Some(TrimPlan::default()),
+            Self::None => None,
+        }
+    }
 }
 
 /// Position law.
@@ -77,6 +97,10 @@ pub struct FlyArgs {
     /// Time flown on the trajectory after take-off and the transfer, s.
     #[arg(long, default_value_t = 20.0)]
     pub duration: f64,
+    /// Hover trim on the vehicle before flying: `hover` (a calibration hover on the same seed)
+    /// or `none`.
+    #[arg(long, value_enum, default_value = "hover")]
+    pub trim: TrimArg,
     /// Overrides a flight parameter's default (`key=value`, repeatable; keys as in
     /// `GET /api/params/schema`).
     #[arg(long = "param", value_name = "KEY=VALUE")]
@@ -117,6 +141,10 @@ pub struct ExperimentArgs {
     /// Seconds per run instead of the paper's 20 s hover and 30 s circle (for quick checks).
     #[arg(long)]
     pub seconds: Option<f64>,
+    /// Hover trim on the vehicle before flying: `hover` (a calibration hover on the same seed)
+    /// or `none`.
+    #[arg(long, value_enum, default_value = "hover")]
+    pub trim: TrimArg,
     /// Overrides a flight parameter's default for every run and configuration (`key=value`,
     /// repeatable).
     #[arg(long = "param", value_name = "KEY=VALUE")]
@@ -170,8 +198,18 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
         bail!("--duration must be in (0, 3600] s, got {}", args.duration);
     }
     let scenario = inputs::scenario(&args.scenario)?;
-    let config = inputs::flight_config(&args.params)?;
+    let mut config = inputs::flight_config(&args.params)?;
     let trajectory = inputs::trajectory(&args.trajectory, &config.trajectory_limits)?;
+    let trim = match args.trim.plan() {
+        Some(plan) => Some(
+            calibrate_hover(&config, &scenario, args.seed, &plan)
+                .context("the hover trim did not complete")?,
+        ),
+        None => None,
+    };
+    if let Some(t) = &trim {
+        config = t.applied_to(config);
+    }
     let mode = mode(args.controller, args.estimator);
     create_dir(&args.out)?;
     let csv_path = args.out.join("flight.csv");
@@ -205,6 +243,7 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
         "end_s": times.end_s,
         "rms_cm": report_cm3_from_m(&rms_m).as_slice(),
         "nu_deg": report_deg3_from_rad(&std_rad).as_slice(),
+        "trim": trim,
     });
     fs::write(
         args.out.join("summary.json"),
@@ -250,6 +289,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     let mut exp = Experiment::paper(&args.scenario, scenario, args.seed);
     exp.config = inputs::flight_config(&args.params)?;
     exp.param_overrides.clone_from(&args.params);
+    exp.trim = args.trim.plan();
     for p in &mut exp.protocols {
         if let Some(runs) = args.runs {
             if runs == 0 {
@@ -276,7 +316,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     experiment::figures::write_all(&figures, &exp, &outcomes, &results)
         .map_err(|e| anyhow::anyhow!("drawing the figures: {e}"))?;
     results.wall_time_s = started.elapsed().as_secs_f64();
-    let report = experiment::report::render(&exp, &results);
+    let report = experiment::report::render(&exp, &results, &experiment::trims(&outcomes));
     fs::write(args.out.join("report.md"), report)?;
     fs::write(
         args.out.join("results.json"),

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use serde_json::Value;
-use server::cli::{ControllerArg, EstimatorArg, ExperimentArgs, FlyArgs, ProtocolArg};
+use server::cli::{ControllerArg, EstimatorArg, ExperimentArgs, FlyArgs, ProtocolArg, TrimArg};
 use tests::scratch_dir;
 
 const RUNS: usize = 2;
@@ -21,6 +21,7 @@ fn experiment(out: &Path) -> Value {
         runs: Some(RUNS),
         seconds: Some(SECONDS),
         params: Vec::new(),
+        trim: TrimArg::Hover,
     })
     .expect("the shortened experiment runs");
     for file in ["results.json", "report.md"] {
@@ -108,6 +109,16 @@ fn shortened_paper_experiment_writes_consistent_deterministic_results() {
     };
     assert_eq!(seeds("mrac+ekf"), seeds("benchmark+ekf"));
 
+    // Every seed flown was trimmed once, and the report lists its calibrated gains.
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md readable");
+    assert!(report.contains("**Trim.**"), "{report}");
+    for seed in seeds("mrac+ekf").into_iter().chain([1005, 1006]) {
+        assert!(
+            report.contains(&format!("\n| {seed} | ")),
+            "seed {seed} has no trim row"
+        );
+    }
+
     // Mean and ESD are the statistics of the runs (N − 1).
     let c = &results["protocols"]["hover"]["mrac+ekf"];
     let xs: Vec<f64> = c["runs"]
@@ -149,6 +160,7 @@ fn fly_refuses_an_unknown_scenario_and_writes_nothing() {
         duration: 1.0,
         out: out.join("x"),
         params: Vec::new(),
+        trim: TrimArg::Hover,
     })
     .unwrap_err();
     assert!(err.to_string().contains("hurricane"), "{err}");
@@ -156,6 +168,10 @@ fn fly_refuses_an_unknown_scenario_and_writes_nothing() {
 }
 
 fn fly_hover(out: &Path, params: &[&str]) -> Result<Value, String> {
+    fly_hover_trimmed(out, params, TrimArg::Hover)
+}
+
+fn fly_hover_trimmed(out: &Path, params: &[&str], trim: TrimArg) -> Result<Value, String> {
     server::cli::run_fly(&FlyArgs {
         trajectory: "hover".into(),
         controller: ControllerArg::Benchmark,
@@ -165,6 +181,7 @@ fn fly_hover(out: &Path, params: &[&str]) -> Result<Value, String> {
         duration: 1.0,
         out: out.to_path_buf(),
         params: params.iter().map(|p| (*p).to_owned()).collect(),
+        trim,
     })
     .map_err(|e| e.to_string())?;
     let text = std::fs::read_to_string(out.join("summary.json")).map_err(|e| e.to_string())?;
@@ -202,6 +219,28 @@ fn a_parameter_override_changes_the_flight_it_is_given_to() {
     assert_ne!(default["rms_cm"], softer["rms_cm"], "{default} vs {softer}");
 }
 
+#[test]
+fn fly_reports_the_hover_trim_it_flew_with_and_none_flies_untrimmed() {
+    let out = scratch_dir("fly-trim");
+    let trimmed = fly_hover(&out.join("hover"), &[]).expect("trimmed flight");
+    let untrimmed =
+        fly_hover_trimmed(&out.join("none"), &[], TrimArg::None).expect("untrimmed flight");
+    let gains = trimmed["trim"]["lift_gain_n_per_v2"]
+        .as_array()
+        .expect("four calibrated gains");
+    assert_eq!(gains.len(), 4);
+    // Seed 3's wings are not all nominal: some calibrated gain is off by more than 2 %.
+    let nominal = 5.6e-9;
+    assert!(
+        gains
+            .iter()
+            .any(|g| (g.as_f64().expect("a number") / nominal - 1.0).abs() > 0.02),
+        "{gains:?}"
+    );
+    assert!(untrimmed["trim"].is_null());
+    assert_ne!(trimmed["rms_cm"], untrimmed["rms_cm"]);
+}
+
 /// Flies run 0 again through `beeline fly` and recomputes its RMS error from the CSV.
 fn fly_csv_agrees_with(run0: &Value, fly_out: &Path) {
     server::cli::run_fly(&FlyArgs {
@@ -213,6 +252,7 @@ fn fly_csv_agrees_with(run0: &Value, fly_out: &Path) {
         duration: SECONDS,
         out: fly_out.to_path_buf(),
         params: Vec::new(),
+        trim: TrimArg::Hover,
     })
     .expect("fly");
     let summary: Value = serde_json::from_str(

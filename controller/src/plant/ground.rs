@@ -35,6 +35,8 @@ pub struct GroundParams {
     pub tangential_damping_n_s_per_m: f64,
     /// Leg-tip positions, body frame, m.
     pub leg_tips_body_m: [Vec3; LEG_COUNT],
+    /// Farthest leg tip from the CoM, m (computed from `leg_tips_body_m` by [`Self::new`]).
+    reach_m: f64,
 }
 
 impl GroundParams {
@@ -42,12 +44,7 @@ impl GroundParams {
     /// attitude: the cheap test that keeps contact out of the hot path in flight.
     #[must_use]
     pub fn may_touch(&self, position_m: &Vec3) -> bool {
-        let reach_m = self
-            .leg_tips_body_m
-            .iter()
-            .map(nalgebra::Matrix::norm)
-            .fold(0.0, f64::max);
-        position_m.z <= reach_m
+        position_m.z <= self.reach_m
     }
 
     /// Parameters from the scenario's contact settings and the true mass (kg).
@@ -66,6 +63,10 @@ impl GroundParams {
             tangential_stiffness_n_per_m: config.tangential_stiffness_n_per_m,
             tangential_damping_n_s_per_m: config.tangential_damping_n_s_per_m,
             leg_tips_body_m,
+            reach_m: leg_tips_body_m
+                .iter()
+                .map(nalgebra::Matrix::norm)
+                .fold(0.0, f64::max),
         }
     }
 }

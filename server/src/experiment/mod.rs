@@ -12,7 +12,7 @@ pub mod report;
 pub mod results;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::mpsc;
+use std::sync::{OnceLock, mpsc};
 
 use controller::flight::{FlightConfig, Mode};
 use controller::math::Vec3;
@@ -21,6 +21,7 @@ use controller::metrics::{EulerStdAccumulator, RmsAccumulator, TimeWindow};
 use controller::scenario::Scenario;
 use controller::sim::{FlightError, FlightPlan, PhaseTimes, fly};
 use controller::trajectory::Trajectory;
+use controller::trim::{HoverTrim, TrimPlan, calibrate_hover};
 
 /// One protocol: a mission flown `runs` times per configuration.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,6 +57,9 @@ pub struct Experiment {
     pub param_overrides: Vec<String>,
     /// Keep every n-th tick of run 0 of each protocol and configuration for the figures.
     pub trace_decimation: u64,
+    /// The hover trim flown on each seed's vehicle before its runs (SPEC §1.3 step 5); `None`
+    /// flies the untrimmed vehicle with the nominal lift gains.
+    pub trim: Option<TrimPlan>,
 }
 
 impl Experiment {
@@ -88,6 +92,7 @@ impl Experiment {
             config: FlightConfig::paper(),
             param_overrides: Vec::new(),
             trace_decimation: 20,
+            trim: Some(TrimPlan::default()),
         }
     }
 
@@ -161,6 +166,8 @@ pub struct RunOutcome {
     pub euler_std_rad: Vec3,
     /// When the phases happened.
     pub times: PhaseTimes,
+    /// The hover trim this seed's vehicle flew with (`None`: untrimmed).
+    pub trim: Option<HoverTrim>,
     /// The decimated flight (run 0 only).
     pub trace: Vec<TracePoint>,
 }
@@ -181,7 +188,7 @@ pub struct RunError {
     pub source: FlightError,
 }
 
-/// Flies one run and measures it.
+/// Flies one run and measures it, with the seed's hover trim (`None`: untrimmed).
 ///
 /// # Errors
 /// When the flight aborts (failsafe, kill, timeout) or the scenario is invalid.
@@ -191,35 +198,33 @@ pub fn measure(
     run: usize,
     mode: Mode,
     seed: u64,
+    trim: Option<HoverTrim>,
     keep_trace: bool,
 ) -> Result<RunOutcome, RunError> {
     let protocol = &experiment.protocols[protocol_index];
+    let config = match &trim {
+        Some(t) => t.applied_to(experiment.config.clone()),
+        None => experiment.config.clone(),
+    };
     let plan = FlightPlan::paper(protocol.mission.clone(), protocol.mission_s);
     let mut trace = Vec::new();
     let decimation = experiment.trace_decimation.max(1);
     // The window is known only once the take-off is over, so the metrics are computed after the
     // flight from the in-window samples, kept compactly.
     let mut in_flight: Vec<(f64, Vec3, controller::math::Quat)> = Vec::new();
-    let times = fly(
-        experiment.config.clone(),
-        mode,
-        &plan,
-        &experiment.scenario,
-        seed,
-        |s| {
-            in_flight.push((s.flight.time_s, s.position_error_m(), s.truth.attitude));
-            if keep_trace && s.flight.tick % decimation == 0 {
-                trace.push(TracePoint {
-                    t_s: s.flight.time_s,
-                    reference_m: s.flight.setpoint.position_m,
-                    position_m: s.truth.position_m,
-                    adaptive_force_n: s.flight.adaptive_force_n,
-                    euler_rad: euler_zyx(&s.truth.attitude),
-                    desired_euler_rad: euler_zyx(&s.flight.desired_attitude),
-                });
-            }
-        },
-    )
+    let times = fly(config, mode, &plan, &experiment.scenario, seed, |s| {
+        in_flight.push((s.flight.time_s, s.position_error_m(), s.truth.attitude));
+        if keep_trace && s.flight.tick % decimation == 0 {
+            trace.push(TracePoint {
+                t_s: s.flight.time_s,
+                reference_m: s.flight.setpoint.position_m,
+                position_m: s.truth.position_m,
+                adaptive_force_n: s.flight.adaptive_force_n,
+                euler_rad: euler_zyx(&s.truth.attitude),
+                desired_euler_rad: euler_zyx(&s.flight.desired_attitude),
+            });
+        }
+    })
     .map_err(|source| RunError {
         protocol: protocol.name,
         run,
@@ -236,8 +241,22 @@ pub fn measure(
         rms_m,
         euler_std_rad,
         times,
+        trim,
         trace,
     })
+}
+
+/// The hover trim of each seed that flew, by seed (seeds flown untrimmed are absent).
+#[must_use]
+pub fn trims(outcomes: &Outcomes) -> Vec<(u64, HoverTrim)> {
+    let mut trims: Vec<(u64, HoverTrim)> = outcomes
+        .runs
+        .iter()
+        .filter_map(|r| r.trim.map(|t| (r.seed, t)))
+        .collect();
+    trims.sort_by_key(|(seed, _)| *seed);
+    trims.dedup_by_key(|(seed, _)| *seed);
+    trims
 }
 
 /// RMS error and Euler-angle standard deviation over the measurement window of a flight.
@@ -293,31 +312,61 @@ pub fn run(
 ) -> Outcomes {
     let work = experiment.jobs();
     let total = work.len();
-    // Longest flights first, so that no core is left with a long flight at the end.
+    // Longest flights first, so that no core is left with a long flight at the end; within a
+    // length, the runs of one configuration follow each other, so that the flights in progress
+    // have different seeds and rarely wait for the same seed's trim.
     let mut order: Vec<usize> = (0..total).collect();
+    let mode_index = |i: usize| experiment.modes.iter().position(|m| *m == work[i].mode);
     order.sort_by(|&a, &b| {
         let length = |i: usize| experiment.protocols[work[i].protocol].mission_s;
-        length(b).total_cmp(&length(a))
+        length(b)
+            .total_cmp(&length(a))
+            .then(mode_index(a).cmp(&mode_index(b)))
     });
+    // One trim per seed, flown by whichever flight of that seed comes first.
+    let mut seeds: Vec<u64> = work.iter().map(|j| j.seed).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    let trims: Vec<OnceLock<Result<Option<HoverTrim>, String>>> =
+        seeds.iter().map(|_| OnceLock::new()).collect();
+    let slot_of: Vec<usize> = work
+        .iter()
+        .map(|j| seeds.partition_point(|&s| s < j.seed))
+        .collect();
+    let trim_of = |job: usize| {
+        let seed = work[job].seed;
+        trims[slot_of[job]]
+            .get_or_init(|| match &experiment.trim {
+                None => Ok(None),
+                Some(plan) => calibrate_hover(&experiment.config, &experiment.scenario, seed, plan)
+                    .map(Some)
+                    .map_err(|e| format!("hover trim: {e}")),
+            })
+            .clone()
+    };
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel();
-    let mut slots: Vec<Option<Result<RunOutcome, RunError>>> = Vec::new();
+    let mut slots: Vec<Option<Result<RunOutcome, String>>> = Vec::new();
     slots.resize_with(total, || None);
     std::thread::scope(|scope| {
         for _ in 0..jobs.clamp(1, total.max(1)) {
             let tx = tx.clone();
-            let (work, order, next) = (&work, &order, &next);
+            let (work, order, next, trim_of) = (&work, &order, &next, &trim_of);
             scope.spawn(move || {
                 while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
                     let job = &work[i];
-                    let outcome = measure(
-                        experiment,
-                        job.protocol,
-                        job.run,
-                        job.mode,
-                        job.seed,
-                        job.run == 0,
-                    );
+                    let outcome = trim_of(i).and_then(|trim| {
+                        measure(
+                            experiment,
+                            job.protocol,
+                            job.run,
+                            job.mode,
+                            job.seed,
+                            trim,
+                            job.run == 0,
+                        )
+                        .map_err(|e| e.source.to_string())
+                    });
                     if tx.send((i, outcome)).is_err() {
                         break;
                     }
@@ -334,12 +383,12 @@ pub fn run(
     for (job, slot) in work.iter().zip(slots) {
         match slot {
             Some(Ok(o)) => outcomes.runs.push(o),
-            Some(Err(e)) => outcomes.failures.push(RunFailure {
+            Some(Err(reason)) => outcomes.failures.push(RunFailure {
                 protocol: job.protocol,
                 run: job.run,
                 mode: job.mode,
                 seed: job.seed,
-                reason: e.source.to_string(),
+                reason,
             }),
             None => {}
         }

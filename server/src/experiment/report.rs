@@ -3,6 +3,8 @@
 
 use std::fmt::Write as _;
 
+use controller::trim::HoverTrim;
+
 use super::Experiment;
 use super::results::{ConfigResult, Results};
 
@@ -19,9 +21,9 @@ fn reduction(benchmark: f64, candidate: f64) -> f64 {
     100.0 * (benchmark - candidate) / benchmark
 }
 
-/// Renders the report.
+/// Renders the report; `trims` are the hover trims the seeds' vehicles flew with, by seed.
 #[must_use]
-pub fn render(experiment: &Experiment, results: &Results) -> String {
+pub fn render(experiment: &Experiment, results: &Results, trims: &[(u64, HoverTrim)]) -> String {
     let mut md = String::new();
     let _ = writeln!(
         md,
@@ -61,6 +63,7 @@ pub fn render(experiment: &Experiment, results: &Results) -> String {
             .collect::<Vec<_>>()
             .join(" and "),
     );
+    trim_section(&mut md, experiment, trims);
     for protocol in &experiment.protocols {
         if let Some(sim) = results.protocols.get(protocol.name) {
             protocol_section(
@@ -74,6 +77,37 @@ pub fn render(experiment: &Experiment, results: &Results) -> String {
     }
     discussion(&mut md, results);
     md
+}
+
+/// How the vehicles were trimmed, and what each seed's trim found.
+fn trim_section(md: &mut String, experiment: &Experiment, trims: &[(u64, HoverTrim)]) {
+    let Some(plan) = &experiment.trim else {
+        let _ = writeln!(
+            md,
+            "**Trim.** None (`--trim none`): every vehicle flies with the nominal lift gains, so \
+             its wings' gain and offset errors stand as torques the P-D attitude law holds with a \
+             standing attitude error.\n"
+        );
+        return;
+    };
+    let _ = writeln!(
+        md,
+        "**Trim.** Before its runs, each seed's vehicle is trimmed as a lab trims a prototype \
+         (SPEC §1.3 step 5): a {:.1}-s hover in still air with a slow attitude integral, whose \
+         last {:.1} s of mean squared drive amplitudes give the mixer each wing's lift gain. The \
+         same trim serves all four configurations of that seed. Calibrated gain / nominal gain \
+         per wing:\n",
+        plan.hover_s, plan.average_s
+    );
+    let _ = writeln!(md, "| seed | FL | BL | BR | FR |\n|---|---|---|---|---|");
+    let nominal = experiment.config.mixer.lift_gain_n_per_v2;
+    for (seed, trim) in trims {
+        let cells: Vec<String> = (0..nominal.len())
+            .map(|i| format!("{:.3}", trim.lift_gain_n_per_v2[i] / nominal[i]))
+            .collect();
+        let _ = writeln!(md, "| {seed} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(md);
 }
 
 /// One protocol's tables: RMS mean ± ESD, failures, reductions, ν.
@@ -196,7 +230,7 @@ fn discussion(md: &mut String, results: &Results) {
             format!(
                 "The calibration target, ±30 % on every axis, is not met on {}: the scenario's \
                  disturbances move the simulated vehicle less than the lab's moved the robot (see \
-                 the model gaps below).",
+                 the last point below).",
                 outside.join(", ")
             )
         };
@@ -249,15 +283,57 @@ fn discussion(md: &mut String, results: &Results) {
         }
     }
     failures_line(md, results);
+    stiffness_check(md, results);
+}
+
+/// Attitude spread per centimetre of position error (pitch ν over n1 RMS, roll ν over n2 RMS)
+/// of the MRAC+EKF hover, simulated and published: a ratio set by the loop, not by the size of
+/// the disturbances.
+fn spread_per_cm(r: &ConfigResult) -> Option<[f64; 2]> {
+    let nu = r.nu_deg?;
+    let rms = r.rms_cm.mean;
+    let ratio = [nu[1] / rms[0], nu[0] / rms[1]];
+    ratio.iter().all(|x| x.is_finite()).then_some(ratio)
+}
+
+/// The discussion's word on why the simulated and published errors differ in size.
+fn stiffness_check(md: &mut String, results: &Results) {
+    let sim = results
+        .protocols
+        .get("hover")
+        .and_then(|p| p.get("mrac+ekf"))
+        .and_then(spread_per_cm);
+    let paper = results
+        .paper
+        .get("hover")
+        .and_then(|p| p.get("mrac+ekf"))
+        .and_then(spread_per_cm);
+    let (Some(sim), Some(paper)) = (sim, paper) else {
+        return;
+    };
     let _ = writeln!(
         md,
-        "* **Known model gaps.** The paper's lateral errors (2–3 cm at K_p = 0.018 N/m) imply \
-         lateral force errors of 0.3–0.5 mN — a third to half of the weight — near and below the \
-         loop's bandwidth (its dynamic stiffness there is ≈ 0.02 N/m), which the stroke-averaged \
-         model with SPEC's disturbance magnitudes does not produce; the n1 > n2 asymmetry the paper \
-         attributes to clap-and-fling needs the scenario's `roll_authority_rel`/`pitch_authority_rel` \
-         knobs. Where the simulated numbers are far below the paper's, that is the reason, not a \
-         controller that is better than the lab's."
+        "* **Why the published errors are larger: the loop, not the disturbances.** A lateral \
+         error is corrected by tilting the thrust, so the attitude spread per centimetre of \
+         position error is set by the loop gains, whatever the disturbance's size: with \
+         K_p = 0.018 N/m an error of 1 cm asks for K_p·1 cm/(m g) ≈ 11° of tilt. In this \
+         simulation the MRAC+EKF hover has {:.1}°/cm (pitch ν over n1 RMS) and {:.1}°/cm (roll \
+         over n2); the attitude follows only part of q_d, because the P-D attitude law holds \
+         the drag torques with a standing error. The paper's own numbers give {:.2}°/cm and \
+         {:.2}°/cm, {:.0}× and {:.0}× less: its robot moved centimetres with the attitude spread \
+         of a loop several times softer than the published gains flown by this attitude law. \
+         Scaling the disturbances until the RMS errors match would scale ν with them, to ≈ {:.0}° \
+         against the paper's 1.5–1.7°. The published errors and ν cannot both be reproduced \
+         with K_p = 0.018 N/m at any disturbance level; \
+         what was different in the lab (the gains' units or scaling, the attitude loop, the \
+         mocap-to-body alignment) is not in the paper.",
+        sim[0],
+        sim[1],
+        paper[0],
+        paper[1],
+        sim[0] / paper[0],
+        sim[1] / paper[1],
+        sim[0] * 2.32,
     );
 }
 

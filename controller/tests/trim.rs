@@ -1,0 +1,117 @@
+//! The hover trim calibration (SPEC §1.3 step 5): what it finds, what it fixes, what it refuses.
+
+use controller::flight::{FlightConfig, Mode, PositionController};
+use controller::math::quat::euler_zyx;
+use controller::plant::Plant;
+use controller::scenario::Scenario;
+use controller::sim::{FlightPlan, fly};
+use controller::trajectory::Trajectory;
+use controller::trim::{TrimError, TrimPlan, calibrate_hover};
+
+/// Only the per-wing lift-gain errors of D4, 15 % std: the calibration should find them.
+fn gain_errors_only() -> Scenario {
+    let mut s = Scenario::calm();
+    s.actuator_map.enabled = true;
+    s.actuator_map.cross_coupling_std = 0.0;
+    s.actuator_map.lift_gain_rel_std = 0.15;
+    s.actuator_map.lift_gain_drift_rel_per_s = 0.0;
+    s
+}
+
+#[test]
+fn hover_trim_recovers_each_wings_true_lift_gain() {
+    let config = FlightConfig::paper();
+    let scenario = gain_errors_only();
+    for seed in [3, 1003] {
+        let truth = *Plant::new(&config.vehicle, &scenario, seed)
+            .expect("valid scenario")
+            .truth();
+        let trim = calibrate_hover(&config, &scenario, seed, &TrimPlan::default())
+            .expect("the calibration hover flies");
+        let nominal = config.mixer.lift_gain_n_per_v2;
+        let true_gain = truth.vehicle.lift_gain_n_per_v2;
+        // The draw is far from nominal on some wing, so returning the nominal gains would fail.
+        let worst = (0..4)
+            .map(|i| (true_gain[i] / nominal[i] - 1.0).abs())
+            .fold(0.0, f64::max);
+        assert!(worst > 0.05, "seed {seed}: draw too close to nominal");
+        for (i, (found, truth)) in trim.lift_gain_n_per_v2.iter().zip(true_gain).enumerate() {
+            let ratio = found / truth;
+            assert!(
+                (ratio - 1.0).abs() < 0.02,
+                "seed {seed}, wing {}: calibrated/true = {ratio}",
+                i + 1
+            );
+        }
+    }
+}
+
+/// Mean |yaw| (rad) and mean |τ_z| (N·m) over the hover window of a paper hover on seed 1003.
+fn yaw_offset_and_torque(config: FlightConfig) -> (f64, f64) {
+    let plan = FlightPlan::paper(Trajectory::paper_hover(), 8.0);
+    let benchmark = Mode {
+        controller: PositionController::Benchmark,
+        ..Mode::PAPER
+    };
+    let mut samples = Vec::new();
+    let times = fly(config, benchmark, &plan, &Scenario::paper(), 1003, |s| {
+        samples.push((
+            s.flight.time_s,
+            euler_zyx(&s.truth.attitude).z.abs(),
+            s.flight.torque_nm.z.abs(),
+        ));
+    })
+    .expect("the hover flies");
+    let window: Vec<_> = samples
+        .iter()
+        .filter(|(t, _, _)| *t >= times.window_start_s && *t <= times.window_end_s)
+        .collect();
+    let n = window.len() as f64;
+    (
+        window.iter().map(|w| w.1).sum::<f64>() / n,
+        window.iter().map(|w| w.2).sum::<f64>() / n,
+    )
+}
+
+#[test]
+fn a_trimmed_vehicle_hovers_on_its_yaw_setpoint_where_the_untrimmed_one_holds_an_offset() {
+    let config = FlightConfig::paper();
+    let trim = calibrate_hover(&config, &Scenario::paper(), 1003, &TrimPlan::default())
+        .expect("the calibration hover flies");
+    let (yaw_untrimmed, tau_untrimmed) = yaw_offset_and_torque(config.clone());
+    let (yaw_trimmed, tau_trimmed) = yaw_offset_and_torque(trim.applied_to(config));
+    // Untrimmed, the P-only yaw law holds the wings' yaw torque with a standing offset.
+    assert!(yaw_untrimmed > 20f64.to_radians(), "{yaw_untrimmed}");
+    assert!(tau_untrimmed > 0.25e-6, "{tau_untrimmed}");
+    assert!(yaw_trimmed < 3f64.to_radians(), "{yaw_trimmed}");
+    assert!(tau_trimmed < 0.1e-6, "{tau_trimmed}");
+}
+
+#[test]
+fn a_trim_plan_that_cannot_be_flown_is_refused_by_name() {
+    let config = FlightConfig::paper();
+    let plan = TrimPlan {
+        average_s: 6.0,
+        hover_s: 5.0,
+        ..TrimPlan::default()
+    };
+    let err = calibrate_hover(&config, &Scenario::calm(), 1, &plan).unwrap_err();
+    assert!(matches!(err, TrimError::Plan(_)));
+    assert!(err.to_string().contains("average_s"), "{err}");
+}
+
+#[test]
+fn a_calibrated_gain_outside_the_tolerance_is_refused_with_its_wing() {
+    let config = FlightConfig::paper();
+    let plan = TrimPlan {
+        gain_tolerance_rel: 0.01,
+        ..TrimPlan::default()
+    };
+    let err = calibrate_hover(&config, &gain_errors_only(), 3, &plan).unwrap_err();
+    let TrimError::Implausible { wing, ratio, .. } = err else {
+        panic!("expected an implausible gain, got {err}");
+    };
+    assert!((1..=4).contains(&wing));
+    assert!((ratio - 1.0).abs() > 0.01);
+    assert!(err.to_string().contains(&format!("wing {wing}")));
+}
