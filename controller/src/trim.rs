@@ -73,10 +73,19 @@ impl HoverTrim {
         config
     }
 
-    /// Each calibrated gain relative to the mixer's nominal one (1 = unchanged).
+    /// Each calibrated gain relative to `nominal_n_per_v2` (1 = unchanged).
     #[must_use]
-    pub fn gain_ratio(&self, config: &FlightConfig) -> [f64; WING_COUNT] {
-        std::array::from_fn(|i| self.lift_gain_n_per_v2[i] / config.mixer.lift_gain_n_per_v2[i])
+    pub fn gain_ratio(&self, nominal_n_per_v2: &[f64; WING_COUNT]) -> [f64; WING_COUNT] {
+        std::array::from_fn(|i| self.lift_gain_n_per_v2[i] / nominal_n_per_v2[i])
+    }
+}
+
+/// `config` with `trim` applied, or unchanged without one.
+#[must_use]
+pub fn trimmed(config: FlightConfig, trim: Option<&HoverTrim>) -> FlightConfig {
+    match trim {
+        Some(t) => t.applied_to(config),
+        None => config,
     }
 }
 
@@ -158,7 +167,11 @@ pub fn calibrate_hover(
         lift_gain_n_per_v2: std::array::from_fn(|i| balanced[i] / mean_square[i]),
         hover_voltage_v: mean_square.map(f64::sqrt),
     };
-    for (i, ratio) in trim.gain_ratio(config).into_iter().enumerate() {
+    for (i, ratio) in trim
+        .gain_ratio(&config.mixer.lift_gain_n_per_v2)
+        .into_iter()
+        .enumerate()
+    {
         if !(ratio.is_finite() && (ratio - 1.0).abs() <= plan.gain_tolerance_rel) {
             return Err(TrimError::Implausible {
                 wing: i + 1,

@@ -12,11 +12,12 @@ use clap::{Parser, Subcommand, ValueEnum};
 use controller::flight::{Mode, PositionController, RateEstimator};
 use controller::metrics::{report_cm3_from_m, report_deg3_from_rad};
 use controller::sim::{FlightPlan, fly};
-use controller::trim::{TrimPlan, calibrate_hover};
+use controller::trim::{calibrate_hover, trimmed};
 
 use crate::experiment::{self, Experiment, window_metrics};
 use crate::flight_log::CsvWriter;
 use crate::inputs;
+pub use crate::inputs::TrimArg;
 
 /// Beeline: ground station and flight control for insect-scale flapping-wing robots.
 #[derive(Debug, Parser)]
@@ -37,25 +38,6 @@ pub enum Command {
     /// Run the ground station: the 2 kHz flight loop with the simulated Bee++, the REST and
     /// WebSocket API, and the dashboard (the default).
     Serve(crate::serve::ServeArgs),
-}
-
-/// Hover trim before flying (SPEC §1.3 step 5).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum TrimArg {
-    /// Fly a calibration hover on the same vehicle (seed) first and give the mixer the per-wing
-    /// lift gains it found, as a lab trims a prototype.
-    Hover,
-    /// Fly the untrimmed vehicle with the nominal lift gains.
-    None,
-}
-
-impl TrimArg {
-    fn plan(self) -> Option<TrimPlan> {
-        match self {
-            Self::Hover => Some(TrimPlan::default()),
-            Self::None => None,
-        }
-    }
 }
 
 /// Position law.
@@ -207,9 +189,7 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
         ),
         None => None,
     };
-    if let Some(t) = &trim {
-        config = t.applied_to(config);
-    }
+    config = trimmed(config, trim.as_ref());
     let mode = mode(args.controller, args.estimator);
     create_dir(&args.out)?;
     let csv_path = args.out.join("flight.csv");

@@ -11,10 +11,11 @@ use controller::flight::{CONTROL_PERIOD_S, FlightConfig, Mode, PositionControlle
 use controller::params::{ParamError, ParamSet, ParamValue};
 use controller::scenario::Scenario;
 use controller::trajectory::Trajectory;
+use controller::trim::{HoverTrim, calibrate_hover, trimmed};
 use serde::Deserialize;
 
 use crate::flight_loop::{Pacing, Placement, last_core};
-use crate::inputs::{self, InputError};
+use crate::inputs::{self, InputError, TrimArg};
 
 /// The shipped configuration, also the default when no `--config` is given.
 pub const BUILTIN_CONFIG_TOML: &str = include_str!("../../assets/beeline.toml");
@@ -99,6 +100,26 @@ impl Default for LoopSection {
     }
 }
 
+impl VehicleSection {
+    /// The trim `trim` asks for, flown on this section's simulated vehicle (scenario and seed).
+    fn calibrated_trim(
+        &self,
+        config: &FlightConfig,
+        scenario: &Scenario,
+    ) -> Result<Option<HoverTrim>, ConfigError> {
+        let Some(plan) = self.trim.plan() else {
+            return Ok(None);
+        };
+        calibrate_hover(config, scenario, self.seed, &plan)
+            .map(Some)
+            .map_err(|e| ConfigError::Invalid {
+                key: "vehicle.trim",
+                value: "hover".to_owned(),
+                reason: e.to_string(),
+            })
+    }
+}
+
 /// Which vehicle the loop flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -124,6 +145,8 @@ pub struct VehicleSection {
     pub controller: PositionController,
     /// Initial rate estimator.
     pub estimator: RateEstimator,
+    /// Hover trim of the simulated vehicle before the station starts (`hover` or `none`).
+    pub trim: TrimArg,
 }
 
 impl Default for VehicleSection {
@@ -135,6 +158,7 @@ impl Default for VehicleSection {
             trajectory: "hover".to_owned(),
             controller: PositionController::Mrac,
             estimator: RateEstimator::Ekf,
+            trim: TrimArg::Hover,
         }
     }
 }
@@ -212,8 +236,10 @@ pub struct Resolved {
     pub command_queue: usize,
     /// Parameter values in force at start.
     pub params: ParamSet,
-    /// The flight configuration built from them.
+    /// The flight configuration built from them, with the trim applied.
     pub flight_config: FlightConfig,
+    /// The hover trim the simulated vehicle flies with (`None`: untrimmed).
+    pub trim: Option<HoverTrim>,
     /// Scenario name or file.
     pub scenario_name: String,
     /// The scenario.
@@ -264,6 +290,14 @@ impl ServerConfig {
             })
         })?;
         Self::parse(&path.display().to_string(), &text)
+    }
+
+    /// The `[params]` table as a change list.
+    fn param_changes(&self) -> Vec<(String, ParamValue)> {
+        self.params
+            .iter()
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect()
     }
 
     /// Validates everything and applies `overrides`.
@@ -337,15 +371,13 @@ impl ServerConfig {
                 None
             },
         };
-        let changes: Vec<(String, ParamValue)> = self
-            .params
-            .iter()
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect();
-        let (params, flight_config) = inputs::certified(&changes).map_err(ConfigError::Params)?;
+        let (params, flight_config) =
+            inputs::certified(&self.param_changes()).map_err(ConfigError::Params)?;
         let scenario = inputs::scenario(&self.vehicle.scenario)?;
         let trajectory =
             inputs::trajectory(&self.vehicle.trajectory, &flight_config.trajectory_limits)?;
+        let trim = self.vehicle.calibrated_trim(&flight_config, &scenario)?;
+        let flight_config = trimmed(flight_config, trim.as_ref());
         Ok(Resolved {
             addr,
             token,
@@ -361,6 +393,7 @@ impl ServerConfig {
             command_queue: l.command_queue,
             params,
             flight_config,
+            trim,
             scenario_name: self.vehicle.scenario.clone(),
             scenario,
             seed: self.vehicle.seed,
@@ -442,6 +475,50 @@ mod tests {
             .resolve(&Overrides::default())
             .unwrap_err();
         assert!(e.to_string().contains("loop.speed"), "{e}");
+    }
+
+    fn resolved(text: &str) -> Resolved {
+        ServerConfig::parse("x.toml", text)
+            .unwrap()
+            .resolve(&Overrides::default())
+            .unwrap()
+    }
+
+    #[test]
+    // The mixer's gains are copied from the trim, not recomputed: equality is exact.
+    #[allow(clippy::float_cmp)]
+    fn the_simulated_vehicle_is_trimmed_unless_told_not_to_and_patches_keep_the_trim() {
+        let nominal = controller::vehicle::VehicleParams::bee_plus_plus().lift_gain_n_per_v2;
+        let r = resolved("[vehicle]\nscenario = \"paper\"\nseed = 1003\n");
+        let trim = r.trim.expect("trimmed by default");
+        assert_eq!(
+            r.flight_config.mixer.lift_gain_n_per_v2,
+            trim.lift_gain_n_per_v2
+        );
+        // Seed 1003's back-left wing is weak: its calibrated gain is well below nominal.
+        assert!(trim.lift_gain_n_per_v2[1] < 0.9 * nominal[1], "{trim:?}");
+        // A parameter set certified later (a PATCH) flies with the same trim.
+        let info = crate::hub::StationInfo {
+            vehicle: "sim".to_owned(),
+            scenario: "paper".to_owned(),
+            nominal_vehicle: controller::vehicle::VehicleParams::bee_plus_plus(),
+            trim: r.trim,
+        };
+        let (patched, _) = r
+            .params
+            .with_changes(
+                &[("position.kp_xy".to_owned(), ParamValue::Number(0.02))],
+                false,
+            )
+            .unwrap();
+        let config = info.flight_config(&patched, CONTROL_PERIOD_S).unwrap();
+        assert_eq!(config.mixer.lift_gain_n_per_v2, trim.lift_gain_n_per_v2);
+
+        let r = resolved("[vehicle]\nscenario = \"paper\"\nseed = 1003\ntrim = \"none\"\n");
+        assert!(r.trim.is_none());
+        assert_eq!(r.flight_config.mixer.lift_gain_n_per_v2, nominal);
+        let e = ServerConfig::parse("x.toml", "[vehicle]\ntrim = \"sometimes\"\n").unwrap_err();
+        assert!(e.to_string().contains("sometimes"), "{e}");
     }
 
     #[test]

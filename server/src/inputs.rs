@@ -9,6 +9,7 @@ use controller::math::Vec3;
 use controller::params::{ParamError, ParamSet, ParamValue};
 use controller::scenario::{Scenario, ScenarioError};
 use controller::trajectory::{Trajectory, TrajectoryError, TrajectoryLimits};
+use controller::trim::TrimPlan;
 use controller::vehicle::VehicleParams;
 
 /// The paper-like scenario as shipped in `assets/scenarios/paper.toml` (SPEC §5; calibrated
@@ -198,6 +199,30 @@ pub fn trajectory(spec: &str, limits: &TrajectoryLimits) -> Result<Trajectory, I
             source,
         })?;
     Ok(trajectory)
+}
+
+/// Hover trim before flying (SPEC §1.3 step 5): `--trim` of `fly` and `experiment`, and
+/// `[vehicle] trim` of the station's configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrimArg {
+    /// Fly a calibration hover on the same vehicle (seed) first and give the mixer the per-wing
+    /// lift gains it found, as a lab trims a prototype.
+    #[default]
+    Hover,
+    /// Fly the untrimmed vehicle with the nominal lift gains.
+    None,
+}
+
+impl TrimArg {
+    /// The calibration to fly, if any.
+    #[must_use]
+    pub fn plan(self) -> Option<TrimPlan> {
+        match self {
+            Self::Hover => Some(TrimPlan::default()),
+            Self::None => None,
+        }
+    }
 }
 
 /// The four configurations of the paper's study, in report order.

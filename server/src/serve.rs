@@ -68,6 +68,17 @@ impl Station {
         let handle = flight_loop::spawn(core, resolved.pacing, resolved.placement)
             .context("cannot start the flight-loop thread")?;
         log_realtime(&handle.realtime);
+        if let Some(t) = &resolved.trim {
+            let ratios: Vec<String> = t
+                .gain_ratio(&VehicleParams::bee_plus_plus().lift_gain_n_per_v2)
+                .iter()
+                .map(|r| format!("{r:.3}"))
+                .collect();
+            tracing::info!(
+                "vehicle trimmed by a hover calibration: lift gain / nominal {} (FL, BL, BR, FR)",
+                ratios.join(", ")
+            );
+        }
         let hub = Arc::new(Hub::new(
             channels,
             HubInit {
@@ -76,6 +87,7 @@ impl Station {
                     vehicle: "sim".to_owned(),
                     scenario: resolved.scenario_name.clone(),
                     nominal_vehicle: VehicleParams::bee_plus_plus(),
+                    trim: resolved.trim,
                 },
                 params: resolved.params.clone(),
                 config: resolved.flight_config.clone(),

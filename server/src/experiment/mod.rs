@@ -21,7 +21,7 @@ use controller::metrics::{EulerStdAccumulator, RmsAccumulator, TimeWindow};
 use controller::scenario::Scenario;
 use controller::sim::{FlightError, FlightPlan, PhaseTimes, fly};
 use controller::trajectory::Trajectory;
-use controller::trim::{HoverTrim, TrimPlan, calibrate_hover};
+use controller::trim::{HoverTrim, TrimPlan, calibrate_hover, trimmed};
 
 /// One protocol: a mission flown `runs` times per configuration.
 #[derive(Debug, Clone, PartialEq)]
@@ -202,10 +202,7 @@ pub fn measure(
     keep_trace: bool,
 ) -> Result<RunOutcome, RunError> {
     let protocol = &experiment.protocols[protocol_index];
-    let config = match &trim {
-        Some(t) => t.applied_to(experiment.config.clone()),
-        None => experiment.config.clone(),
-    };
+    let config = trimmed(experiment.config.clone(), trim.as_ref());
     let plan = FlightPlan::paper(protocol.mission.clone(), protocol.mission_s);
     let mut trace = Vec::new();
     let decimation = experiment.trace_decimation.max(1);

@@ -100,10 +100,11 @@ fn trim_section(md: &mut String, experiment: &Experiment, trims: &[(u64, HoverTr
         plan.hover_s, plan.average_s
     );
     let _ = writeln!(md, "| seed | FL | BL | BR | FR |\n|---|---|---|---|---|");
-    let nominal = experiment.config.mixer.lift_gain_n_per_v2;
     for (seed, trim) in trims {
-        let cells: Vec<String> = (0..nominal.len())
-            .map(|i| format!("{:.3}", trim.lift_gain_n_per_v2[i] / nominal[i]))
+        let cells: Vec<String> = trim
+            .gain_ratio(&experiment.config.mixer.lift_gain_n_per_v2)
+            .iter()
+            .map(|r| format!("{r:.3}"))
             .collect();
         let _ = writeln!(md, "| {seed} | {} |", cells.join(" | "));
     }

@@ -15,6 +15,7 @@ use std::time::Duration;
 use controller::flight::{CommandError, FlightConfig, FlightState, Mode, StateCommand};
 use controller::params::{ParamError, ParamSet, ParamValue};
 use controller::trajectory::Trajectory;
+use controller::trim::{HoverTrim, trimmed};
 use controller::vehicle::VehicleParams;
 use protocol::api::{
     ErrorBody, ErrorCode, FlightCommandReply, LoopTiming, MocapBlock, ParamSchemaEntry,
@@ -64,6 +65,24 @@ pub struct StationInfo {
     pub scenario: String,
     /// The nominal vehicle (for certifying new parameter sets).
     pub nominal_vehicle: VehicleParams,
+    /// The hover trim the vehicle flies with, applied to every new parameter set.
+    pub trim: Option<HoverTrim>,
+}
+
+impl StationInfo {
+    /// The configuration a parameter set flies on this station: certified for the nominal
+    /// vehicle, with the station's trim applied.
+    ///
+    /// # Errors
+    /// Every parameter problem, as [`FlightConfig::from_params`].
+    pub fn flight_config(
+        &self,
+        params: &ParamSet,
+        dt_s: f64,
+    ) -> Result<FlightConfig, Vec<ParamError>> {
+        FlightConfig::from_params(params, &self.nominal_vehicle, dt_s)
+            .map(|c| trimmed(c, self.trim.as_ref()))
+    }
 }
 
 /// The hub (shared by every request handler as `Arc<Hub>`).
@@ -368,13 +387,12 @@ impl Hub {
         let (next, applied) = current
             .with_changes(&list, in_flight)
             .map_err(|d| invalid("parameters refused; nothing was changed", d))?;
-        let config =
-            FlightConfig::from_params(&next, &self.info.nominal_vehicle, dt_s).map_err(|d| {
-                invalid(
-                    "the new parameter set does not certify; nothing was changed",
-                    d,
-                )
-            })?;
+        let config = self.info.flight_config(&next, dt_s).map_err(|d| {
+            invalid(
+                "the new parameter set does not certify; nothing was changed",
+                d,
+            )
+        })?;
         let mut reply_tick = None;
         if !applied.is_empty() {
             let ground_only = applied
