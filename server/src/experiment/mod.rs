@@ -1,6 +1,8 @@
 //! The reference paper's study, reproduced headless on the simulated Bee++ (issue 3, SPEC §6):
 //! back-to-back hover and circle runs for each controller/estimator configuration, run `i` of
 //! every configuration with the same seed (a paired comparison), spread over the CPU cores.
+//! Each seed's vehicle is first trimmed by a hover calibration ([`controller::trim`]), once for
+//! all four configurations, as the lab trims its prototype before an experiment.
 //!
 //! Metrics (SPEC §6.2): per-axis RMS of the true position error over the protocol's own window
 //! — the 20-s hover or the 30-s circle after take-off and the transfer blend, without take-off
