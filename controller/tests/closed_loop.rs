@@ -495,3 +495,39 @@ fn mission_survives_a_kill_and_a_new_take_off_in_flight() {
         "the mission is kept for the next flight"
     );
 }
+
+/// RMS of the MEKF's body-rate error over the window of a calm circle (rad/s, roll and pitch).
+fn circle_rate_error_rad_s(drag_torque_input: bool) -> f64 {
+    let config = config_with(&[("ekf.drag_torque_input", ParamValue::Bool(drag_torque_input))]);
+    let f = flight(
+        config,
+        &Scenario::calm(),
+        BENCHMARK_EKF,
+        Trajectory::paper_circle(),
+        1003,
+        8.0,
+    );
+    let in_window: Vec<_> = f
+        .samples
+        .iter()
+        .filter(|s| s.flight.time_s >= f.times.window_start_s + 2.0)
+        .filter(|s| s.flight.time_s <= f.times.window_end_s)
+        .map(|s| {
+            (s.flight.ekf_rate_rad_s - s.truth.body_rate_rad_s)
+                .xy()
+                .norm_squared()
+        })
+        .collect();
+    (in_window.iter().sum::<f64>() / in_window.len() as f64).sqrt()
+}
+
+#[test]
+fn the_drag_torque_input_removes_the_mekfs_rate_bias_in_a_calm_circle() {
+    // At 0.1 m/s the drag at r_w tilts the body back with ≈ 0.15 µN·m. With τ_cmd alone the
+    // filter explains that torque as rotation and carries a rate bias of ≈ 0.5 rad/s; with the
+    // nominal drag torque in its input it follows the true rate.
+    let without = circle_rate_error_rad_s(false);
+    let with = circle_rate_error_rad_s(true);
+    assert!(without > 0.3, "{without} rad/s");
+    assert!(with < 0.05, "{with} rad/s");
+}

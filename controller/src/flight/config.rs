@@ -159,6 +159,8 @@ pub struct FlightConfig {
     pub assumed_latency_s: f64,
     /// Time constant of the actuator lag applied to τ_cmd before it drives the MEKF, s (0 = raw).
     pub ekf_actuator_lag_s: f64,
+    /// Add the nominal still-air drag torque to the MEKF's torque input (off in the paper).
+    pub ekf_drag_torque_input: bool,
     /// D(s) position → velocity.
     pub velocity_filter: ValidDerivativeParams,
     /// D(s) q → ω.
@@ -546,6 +548,7 @@ impl FlightConfig {
             ekf_desired,
             assumed_latency_s: p.real("ekf.latency_s"),
             ekf_actuator_lag_s: p.real("ekf.actuator_lag_s"),
+            ekf_drag_torque_input: p.flag("ekf.drag_torque_input"),
             velocity_filter,
             rate_filter,
             desired_rate_filter,

@@ -19,6 +19,7 @@ use crate::estimate::{
 use crate::math::quat::same_hemisphere;
 use crate::math::{Quat, Vec3, is_finite3};
 use crate::mocap::MocapFrame;
+use crate::plant::aero::drag;
 use crate::trajectory::{BlendDuration, Setpoint, Trajectory, TrajectoryPlayer};
 use crate::vehicle::WING_COUNT;
 
@@ -240,7 +241,26 @@ impl FlightController {
         } else {
             &cfg.ekf_ground
         };
-        let _ = self.ekf.predict(ekf_params, &self.realised_torque_nm, dt);
+        let drag_torque_nm = if cfg.ekf_drag_torque_input && self.airborne && self.ekf.is_running()
+        {
+            // The pendulum coupling of SPEC §1.2 from the nominal drag model in still air: the
+            // torque the body feels from its own motion, which τ_cmd alone does not explain.
+            let v = &cfg.vehicle;
+            drag(
+                v.drag_coeff_n_s_per_m,
+                &v.drag_point_m,
+                &self.ekf.attitude().to_rotation_matrix().into_inner(),
+                &self.velocity_lpf.output(),
+                &Vec3::zeros(),
+                &self.ekf.rate_rad_s(),
+            )
+            .torque_body_nm
+        } else {
+            Vec3::zeros()
+        };
+        let _ = self
+            .ekf
+            .predict(ekf_params, &(self.realised_torque_nm + drag_torque_nm), dt);
         let mut ekf_rejected = false;
         if let Some(f) = new_frame {
             let age = (t - f.arrival_time_s).max(0.0) + cfg.assumed_latency_s;

@@ -602,6 +602,12 @@ pub const REGISTRY: &[ParamSpec] = &[
         true,
         "Nominal actuator lag applied to τ_cmd before it drives the MEKF; 0 = raw τ_cmd as in the paper (SPEC §1.1 τ_act)",
     ),
+    flag(
+        "ekf.drag_torque_input",
+        false,
+        true,
+        "Add the nominal drag torque r_w × (−b_w (R̂ᵀv̂ + ω̂ × r_w)) (still air) to the MEKF's torque input; off = τ_cmd only, as in the paper (SPEC §4.2)",
+    ),
     choice(
         "ekf.latency_mode",
         LATENCY_MODES,
