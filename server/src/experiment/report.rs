@@ -320,7 +320,8 @@ fn stiffness_check(md: &mut String, results: &Results) {
          K_p = 0.018 N/m an error of 1 cm asks for K_p·1 cm/(m g) ≈ 11° of tilt. In this \
          simulation the MRAC+EKF hover has {:.1}°/cm (pitch ν over n1 RMS) and {:.1}°/cm (roll \
          over n2); the attitude follows only part of q_d, because the P-D attitude law holds \
-         the drag torques with a standing error. The paper's own numbers give {:.2}°/cm and \
+         the drag torques of the vehicle's own motion with a standing error (and, with EKF \
+         rates, those torques bias the rate estimate: `ekf.drag_torque_input`). The paper's own numbers give {:.2}°/cm and \
          {:.2}°/cm, {:.0}× and {:.0}× less: its robot moved centimetres with the attitude spread \
          of a loop several times softer than the published gains flown by this attitude law. \
          Scaling the disturbances until the RMS errors match would scale ν with them, to ≈ {:.0}° \
