@@ -182,13 +182,12 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
     let scenario = inputs::scenario(&args.scenario)?;
     let mut config = inputs::flight_config(&args.params)?;
     let trajectory = inputs::trajectory(&args.trajectory, &config.trajectory_limits)?;
-    let trim = match args.trim.plan() {
-        Some(plan) => Some(
-            calibrate_hover(&config, &scenario, args.seed, &plan)
-                .context("the hover trim did not complete")?,
-        ),
-        None => None,
-    };
+    let trim = args
+        .trim
+        .plan()
+        .map(|plan| calibrate_hover(&config, &scenario, args.seed, &plan))
+        .transpose()
+        .context("the hover trim did not complete")?;
     config = trimmed(config, trim.as_ref());
     let mode = mode(args.controller, args.estimator);
     create_dir(&args.out)?;

@@ -13,7 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::math::{GRAVITY_M_S2, Mat3, Vec3};
+use crate::math::{GRAVITY_M_S2, Mat3, Quat, Vec3};
 use crate::scenario::GroundConfig;
 use crate::vehicle::WING_AZIMUTH_RAD;
 
@@ -147,11 +147,12 @@ pub fn contact_loads(
 }
 
 /// After a physics step: set anchors of legs that touched down, drag sliding anchors, drop the
-/// anchors of legs in the air. Returns the number of legs pressing on the ground.
+/// anchors of legs in the air. Returns the number of legs pressing on the ground. The attitude's
+/// rotation is only computed when a leg may touch, so this costs one comparison in flight.
 pub fn update_anchors(
     params: &GroundParams,
     state: &mut GroundState,
-    rotation: &Mat3,
+    attitude: &Quat,
     position_m: &Vec3,
     velocity_m_s: &Vec3,
     body_rate_rad_s: &Vec3,
@@ -161,6 +162,7 @@ pub fn update_anchors(
         state.anchors_m = [None; LEG_COUNT];
         return 0;
     }
+    let rotation = &attitude.to_rotation_matrix().into_inner();
     for (tip_b, anchor) in params
         .leg_tips_body_m
         .iter()
@@ -197,7 +199,7 @@ mod tests {
         let zero = Vec3::zeros();
         let r = Mat3::identity();
         assert_eq!(
-            update_anchors(&p, &mut s, &r, &zero, &zero, &zero),
+            update_anchors(&p, &mut s, &Quat::identity(), &zero, &zero, &zero),
             LEG_COUNT
         );
         let loads = contact_loads(&p, &s, &r, &zero, &zero, &zero);
@@ -211,7 +213,7 @@ mod tests {
         let p = GroundParams::new(&GroundConfig::default(), 95e-6);
         let mut s = GroundState::default();
         let (zero, r) = (Vec3::zeros(), Mat3::identity());
-        update_anchors(&p, &mut s, &r, &zero, &zero, &zero);
+        update_anchors(&p, &mut s, &Quat::identity(), &zero, &zero, &zero);
         let fast = Vec3::new(1.0, 0.0, 0.0);
         let loads = contact_loads(&p, &s, &r, &Vec3::new(0.01, 0.0, 0.0), &fast, &zero);
         let f = loads.force_world_n;

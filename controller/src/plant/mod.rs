@@ -33,7 +33,7 @@ use crate::scenario::{Scenario, ScenarioError};
 use crate::vehicle::{VehicleParams, WING_COUNT};
 
 use actuators::{ActuatorParams, ActuatorState, LagFactors};
-use ground::{GroundParams, GroundState, LEG_COUNT, update_anchors};
+use ground::{GroundParams, GroundState, update_anchors};
 use loads::{LoadBreakdown, LoadInputs, evaluate};
 use mocap_model::{MocapModel, MocapParams, MocapStats};
 pub use rigid_body::RigidBodyState;
@@ -269,15 +269,10 @@ impl Plant {
 
     fn update_contacts(&mut self) -> usize {
         let s = &self.state;
-        if !self.ground_params.may_touch(&s.position_m) {
-            // In flight: no leg can touch, and the rotation below need not be computed.
-            self.ground.anchors_m = [None; LEG_COUNT];
-            return 0;
-        }
         update_anchors(
             &self.ground_params,
             &mut self.ground,
-            &s.rotation(),
+            &s.attitude,
             &s.position_m,
             &s.velocity_m_s,
             &s.body_rate_rad_s,
