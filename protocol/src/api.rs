@@ -197,10 +197,13 @@ pub struct Status {
     /// Time since the current (or last) take-off, s; 0 before the first.
     pub flight_time_s: f64,
     /// Measured position, 𝒩, m.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub position_m: [f64; 3],
     /// Reference position, 𝒩, m.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub reference_m: [f64; 3],
     /// Roll, pitch, yaw (Z-Y-X) of the attitude estimate, rad.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub attitude_rpy_rad: [f64; 3],
     /// Kind of the mission trajectory (`hover`, `circle`, …).
     pub trajectory: String,
@@ -214,7 +217,39 @@ pub struct Status {
     pub vehicle: String,
     /// The scenario the simulator runs.
     pub scenario: String,
+    /// Age of the newest telemetry sample the station holds, s (the wall clock now minus the
+    /// sample's stamp at the source); `None` before the first sample.
+    pub sample_age_s: Option<f64>,
+    /// Whether the flight loop is ticking.
+    pub flight_loop: LoopHealth,
 }
+
+/// Whether the flight loop is ticking.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LoopHealth {
+    /// It ticked within the last [`LOOP_STALL_S`].
+    #[default]
+    Running,
+    /// It has not ticked for more than [`LOOP_STALL_S`] (or four ticks, when paced so slowly
+    /// that they are further apart): its thread is alive but held up.
+    Stalled,
+    /// Its thread has ended (the station is stopping); nothing is armed or flown any more.
+    Stopped,
+    /// Its thread ended in a panic; nothing is armed or flown any more.
+    Panicked,
+}
+
+impl LoopHealth {
+    /// True when the loop can fly a command.
+    #[must_use]
+    pub fn is_alive(self) -> bool {
+        matches!(self, Self::Running | Self::Stalled)
+    }
+}
+
+/// A loop that has not ticked for longer than this is stalled, s (100 ticks).
+pub const LOOP_STALL_S: f64 = 0.05;
 
 /// Reply of `POST /api/flight/{command}`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -71,6 +71,21 @@ pub enum EventKind {
         /// True while blocked.
         blocked: bool,
     },
+    /// The flight loop has not ticked for longer than `api::LOOP_STALL_S`.
+    LoopStalled {
+        /// How long it has been silent when this was noticed, s.
+        silent_s: f64,
+    },
+    /// The flight loop ticks again after a stall.
+    LoopResumed {
+        /// How long it was silent, s.
+        silent_s: f64,
+    },
+    /// The flight loop's thread ended: the station flies nothing and refuses to arm.
+    LoopEnded {
+        /// It ended in a panic (false: it was stopped).
+        panicked: bool,
+    },
     /// Something an operator should see that changed nothing (e.g. loop overruns).
     Warning {
         /// One sentence.

@@ -8,6 +8,8 @@
 
 pub mod api;
 pub mod events;
+pub mod json;
+pub mod nullable;
 pub mod telemetry;
 pub mod ws;
 

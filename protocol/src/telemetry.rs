@@ -26,7 +26,8 @@
 //! | 32 | 56 × f32 | in this order: `position_m`\[3\], `velocity_m_s`\[3\], `reference_m`\[3\], `reference_velocity_m_s`\[3\], `reference_yaw_rad`, `attitude_wxyz`\[4\], `attitude_rpy_rad`\[3\], `desired_attitude_wxyz`\[4\], `rate_rad_s`\[3\], `desired_rate_rad_s`\[3\], `ekf_rate_rad_s`\[3\], `lpf_rate_rad_s`\[3\], `desired_force_n`\[3\], `adaptive_force_n`\[3\], `thrust_n`, `torque_nm`\[3\], `voltages_v`\[4\], `mocap_age_s` (NaN: no frame yet), `true_position_m`\[3\] (NaN: not simulated) |
 //!
 //! The JSON form (for clients that ask for it) is the serde form of [`TelemetrySample`], the
-//! same fields by name.
+//! same fields by name. JSON has no NaN: a value that is not finite (during a `non_finite`
+//! failsafe) is `null` there, and NaN in the binary record ([`crate::nullable`]).
 
 use controller::flight::{
     FailsafeReason, FlightSample, FlightState, Mode, PositionController, RateEstimator,
@@ -86,42 +87,60 @@ pub struct TelemetrySample {
     /// Bits of [`flags`].
     pub flags: u16,
     /// Measured position, 𝒩, m.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub position_m: [f32; 3],
     /// Estimated velocity, 𝒩, m/s.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub velocity_m_s: [f32; 3],
     /// Reference position, 𝒩, m.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub reference_m: [f32; 3],
     /// Reference velocity, 𝒩, m/s.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub reference_velocity_m_s: [f32; 3],
     /// Reference yaw, rad.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub reference_yaw_rad: f32,
     /// Attitude estimate q_NB as w, x, y, z.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub attitude_wxyz: [f32; 4],
     /// Roll, pitch, yaw (Z-Y-X) of the attitude estimate, rad.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub attitude_rpy_rad: [f32; 3],
     /// Desired attitude q_d as w, x, y, z.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub desired_attitude_wxyz: [f32; 4],
     /// Body rate used by the attitude law, rad/s.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub rate_rad_s: [f32; 3],
     /// Desired body rate ω_d, rad/s.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub desired_rate_rad_s: [f32; 3],
     /// The MEKF's body rate, rad/s.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub ekf_rate_rad_s: [f32; 3],
     /// The D(s) body rate, rad/s.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub lpf_rate_rad_s: [f32; 3],
     /// Desired force f_d, 𝒩, N.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub desired_force_n: [f32; 3],
     /// Adaptive force f_ad, 𝒩, N.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub adaptive_force_n: [f32; 3],
     /// Commanded thrust, N.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub thrust_n: f32,
     /// Commanded body torque, N·m.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub torque_nm: [f32; 3],
     /// Commanded wing voltage amplitudes, V.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub voltages_v: [f32; 4],
     /// Age of the newest mocap frame, s; `None` before the first.
     pub mocap_age_s: Option<f32>,
     /// True position of the simulated vehicle, 𝒩, m; `None` for a real vehicle.
+    #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub true_position_m: Option<[f32; 3]>,
 }
 
@@ -419,14 +438,26 @@ fn array<const N: usize>(b: &[u8]) -> [u8; N] {
     out
 }
 
+/// Most samples one frame can hold (its count is 16-bit).
+pub const MAX_FRAME_SAMPLES: usize = u16::MAX as usize;
+
+/// `samples` had more than [`MAX_FRAME_SAMPLES`] for one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("{0} samples do not fit one frame (at most {MAX_FRAME_SAMPLES}); use encode_frames")]
+pub struct FrameTooLong(pub usize);
+
 /// Encodes `samples` as one binary frame into `out` (cleared first), announcing `skipped`
 /// samples missed since the previous frame.
 ///
-/// # Panics
-/// If more than 65 535 samples are given (a frame's count is 16-bit).
-pub fn encode_frame(samples: &[TelemetrySample], skipped: u64, out: &mut Vec<u8>) {
-    let count = u16::try_from(samples.len()).expect("at most 65 535 samples per frame");
+/// # Errors
+/// [`FrameTooLong`] for more than [`MAX_FRAME_SAMPLES`] samples (`out` is left empty).
+pub fn encode_frame(
+    samples: &[TelemetrySample],
+    skipped: u64,
+    out: &mut Vec<u8>,
+) -> Result<(), FrameTooLong> {
     out.clear();
+    let count = u16::try_from(samples.len()).map_err(|_| FrameTooLong(samples.len()))?;
     out.reserve(FRAME_HEADER_BYTES + samples.len() * RECORD_BYTES);
     out.extend_from_slice(&FRAME_MAGIC);
     out.extend_from_slice(&count.to_le_bytes());
@@ -436,6 +467,24 @@ pub fn encode_frame(samples: &[TelemetrySample], skipped: u64, out: &mut Vec<u8>
     for s in samples {
         s.write_record(out);
     }
+    Ok(())
+}
+
+/// Encodes any number of `samples` as consecutive frames of at most `per_frame` samples
+/// (clamped to 1..=[`MAX_FRAME_SAMPLES`]); the first frame announces `skipped`.
+#[must_use]
+pub fn encode_frames(samples: &[TelemetrySample], skipped: u64, per_frame: usize) -> Vec<Vec<u8>> {
+    let per_frame = per_frame.clamp(1, MAX_FRAME_SAMPLES);
+    samples
+        .chunks(per_frame)
+        .enumerate()
+        .map(|(i, chunk)| {
+            let mut out = Vec::new();
+            // A chunk never exceeds the limit.
+            let _ = encode_frame(chunk, if i == 0 { skipped } else { 0 }, &mut out);
+            out
+        })
+        .collect()
 }
 
 /// A decoded binary frame.
@@ -518,11 +567,27 @@ mod tests {
     fn frames_round_trip_every_field() {
         let samples = [sample(7), TelemetrySample::default_record(), sample(9)];
         let mut out = Vec::new();
-        encode_frame(&samples, 42, &mut out);
+        encode_frame(&samples, 42, &mut out).expect("a short frame");
         assert_eq!(out.len(), FRAME_HEADER_BYTES + 3 * RECORD_BYTES);
         let frame = decode_frame(&out).unwrap();
         assert_eq!(frame.skipped, 42);
         assert_eq!(frame.samples, samples);
+    }
+
+    #[test]
+    fn more_samples_than_one_frame_holds_are_split_into_frames_not_a_panic() {
+        let n = MAX_FRAME_SAMPLES + 10;
+        let samples: Vec<TelemetrySample> = (0..n as u64).map(sample).collect();
+        let mut out = Vec::new();
+        assert_eq!(encode_frame(&samples, 0, &mut out), Err(FrameTooLong(n)));
+        let frames = encode_frames(&samples, 5, MAX_FRAME_SAMPLES);
+        assert_eq!(frames.len(), 2);
+        let decoded: Vec<TelemetryFrame> =
+            frames.iter().map(|f| decode_frame(f).unwrap()).collect();
+        assert_eq!((decoded[0].skipped, decoded[1].skipped), (5, 0));
+        assert_eq!(decoded[1].samples.len(), 10);
+        let all: Vec<TelemetrySample> = decoded.into_iter().flat_map(|f| f.samples).collect();
+        assert_eq!(all, samples);
     }
 
     #[test]
@@ -545,7 +610,7 @@ mod tests {
     #[test]
     fn malformed_frames_are_refused_with_the_reason() {
         let mut out = Vec::new();
-        encode_frame(&[sample(1)], 0, &mut out);
+        encode_frame(&[sample(1)], 0, &mut out).expect("a short frame");
         assert!(matches!(
             decode_frame(&out[..100]),
             Err(TelemetryDecodeError::Truncated { .. })
@@ -560,6 +625,29 @@ mod tests {
             Err(TelemetryDecodeError::BadCode { offset: 24, .. })
         ));
         assert!(decode_frame(&[]).is_err());
+    }
+
+    #[test]
+    fn non_finite_values_are_null_in_json_and_read_back_as_nan() {
+        let mut s = sample(5);
+        s.position_m = [f32::NAN, 0.1, f32::INFINITY];
+        s.thrust_n = f32::NAN;
+        s.true_position_m = Some([f32::NAN; 3]);
+        let json = serde_json::to_value(s).unwrap();
+        assert_eq!(json["position_m"], serde_json::json!([null, 0.1_f32, null]));
+        assert!(json["thrust_n"].is_null());
+        let back: TelemetrySample = serde_json::from_value(json).unwrap();
+        assert!(back.position_m[0].is_nan() && back.position_m[2].is_nan());
+        assert!((back.position_m[1] - 0.1).abs() < 1e-7);
+        assert!(back.thrust_n.is_nan());
+        assert!(
+            back.true_position_m
+                .is_some_and(|p| p.iter().all(|x| x.is_nan()))
+        );
+        let mut bad = serde_json::to_value(sample(5)).unwrap();
+        bad["position_m"] = serde_json::json!([1.0, 2.0]);
+        let e = serde_json::from_value::<TelemetrySample>(bad).unwrap_err();
+        assert!(e.to_string().contains("3 numbers"), "{e}");
     }
 
     #[test]

@@ -118,6 +118,9 @@ impl ClientMessage {
                     .ok_or_else(|| bad(None, format!("id must be an unsigned integer, not {v}")))?,
             ),
         };
+        // serde keeps the last of a repeated key: refuse repeats (with the id, when there is one).
+        crate::json::check_unique_keys(text.as_bytes())
+            .map_err(|e| bad(id, format!("malformed message: {e}")))?;
         let request = serde_json::from_value(value).map_err(|e| bad(id, e.to_string()))?;
         Ok(Self { id, request })
     }

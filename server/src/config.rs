@@ -85,6 +85,51 @@ pub struct LoopSection {
     pub command_queue: usize,
 }
 
+impl LoopSection {
+    /// The pacing these settings ask for.
+    ///
+    /// # Errors
+    /// A speed outside (0, 100] or a spin window outside [0, the wall-clock tick), by key.
+    fn pacing(&self) -> Result<Pacing, ConfigError> {
+        let invalid = |key, value: f64, reason: String| ConfigError::Invalid {
+            key,
+            value: value.to_string(),
+            reason,
+        };
+        if !(self.speed.is_finite() && self.speed > 0.0 && self.speed <= 100.0) {
+            return Err(invalid(
+                "loop.speed",
+                self.speed,
+                "must be in (0, 100]".to_owned(),
+            ));
+        }
+        let wall_period_us = CONTROL_PERIOD_S * 1e6 / self.speed;
+        let spin_us = self.spin_window_us;
+        let spin_window = (spin_us >= 0.0 && spin_us < wall_period_us)
+            .then(|| Duration::try_from_secs_f64(spin_us * 1e-6).ok())
+            .flatten()
+            .ok_or_else(|| {
+                invalid(
+                    "loop.spin_window_us",
+                    spin_us,
+                    format!(
+                        "must be in [0, {wall_period_us}) µs, shorter than the wall-clock tick"
+                    ),
+                )
+            })?;
+        let pacing = Pacing {
+            paced: self.paced,
+            speed: self.speed,
+            period_s: CONTROL_PERIOD_S,
+            spin_window,
+        };
+        pacing
+            .validate()
+            .map_err(|e| invalid("loop", f64::NAN, e.to_string()))?;
+        Ok(pacing)
+    }
+}
+
 impl Default for LoopSection {
     fn default() -> Self {
         Self {
@@ -343,24 +388,7 @@ impl ServerConfig {
             1024..=16 * 1024 * 1024,
         )?;
         let l = &self.flight_loop;
-        if !(l.spin_window_us.is_finite() && l.spin_window_us >= 0.0) {
-            return Err(invalid(
-                "loop.spin_window_us",
-                &l.spin_window_us,
-                "must be ≥ 0",
-            ));
-        }
-        let pacing = Pacing {
-            paced: l.paced,
-            speed: l.speed,
-            period_s: CONTROL_PERIOD_S,
-            spin_window: Duration::from_secs_f64(l.spin_window_us * 1e-6),
-        };
-        pacing.validate().map_err(|e| ConfigError::Invalid {
-            key: "loop",
-            value: String::new(),
-            reason: e.to_string(),
-        })?;
+        let pacing = l.pacing()?;
         within("loop.telemetry_ring", l.telemetry_ring, 16..=1 << 20)?;
         within("loop.command_queue", l.command_queue, 1..=4096)?;
         let placement = Placement {
@@ -475,6 +503,30 @@ mod tests {
             .resolve(&Overrides::default())
             .unwrap_err();
         assert!(e.to_string().contains("loop.speed"), "{e}");
+    }
+
+    #[test]
+    fn a_spin_window_not_shorter_than_the_tick_is_refused_by_name_without_a_panic() {
+        for spin in ["1e30", "500", "-1", "nan", "inf"] {
+            let text = format!("[loop]\nspin_window_us = {spin}\n");
+            let e = ServerConfig::parse("x.toml", &text)
+                .unwrap()
+                .resolve(&Overrides::default())
+                .unwrap_err();
+            assert!(e.to_string().starts_with("loop.spin_window_us"), "{e}");
+        }
+        // At 4× real time the wall tick is 125 µs: 150 µs no longer fits.
+        let e = ServerConfig::parse("x.toml", "[loop]\nspeed = 4.0\nspin_window_us = 150\n")
+            .unwrap()
+            .resolve(&Overrides::default())
+            .unwrap_err();
+        assert!(e.to_string().contains("125"), "{e}");
+        assert!(
+            ServerConfig::parse("x.toml", "[loop]\nspin_window_us = 499\n")
+                .unwrap()
+                .resolve(&Overrides::default())
+                .is_ok()
+        );
     }
 
     fn resolved(text: &str) -> Resolved {

@@ -7,6 +7,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Context;
+use controller::flight::StateCommand;
 use controller::sim::Simulation;
 use controller::vehicle::VehicleParams;
 use tokio::task::JoinHandle;
@@ -42,6 +43,56 @@ fn log_realtime(r: &RealtimeOutcome) {
     }
 }
 
+/// The flight loop's state and the hub over it, built from `resolved` and not yet running: the
+/// station spawns the loop thread over the core and the pump over the hub; a test may tick the
+/// core itself.
+///
+/// # Errors
+/// An invalid scenario.
+pub fn assemble(resolved: &Resolved) -> anyhow::Result<(LoopCore, Arc<Hub>)> {
+    let sim = Simulation::new(
+        resolved.flight_config.clone(),
+        resolved.mode,
+        resolved.trajectory.clone(),
+        &resolved.scenario,
+        resolved.seed,
+    )
+    .with_context(|| format!("scenario {}", resolved.scenario_name))?;
+    let channels = Arc::new(LoopChannels::new(
+        resolved.command_queue,
+        resolved.telemetry_ring,
+    ));
+    let core = LoopCore::new(sim, Arc::clone(&channels));
+    if let Some(t) = &resolved.trim {
+        let ratios: Vec<String> = t
+            .gain_ratio(&VehicleParams::bee_plus_plus().lift_gain_n_per_v2)
+            .iter()
+            .map(|r| format!("{r:.3}"))
+            .collect();
+        tracing::info!(
+            "vehicle trimmed by a hover calibration: lift gain / nominal {} (FL, BL, BR, FR)",
+            ratios.join(", ")
+        );
+    }
+    let hub = Arc::new(Hub::new(
+        channels,
+        HubInit {
+            token: resolved.token.clone(),
+            info: StationInfo {
+                vehicle: "sim".to_owned(),
+                scenario: resolved.scenario_name.clone(),
+                nominal_vehicle: VehicleParams::bee_plus_plus(),
+                trim: resolved.trim,
+            },
+            params: resolved.params.clone(),
+            config: resolved.flight_config.clone(),
+            trajectory: resolved.trajectory.clone(),
+            mode: resolved.mode,
+        },
+    ));
+    Ok((core, hub))
+}
+
 impl Station {
     /// Starts the loop, the hub and the server on `resolved.addr` (port 0 picks a free port).
     ///
@@ -52,49 +103,10 @@ impl Station {
         let listener = tokio::net::TcpListener::bind(resolved.addr)
             .await
             .with_context(|| format!("cannot listen on {}", resolved.addr))?;
-        let sim = Simulation::new(
-            resolved.flight_config.clone(),
-            resolved.mode,
-            resolved.trajectory.clone(),
-            &resolved.scenario,
-            resolved.seed,
-        )
-        .with_context(|| format!("scenario {}", resolved.scenario_name))?;
-        let channels = Arc::new(LoopChannels::new(
-            resolved.command_queue,
-            resolved.telemetry_ring,
-        ));
-        let core = LoopCore::new(sim, Arc::clone(&channels));
+        let (core, hub) = assemble(resolved)?;
         let handle = flight_loop::spawn(core, resolved.pacing, resolved.placement)
             .context("cannot start the flight-loop thread")?;
         log_realtime(&handle.realtime);
-        if let Some(t) = &resolved.trim {
-            let ratios: Vec<String> = t
-                .gain_ratio(&VehicleParams::bee_plus_plus().lift_gain_n_per_v2)
-                .iter()
-                .map(|r| format!("{r:.3}"))
-                .collect();
-            tracing::info!(
-                "vehicle trimmed by a hover calibration: lift gain / nominal {} (FL, BL, BR, FR)",
-                ratios.join(", ")
-            );
-        }
-        let hub = Arc::new(Hub::new(
-            channels,
-            HubInit {
-                token: resolved.token.clone(),
-                info: StationInfo {
-                    vehicle: "sim".to_owned(),
-                    scenario: resolved.scenario_name.clone(),
-                    nominal_vehicle: VehicleParams::bee_plus_plus(),
-                    trim: resolved.trim,
-                },
-                params: resolved.params.clone(),
-                config: resolved.flight_config.clone(),
-                trajectory: resolved.trajectory.clone(),
-                mode: resolved.mode,
-            },
-        ));
         let pump = tokio::spawn(hub::run_pump(Arc::clone(&hub)));
         let addr = listener.local_addr()?;
         // Telemetry frames are small and latency-bound: no Nagle coalescing.
@@ -176,7 +188,12 @@ pub struct ServeArgs {
 pub fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).try_init();
+    // Lossy: when stdout is not read, lines are dropped instead of holding up whoever logs.
+    let (log_writer, _log_guard) = tracing_appender::non_blocking(std::io::stdout());
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(log_writer)
+        .try_init();
     let config = match &args.config {
         Some(path) => ServerConfig::load(path)?,
         None => ServerConfig::builtin(),
@@ -199,11 +216,44 @@ pub fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
                 station.addr, resolved.token
             );
         }
-        tokio::signal::ctrl_c()
-            .await
-            .context("cannot wait for Ctrl-C")?;
-        tracing::info!("shutting down");
+        let signalled = kill_on_signal(Arc::clone(&station.hub))?;
+        let signal = signalled.await.unwrap_or("signal");
+        // The signal thread has killed already; disarm, then stop.
+        let who = format!("signal {signal}");
+        let disarm = station.hub.flight_command(StateCommand::Reset, &who).await;
+        tracing::info!(
+            "{signal}: killed{}; shutting down",
+            if disarm.is_ok() { " and disarmed" } else { "" }
+        );
         station.stop().await;
         Ok(())
     })
+}
+
+/// On the first SIGINT or SIGTERM, kills from a plain thread (no async runtime needed) and
+/// tells the returned receiver; a second signal exits at once.
+fn kill_on_signal(hub: Arc<Hub>) -> anyhow::Result<tokio::sync::oneshot::Receiver<&'static str>> {
+    use signal_hook::consts::signal::{SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])
+        .context("cannot handle SIGINT/SIGTERM")?;
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    std::thread::Builder::new()
+        .name("beeline-signals".to_owned())
+        .spawn(move || {
+            let mut tx = Some(tx);
+            for signal in signals.forever() {
+                let name = if signal == SIGTERM {
+                    "SIGTERM"
+                } else {
+                    "SIGINT"
+                };
+                let Some(tx) = tx.take() else {
+                    std::process::exit(130);
+                };
+                let _ = hub.request_kill(&format!("signal {name}"));
+                let _ = tx.send(name);
+            }
+        })
+        .context("cannot start the signal thread")?;
+    Ok(rx)
 }

@@ -244,7 +244,15 @@ impl WsClient {
         self.next_id += 1;
         let mut r = request;
         r["id"] = id.into();
-        self.send_text(&r.to_string()).await;
+        self.call_text(id, &r.to_string()).await
+    }
+
+    /// Sends `text` as it is and returns the reply with `id` as `(ok, result or error)`.
+    ///
+    /// # Panics
+    /// When no reply arrives.
+    pub async fn call_text(&mut self, id: u64, text: &str) -> (bool, serde_json::Value) {
+        self.send_text(text).await;
         loop {
             match self.next_message().await {
                 Some(ServerMessage::Reply {

@@ -14,7 +14,7 @@ use controller::scenario::Scenario;
 use controller::sim::Simulation;
 use controller::trajectory::Trajectory;
 use controller::vehicle::VehicleParams;
-use server::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopCore, Outcome};
+use server::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopCore, Outcome, Refusal};
 use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
 
 #[global_allocator]
@@ -24,17 +24,29 @@ static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 fn counted(core: &mut LoopCore, ticks: usize) -> (usize, usize, usize) {
     let region = Region::new(GLOBAL);
     for _ in 0..ticks {
-        core.tick(1);
+        let clock = core.channels().clock();
+        core.tick(clock);
     }
     let c = region.change();
     (c.allocations, c.reallocations, c.deallocations)
 }
 
+/// Queues `command` as the hub does: offered under `id`, expiring in a minute.
+fn add(total: &mut (usize, usize, usize), c: (usize, usize, usize)) {
+    *total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
+}
+
 fn push(core: &LoopCore, id: u64, command: LoopCommand) {
+    let ch = core.channels();
+    ch.offer(id);
+    let expires_ns = ch.mono_ns() + 60_000_000_000;
     assert!(
-        core.channels()
-            .commands
-            .push(Envelope { id, command })
+        ch.commands
+            .push(Envelope {
+                id,
+                expires_ns,
+                command
+            })
             .is_ok()
     );
 }
@@ -66,16 +78,16 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
     };
     // Start-up: warm the estimator on the ground (not counted).
     for _ in 0..200 {
-        core.tick(1);
+        let clock = channels.clock();
+        core.tick(clock);
         drain(&channels);
     }
     // Arm and take off through the queue; fly with a draining consumer.
     push(&core, 1, LoopCommand::State(StateCommand::Arm));
+    let mut total = counted(&mut core, 1);
     push(&core, 2, LoopCommand::State(StateCommand::Takeoff));
-    let mut total = (0, 0, 0);
     for _ in 0..60 {
-        let c = counted(&mut core, 100);
-        total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
+        add(&mut total, counted(&mut core, 100));
         drain(&channels);
     }
     assert_eq!(core.sim().flight().state(), FlightState::Flying);
@@ -86,41 +98,45 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
     let new_config =
         FlightConfig::from_params(&stiffer, &VehicleParams::bee_plus_plus(), config.dt_s)
             .expect("valid test setup");
-    push(
-        &core,
-        3,
+    // One command is offered at a time (the hub's write lock): each is taken at its own tick.
+    let commands = vec![
         LoopCommand::Config {
             config: new_config,
             ground_only: false,
         },
-    );
-    push(
-        &core,
-        4,
         LoopCommand::Trajectory(Trajectory::paper_circle()),
-    );
-    push(
-        &core,
-        5,
         LoopCommand::Mode(Mode {
             controller: PositionController::Benchmark,
             estimator: RateEstimator::Lpf,
         }),
-    );
-    push(&core, 6, LoopCommand::MocapBlocked(false));
-    push(&core, 7, LoopCommand::State(StateCommand::Arm)); // refused: flying
-    let c = counted(&mut core, 1);
-    total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
-    let replies = drain(&channels);
+        LoopCommand::MocapBlocked(false),
+        LoopCommand::State(StateCommand::Arm), // refused: flying
+    ];
+    let mut replies = Vec::new();
+    for (id, command) in (3..).zip(commands) {
+        push(&core, id, command);
+        add(&mut total, counted(&mut core, 1));
+        replies.extend(drain(&channels));
+    }
     assert_eq!(replies.len(), 5);
     assert!(matches!(replies[0].outcome, Outcome::Config(Ok(_))));
     assert!(matches!(
         replies[4].outcome,
         Outcome::State { result: Err(_), .. }
     ));
+    // A command whose offer was replaced (withdrawn, then another offered): refused, handed back.
+    push(&core, 8, LoopCommand::MocapBlocked(true));
+    channels.offer(9);
+    add(&mut total, counted(&mut core, 1));
+    assert!(matches!(
+        drain(&channels)[0].outcome,
+        Outcome::Refused {
+            reason: Refusal::Withdrawn,
+            ..
+        }
+    ));
     // A full telemetry ring (nobody drains for 500 ticks): drops, counted, no allocation.
-    let c = counted(&mut core, 500);
-    total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
+    add(&mut total, counted(&mut core, 500));
     assert!(
         channels
             .telemetry_drops
@@ -128,11 +144,19 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
             > 400
     );
     drain(&channels);
-    // Kill through its flag.
-    channels.request_kill();
-    let c = counted(&mut core, 10);
-    total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
+    // Kill through its counter, with a Reset queued before it (refused, handed back).
+    push(&core, 10, LoopCommand::State(StateCommand::Reset));
+    let ticket = channels.request_kill(10);
+    add(&mut total, counted(&mut core, 10));
     assert_eq!(core.sim().flight().state(), FlightState::Killed);
+    assert!(channels.kill_confirmed(ticket));
+    assert!(matches!(
+        drain(&channels)[0].outcome,
+        Outcome::Refused {
+            reason: Refusal::KilledAfter,
+            ..
+        }
+    ));
     assert_eq!(
         total,
         (0, 0, 0),

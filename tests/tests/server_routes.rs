@@ -195,6 +195,37 @@ async fn parameter_patches_apply_atomically_or_not_at_all() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_key_given_twice_is_refused_by_name_and_changes_nothing() {
+    let station = start(&test_config(4.0)).await;
+    let before = request(&station, "GET", "/api/params", None, None)
+        .await
+        .json;
+    // A key given twice: refused by name (serde alone would keep the last, valid one).
+    let a = request(
+        &station,
+        "PATCH",
+        "/api/params",
+        Some(TOKEN),
+        Some(br#"{"mrac.gamma": "bogus", "mrac.gamma": 0.0005}"#.to_vec()),
+    )
+    .await;
+    assert_error_shape(&a, 400, "bad_request");
+    assert!(
+        a.text.contains("mrac.gamma") && a.text.contains("more than once"),
+        "{}",
+        a.text
+    );
+    assert_eq!(
+        request(&station, "GET", "/api/params", None, None)
+            .await
+            .json,
+        before,
+        "nothing changed"
+    );
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn trajectory_and_mode_are_validated_before_they_reach_the_loop() {
     let station = start(&test_config(4.0)).await;
     let a = request(&station, "GET", "/api/trajectory", None, None).await;

@@ -33,6 +33,23 @@ async fn take_off(op: &mut WsClient) {
     assert!(op.until(WAIT, |s| s.state == FlightState::Flying).await);
 }
 
+/// A key given twice is refused by name (serde alone would keep the last, valid one).
+async fn a_key_given_twice_is_refused_by_name(op: &mut WsClient) {
+    let (ok, e) = op
+        .call_text(
+            777,
+            r#"{"id": 777, "type": "set_params", "params": {"mrac.gamma": "bogus", "mrac.gamma": 0.0005}}"#,
+        )
+        .await;
+    assert!(!ok && e["code"] == "bad_request", "{e}");
+    assert!(
+        e["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("\"mrac.gamma\" is given more than once")),
+        "{e}"
+    );
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_input_is_answered_and_changes_nothing() {
     let station = start(&test_config(4.0)).await;
@@ -91,6 +108,7 @@ async fn bad_input_is_answered_and_changes_nothing() {
         assert!(!ok, "{request_json} was accepted");
         assert_eq!(e["code"], code, "{request_json} → {e}");
     }
+    a_key_given_twice_is_refused_by_name(&mut op).await;
     // Text that is not JSON at all, and binary frames: answered, the connection stays.
     op.send_text("{{{ garbage").await;
     op.send_binary(vec![0xde, 0xad, 0xbe, 0xef]).await;

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use protocol::api::{ErrorBody, Status};
+use protocol::api::{ErrorBody, LoopHealth, Status};
 use protocol::telemetry::decode_frame;
 use protocol::{
     Event, EventKind, FlightState, ParamSchemaEntry, ParamValue, ServerMessage, TelemetrySample,
@@ -98,6 +98,8 @@ pub struct DashState {
     pub trajectory_error: Option<String>,
     /// Malformed frames received (should stay 0).
     pub bad_frames: u64,
+    /// Whether the station's flight loop ticks (from the hello's status and the loop events).
+    pub loop_health: LoopHealth,
 }
 
 impl Default for DashState {
@@ -127,6 +129,7 @@ impl Default for DashState {
             trajectory_form: TrajectoryForm::default(),
             trajectory_error: None,
             bad_frames: 0,
+            loop_health: LoopHealth::Running,
         }
     }
 }
@@ -213,6 +216,7 @@ impl DashState {
                 self.client = client;
                 self.schema = schema;
                 self.params = params;
+                self.loop_health = status.flight_loop;
                 self.status = Some(*status);
                 self.trajectory = Some(trajectory);
                 self.operator = operator;
@@ -243,6 +247,15 @@ impl DashState {
             EventKind::TrajectoryChanged { new, .. } => self.trajectory = Some(new.clone()),
             EventKind::Failsafe { reason, .. } => {
                 self.notice = Some(format!("FAILSAFE: {reason:?}"));
+            }
+            EventKind::LoopStalled { .. } => self.loop_health = LoopHealth::Stalled,
+            EventKind::LoopResumed { .. } => self.loop_health = LoopHealth::Running,
+            EventKind::LoopEnded { panicked } => {
+                self.loop_health = if *panicked {
+                    LoopHealth::Panicked
+                } else {
+                    LoopHealth::Stopped
+                };
             }
             _ => {}
         }
@@ -277,7 +290,9 @@ impl DashState {
                 self.trajectory_error = (!ok).then_some(message);
             }
             (Some(Pending::Status), true) => {
-                if let Some(status) = result.and_then(|v| serde_json::from_value(v).ok()) {
+                if let Some(status) = result.and_then(|v| serde_json::from_value::<Status>(v).ok())
+                {
+                    self.loop_health = status.flight_loop;
                     self.status = Some(status);
                 }
             }
@@ -312,7 +327,7 @@ mod tests {
             sample(2, FlightState::Flying, 0.03, 0.0),
             sample(3, FlightState::Flying, -0.04, 0.0),
         ];
-        encode_frame(&flight, 7, &mut bytes);
+        encode_frame(&flight, 7, &mut bytes).expect("a short frame");
         st.apply_frame(&bytes);
         assert_eq!(st.samples.len(), 3);
         assert_eq!(st.skipped, 7);
@@ -328,7 +343,8 @@ mod tests {
             ],
             0,
             &mut bytes,
-        );
+        )
+        .expect("a short frame");
         st.apply_frame(&bytes);
         assert!(
             st.rms.rms_m().iter().all(|x| *x == 0.0),

@@ -73,6 +73,13 @@ fn trajectory_schema() -> Value {
     ]})
 }
 
+/// A measured 3-vector: `null` stands where a value is not finite (JSON has no NaN; during a
+/// `non_finite` failsafe).
+fn measured_vec3() -> Value {
+    json!({"type": "array", "minItems": 3, "maxItems": 3, "items": {"type": ["number", "null"]},
+        "description": "null where the value is not finite (during a non_finite failsafe)"})
+}
+
 fn components() -> Value {
     let num = json!({"type": "number"});
     let states = json!({"type": "string", "enum": ["disarmed", "armed", "taking_off", "flying", "landing", "landed", "failsafe", "killed"]});
@@ -99,10 +106,13 @@ fn components() -> Value {
         "Status": {"type": "object", "properties": {
             "state": states, "failsafe": reasons, "mode": schema("Mode"),
             "tick": {"type": "integer"}, "time_s": num, "flight_time_s": num,
-            "position_m": vec3(), "reference_m": vec3(), "attitude_rpy_rad": vec3(),
+            "position_m": measured_vec3(), "reference_m": measured_vec3(), "attitude_rpy_rad": measured_vec3(),
             "trajectory": {"type": "string"}, "mocap_blocked": {"type": "boolean"},
             "timing": schema("LoopTiming"), "clients": {"type": "integer"},
-            "vehicle": {"type": "string"}, "scenario": {"type": "string"}}},
+            "vehicle": {"type": "string"}, "scenario": {"type": "string"},
+            "sample_age_s": {"type": ["number", "null"], "description": "Age of the newest telemetry sample the station holds (wall clock now minus its stamp at the source), s; null before the first."},
+            "flight_loop": {"type": "string", "enum": ["running", "stalled", "stopped", "panicked"],
+                "description": "running; stalled: no tick for more than 50 ms; stopped or panicked: the loop thread ended, and every flight command is refused."}}},
         "ParamValue": param_value,
         "ParamSchemaEntry": {"type": "object", "required": ["key", "unit", "type", "default", "min", "max", "step", "in_flight", "doc"], "properties": {
             "key": {"type": "string"}, "unit": {"type": "string"},

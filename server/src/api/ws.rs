@@ -1,29 +1,49 @@
 //! `GET /api/ws`: hello, telemetry decimated to the client's rate (binary frames or JSON),
 //! events, and commands with replies correlated by id (DESIGN §5).
 //!
-//! Each connection is one task that selects over the client's messages, the event stream and
-//! the telemetry stream. Telemetry is a broadcast ring: a client that falls behind skips
-//! batches and is told how many samples it missed (`skipped` in the next frame); it never slows
-//! the loop or another client. Events have their own, much deeper ring.
+//! Each connection is three tasks, so that nothing the client does or fails to do on one side
+//! holds up the other:
+//! * the **reader** reads the client's messages and answers what needs no loop (auth,
+//!   subscribe, status) itself; a `kill` reaches the loop's kill counter the moment it is read,
+//!   without a lock or an await, however far behind the client's telemetry is;
+//! * the **executor** carries the other writes to the hub one after another;
+//! * the **writer** owns the socket's sending half: replies first, then events, then telemetry,
+//!   each write with a time-out (a client that takes nothing for [`WRITE_TIMEOUT`] is
+//!   disconnected). Telemetry comes from a bounded broadcast ring that drops the oldest for a
+//!   client that falls behind; the client is told how many samples it missed (`skipped` in the
+//!   next frame), and it never slows the loop or another client. Events have their own, much
+//!   deeper ring.
 
 use std::sync::Arc;
+use std::time::Duration;
 
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
 use axum::response::{IntoResponse, Response};
+use controller::flight::StateCommand;
 use futures_util::{SinkExt, StreamExt};
 use protocol::api::{ErrorBody, ErrorCode, MocapBlock};
-use protocol::telemetry::encode_frame;
+use protocol::telemetry::encode_frames;
 use protocol::ws::{DEFAULT_TELEMETRY_RATE_HZ, MAX_TELEMETRY_RATE_HZ, TelemetrySubscription};
 use protocol::{ClientMessage, ClientRequest, PROTOCOL_VERSION, ServerMessage, TelemetryFormat};
 use serde::Deserialize;
-use tokio::sync::broadcast::error::RecvError;
+use tokio::sync::broadcast::error::{RecvError, TryRecvError};
+use tokio::sync::{mpsc, watch};
 
 use super::AppState;
 use super::auth::Peer;
 use super::error::ApiError;
-use crate::hub::Hub;
+use crate::hub::{Hub, TelemetryBatch};
 
+/// A client that accepts nothing for this long is disconnected.
+pub const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
+/// Replies waiting for the writer (a client that sends this many requests without reading the
+/// replies is disconnected).
+const REPLY_QUEUE: usize = 64;
+/// Writes waiting for the executor on one connection.
+const REQUEST_QUEUE: usize = 32;
+/// Most samples in one telemetry frame (about 1 MB in binary).
+const FRAME_SAMPLES: usize = 4096;
 /// Largest client message accepted, bytes.
 const MAX_CLIENT_MESSAGE_BYTES: usize = 64 * 1024;
 /// Ticks per flight second (the loop's 2 kHz).
@@ -80,117 +100,332 @@ pub async fn upgrade(
     Ok(ws
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
         .on_upgrade(move |socket| async move {
-            Box::pin(Connection::new(hub, peer, subscription).run(socket)).await;
+            Box::pin(run_connection(hub, peer, subscription, socket)).await;
         })
         .into_response())
 }
 
-/// One connection's state.
-struct Connection {
+/// Runs one connection until either side closes.
+async fn run_connection(
+    hub: Arc<Hub>,
+    peer: Peer,
+    subscription: TelemetrySubscription,
+    socket: WebSocket,
+) {
+    let (n, guard) = hub.client_connected();
+    let who = peer.who(&format!("ws#{n}"));
+    let (sink, stream) = socket.split();
+    // Subscribed before the hello is built: nothing happens between the two unseen.
+    let events = hub.subscribe_events();
+    let telemetry = hub.subscribe_telemetry();
+    let hello = hello(&hub, &who, subscription);
+    let (replies_tx, replies_rx) = mpsc::channel(REPLY_QUEUE);
+    let (requests_tx, requests_rx) = mpsc::channel(REQUEST_QUEUE);
+    let (subscription_tx, subscription_rx) = watch::channel(subscription);
+    tracing::info!(who = %who, "WebSocket client connected");
+    let writer = Writer {
+        subscription: subscription_rx,
+        next_tick: 0,
+        last_seen: None,
+        skipped: 0,
+        picked: Vec::new(),
+        who: who.clone(),
+    };
+    let mut writer = tokio::spawn(writer.run(sink, hello, replies_rx, events, telemetry));
+    let executor = tokio::spawn(execute_all(
+        Arc::clone(&hub),
+        who.clone(),
+        requests_rx,
+        replies_tx.clone(),
+    ));
+    let reader = Reader {
+        hub,
+        who: who.clone(),
+        operator: false,
+        subscription: subscription_tx,
+        replies: replies_tx,
+        requests: requests_tx,
+    };
+    tokio::select! {
+        () = reader.run(stream) => {}
+        _ = &mut writer => {}
+    }
+    writer.abort();
+    // A write the executor was carrying is settled by the hub whether or not it is polled.
+    executor.abort();
+    drop(guard);
+    tracing::info!(who = %who, "WebSocket client disconnected");
+}
+
+fn hello(hub: &Hub, who: &str, subscription: TelemetrySubscription) -> ServerMessage {
+    ServerMessage::Hello {
+        protocol_version: PROTOCOL_VERSION,
+        server: format!("beeline {}", env!("CARGO_PKG_VERSION")),
+        client: who.to_owned(),
+        schema: hub.schema(),
+        params: hub.params(),
+        status: Box::new(hub.status()),
+        trajectory: hub.trajectory(),
+        telemetry: subscription,
+        operator: false,
+    }
+}
+
+fn reply(id: Option<u64>, result: Result<serde_json::Value, ErrorBody>) -> ServerMessage {
+    match result {
+        Ok(value) => ServerMessage::Reply {
+            id,
+            ok: true,
+            result: Some(value),
+            error: None,
+        },
+        Err(e) => ServerMessage::Reply {
+            id,
+            ok: false,
+            result: None,
+            error: Some(e),
+        },
+    }
+}
+
+/// The reading side: never waits for the loop or the writer.
+struct Reader {
     hub: Arc<Hub>,
     who: String,
     operator: bool,
-    subscription: TelemetrySubscription,
+    subscription: watch::Sender<TelemetrySubscription>,
+    replies: mpsc::Sender<ServerMessage>,
+    requests: mpsc::Sender<(Option<u64>, ClientRequest)>,
+}
+
+impl Reader {
+    async fn run(mut self, mut stream: futures_util::stream::SplitStream<WebSocket>) {
+        while let Some(incoming) = stream.next().await {
+            let answer = match incoming {
+                Ok(Message::Text(text)) => self.on_text(text.as_str()),
+                Ok(Message::Binary(_)) => Some(reply(
+                    None,
+                    Err(bad(
+                        "binary client messages are not accepted; send JSON text",
+                    )),
+                )),
+                Ok(Message::Close(_)) | Err(_) => break,
+                Ok(_) => None, // ping/pong: answered by the library
+            };
+            if let Some(m) = answer
+                && self.replies.try_send(m).is_err()
+            {
+                tracing::warn!(who = %self.who, "client reads no replies; disconnecting");
+                break;
+            }
+        }
+    }
+
+    /// Handles one message; returns the reply to send now, if any (writes answer later).
+    fn on_text(&mut self, text: &str) -> Option<ServerMessage> {
+        let (id, request) = match ClientMessage::parse(text) {
+            Ok(m) => (m.id, m.request),
+            Err((id, e)) => return Some(reply(id, Err(e))),
+        };
+        let hub = &self.hub;
+        let answer = match request {
+            ClientRequest::Auth { token } => {
+                self.operator = hub.is_operator_token(&token);
+                if self.operator {
+                    Ok(serde_json::json!({"operator": true}))
+                } else {
+                    Err(ErrorBody::new(
+                        ErrorCode::Unauthorized,
+                        "wrong operator token",
+                    ))
+                }
+            }
+            ClientRequest::Subscribe { rate_hz, format } => {
+                let mut next = *self.subscription.borrow();
+                if let Some(r) = rate_hz {
+                    match checked_rate(r) {
+                        Ok(r) => next.rate_hz = r,
+                        Err(e) => return Some(reply(id, Err(e))),
+                    }
+                }
+                if let Some(f) = format {
+                    next.format = f;
+                }
+                self.subscription.send_replace(next);
+                Ok(to_json(&next))
+            }
+            ClientRequest::GetStatus {} => Ok(to_json(&hub.status())),
+            _ if !self.operator => Err(ErrorBody::new(
+                ErrorCode::Unauthorized,
+                "writes need the operator token: send {\"type\": \"auth\", \"token\": …} first; nothing was changed",
+            )),
+            ClientRequest::Command {
+                command: StateCommand::Kill,
+            } => {
+                // The kill is in the loop's counter before anything else happens.
+                let ticket = hub.request_kill(&self.who);
+                let (hub, replies) = (Arc::clone(hub), self.replies.clone());
+                tokio::spawn(async move {
+                    let answer = hub.confirm_kill(ticket).await.map(|r| to_json(&r));
+                    let _ = replies.send(reply(id, answer)).await;
+                });
+                return None;
+            }
+            write => {
+                if self.requests.try_send((id, write)).is_err() {
+                    Err(ErrorBody::new(
+                        ErrorCode::Unavailable,
+                        "too many writes waiting on this connection; nothing was changed",
+                    ))
+                } else {
+                    return None;
+                }
+            }
+        };
+        Some(reply(id, answer))
+    }
+}
+
+/// Carries a connection's writes to the hub, one after another, and queues their replies.
+async fn execute_all(
+    hub: Arc<Hub>,
+    who: String,
+    mut requests: mpsc::Receiver<(Option<u64>, ClientRequest)>,
+    replies: mpsc::Sender<ServerMessage>,
+) {
+    while let Some((id, request)) = requests.recv().await {
+        let answer = match request {
+            ClientRequest::Command { command } => {
+                hub.flight_command(command, &who).await.map(|r| to_json(&r))
+            }
+            ClientRequest::SetParams { params } => {
+                hub.patch_params(params, &who).await.map(|r| to_json(&r))
+            }
+            ClientRequest::SetTrajectory { trajectory } => hub
+                .set_trajectory(trajectory, &who)
+                .await
+                .map(|r| to_json(&r)),
+            ClientRequest::SetMode { mode } => hub.set_mode(mode, &who).await.map(|r| to_json(&r)),
+            ClientRequest::SetMocapBlocked { blocked } => hub
+                .set_mocap_blocked(MocapBlock { blocked }, &who)
+                .await
+                .map(|r| to_json(&r)),
+            // Answered by the reader.
+            ClientRequest::Auth { .. }
+            | ClientRequest::Subscribe { .. }
+            | ClientRequest::GetStatus {} => continue,
+        };
+        if replies.send(reply(id, answer)).await.is_err() {
+            return;
+        }
+    }
+}
+
+type Sink = futures_util::stream::SplitSink<WebSocket, Message>;
+
+/// The writing side and its telemetry decimation.
+struct Writer {
+    subscription: watch::Receiver<TelemetrySubscription>,
     /// Next tick to send (decimation by tick index, so every client sees the same ticks).
     next_tick: u64,
     /// Last tick received from the hub, to count gaps.
     last_seen: Option<u64>,
     skipped: u64,
-    frame: Vec<u8>,
     picked: Vec<protocol::TelemetrySample>,
-    _guard: crate::hub::ClientGuard,
+    who: String,
 }
 
-type Sink = futures_util::stream::SplitSink<WebSocket, Message>;
+/// A write that failed or timed out: the connection ends.
+struct WriteFailed;
 
-impl Connection {
-    fn new(hub: Arc<Hub>, peer: Peer, subscription: TelemetrySubscription) -> Self {
-        let (n, guard) = hub.client_connected();
-        Self {
-            hub,
-            who: peer.who(&format!("ws#{n}")),
-            operator: false,
-            subscription,
-            next_tick: 0,
-            last_seen: None,
-            skipped: 0,
-            frame: Vec::new(),
-            picked: Vec::new(),
-            _guard: guard,
-        }
+async fn send(sink: &mut Sink, m: Message) -> Result<(), WriteFailed> {
+    match tokio::time::timeout(WRITE_TIMEOUT, sink.send(m)).await {
+        Ok(Ok(())) => Ok(()),
+        _ => Err(WriteFailed),
     }
+}
 
-    async fn run(mut self, socket: WebSocket) {
-        let (mut tx, mut rx) = socket.split();
-        let mut events = self.hub.subscribe_events();
-        let mut telemetry = self.hub.subscribe_telemetry();
-        tracing::info!(who = %self.who, "WebSocket client connected");
-        if send_json(&mut tx, &self.hello()).await.is_err() {
+async fn send_json(sink: &mut Sink, m: &ServerMessage) -> Result<(), WriteFailed> {
+    let text = serde_json::to_string(m).unwrap_or_default();
+    send(sink, Message::Text(text.into())).await
+}
+
+impl Writer {
+    async fn run(
+        mut self,
+        mut sink: Sink,
+        hello: ServerMessage,
+        mut replies: mpsc::Receiver<ServerMessage>,
+        mut events: tokio::sync::broadcast::Receiver<Arc<protocol::Event>>,
+        mut telemetry: tokio::sync::broadcast::Receiver<TelemetryBatch>,
+    ) {
+        if send_json(&mut sink, &hello).await.is_err() {
             return;
         }
         loop {
-            tokio::select! {
+            let written = tokio::select! {
                 biased;
-                incoming = rx.next() => match incoming {
-                    Some(Ok(Message::Text(text))) => {
-                        let reply = self.handle(text.as_str()).await;
-                        if send_json(&mut tx, &reply).await.is_err() { break; }
-                    }
-                    Some(Ok(Message::Binary(_))) => {
-                        let reply = ServerMessage::Reply {
-                            id: None, ok: false, result: None,
-                            error: Some(bad("binary client messages are not accepted; send JSON text")),
-                        };
-                        if send_json(&mut tx, &reply).await.is_err() { break; }
-                    }
-                    Some(Ok(Message::Close(_)) | Err(_)) | None => break,
-                    Some(Ok(_)) => {} // ping/pong: answered by the library
+                m = replies.recv() => match m {
+                    Some(m) => send_json(&mut sink, &m).await,
+                    None => return,
                 },
                 event = events.recv() => match event {
                     Ok(event) => {
                         let m = ServerMessage::Event { event: (*event).clone() };
-                        if send_json(&mut tx, &m).await.is_err() { break; }
+                        send_json(&mut sink, &m).await
                     }
                     Err(RecvError::Lagged(n)) => {
                         tracing::warn!(who = %self.who, missed = n, "client missed events");
+                        Ok(())
                     }
-                    Err(RecvError::Closed) => break,
+                    Err(RecvError::Closed) => return,
                 },
                 batch = telemetry.recv() => match batch {
                     Ok(batch) => {
-                        if self.send_telemetry(&mut tx, &batch).await.is_err() { break; }
+                        self.pick(&batch);
+                        // Everything else already waiting goes into the same frames.
+                        loop {
+                            match telemetry.try_recv() {
+                                Ok(b) => self.pick(&b),
+                                Err(TryRecvError::Lagged(_)) => {} // counted from the tick gap
+                                Err(_) => break,
+                            }
+                        }
+                        self.flush(&mut sink).await
                     }
-                    Err(RecvError::Lagged(_)) => {} // counted from the tick gap on the next batch
-                    Err(RecvError::Closed) => break,
+                    Err(RecvError::Lagged(_)) => Ok(()), // counted from the tick gap
+                    Err(RecvError::Closed) => return,
                 },
+            };
+            if written.is_err() {
+                tracing::warn!(who = %self.who, "client takes no data; disconnecting");
+                let _ = sink.close().await;
+                return;
             }
         }
-        tracing::info!(who = %self.who, "WebSocket client disconnected");
     }
 
     fn period_ticks(&self) -> Option<u64> {
-        (self.subscription.rate_hz > 0.0).then(|| {
+        let rate_hz = self.subscription.borrow().rate_hz;
+        (rate_hz > 0.0).then(|| {
             #[expect(
                 clippy::cast_possible_truncation,
                 clippy::cast_sign_loss,
                 reason = "a small positive tick count"
             )]
-            let p = (TICKS_PER_S / self.subscription.rate_hz).round() as u64;
+            let p = (TICKS_PER_S / rate_hz).round() as u64;
             p.max(1)
         })
     }
 
-    async fn send_telemetry(
-        &mut self,
-        tx: &mut Sink,
-        batch: &[protocol::TelemetrySample],
-    ) -> Result<(), axum::Error> {
+    /// Adds the samples of `batch` this client's rate asks for, counting the ones it missed.
+    fn pick(&mut self, batch: &[protocol::TelemetrySample]) {
         let (Some(first), Some(last)) = (batch.first(), batch.last()) else {
-            return Ok(());
+            return;
         };
         let Some(period) = self.period_ticks() else {
             self.last_seen = Some(last.tick);
-            return Ok(());
+            return;
         };
         if let Some(seen) = self.last_seen
             && first.tick > seen + 1
@@ -204,135 +439,44 @@ impl Connection {
             }
         }
         self.last_seen = Some(last.tick);
-        self.picked.clear();
         for s in batch {
             if s.tick >= self.next_tick {
                 self.picked.push(*s);
                 self.next_tick = s.tick + period;
             }
         }
+    }
+
+    /// Sends the picked samples (in frames of at most [`FRAME_SAMPLES`]).
+    async fn flush(&mut self, sink: &mut Sink) -> Result<(), WriteFailed> {
         if self.picked.is_empty() {
             return Ok(());
         }
         let skipped = std::mem::take(&mut self.skipped);
-        match self.subscription.format {
+        let picked = std::mem::take(&mut self.picked);
+        let format = self.subscription.borrow().format;
+        match format {
             TelemetryFormat::Binary => {
-                encode_frame(&self.picked, skipped, &mut self.frame);
-                tx.send(Message::Binary(self.frame.clone().into())).await
+                for frame in encode_frames(&picked, skipped, FRAME_SAMPLES) {
+                    send(sink, Message::Binary(frame.into())).await?;
+                }
             }
             TelemetryFormat::Json => {
-                let m = ServerMessage::Telemetry {
-                    skipped,
-                    samples: self.picked.clone(),
-                };
-                send_json(tx, &m).await
-            }
-        }
-    }
-
-    fn hello(&self) -> ServerMessage {
-        ServerMessage::Hello {
-            protocol_version: PROTOCOL_VERSION,
-            server: format!("beeline {}", env!("CARGO_PKG_VERSION")),
-            client: self.who.clone(),
-            schema: self.hub.schema(),
-            params: self.hub.params(),
-            status: Box::new(self.hub.status()),
-            trajectory: self.hub.trajectory(),
-            telemetry: self.subscription,
-            operator: self.operator,
-        }
-    }
-
-    async fn handle(&mut self, text: &str) -> ServerMessage {
-        let (id, result) = match ClientMessage::parse(text) {
-            Ok(m) => (m.id, self.execute(m.request).await),
-            Err((id, e)) => (id, Err(e)),
-        };
-        match result {
-            Ok(value) => ServerMessage::Reply {
-                id,
-                ok: true,
-                result: Some(value),
-                error: None,
-            },
-            Err(e) => ServerMessage::Reply {
-                id,
-                ok: false,
-                result: None,
-                error: Some(e),
-            },
-        }
-    }
-
-    fn require_operator(&self) -> Result<(), ErrorBody> {
-        if self.operator {
-            Ok(())
-        } else {
-            Err(ErrorBody::new(
-                ErrorCode::Unauthorized,
-                "writes need the operator token: send {\"type\": \"auth\", \"token\": …} first; nothing was changed",
-            ))
-        }
-    }
-
-    async fn execute(&mut self, request: ClientRequest) -> Result<serde_json::Value, ErrorBody> {
-        let hub = Arc::clone(&self.hub);
-        match request {
-            ClientRequest::Auth { token } => {
-                if hub.is_operator_token(&token) {
-                    self.operator = true;
-                    Ok(serde_json::json!({"operator": true}))
-                } else {
-                    self.operator = false;
-                    Err(ErrorBody::new(
-                        ErrorCode::Unauthorized,
-                        "wrong operator token",
-                    ))
+                for (i, chunk) in picked.chunks(FRAME_SAMPLES).enumerate() {
+                    let m = ServerMessage::Telemetry {
+                        skipped: if i == 0 { skipped } else { 0 },
+                        samples: chunk.to_vec(),
+                    };
+                    send_json(sink, &m).await?;
                 }
             }
-            ClientRequest::Subscribe { rate_hz, format } => {
-                if let Some(r) = rate_hz {
-                    self.subscription.rate_hz = checked_rate(r)?;
-                }
-                if let Some(f) = format {
-                    self.subscription.format = f;
-                }
-                Ok(to_json(&self.subscription))
-            }
-            ClientRequest::GetStatus {} => Ok(to_json(&hub.status())),
-            ClientRequest::Command { command } => {
-                self.require_operator()?;
-                Ok(to_json(&hub.flight_command(command, &self.who).await?))
-            }
-            ClientRequest::SetParams { params } => {
-                self.require_operator()?;
-                Ok(to_json(&hub.patch_params(params, &self.who).await?))
-            }
-            ClientRequest::SetTrajectory { trajectory } => {
-                self.require_operator()?;
-                Ok(to_json(&hub.set_trajectory(trajectory, &self.who).await?))
-            }
-            ClientRequest::SetMode { mode } => {
-                self.require_operator()?;
-                Ok(to_json(&hub.set_mode(mode, &self.who).await?))
-            }
-            ClientRequest::SetMocapBlocked { blocked } => {
-                self.require_operator()?;
-                Ok(to_json(
-                    &hub.set_mocap_blocked(MocapBlock { blocked }, &self.who)
-                        .await?,
-                ))
-            }
         }
+        self.picked = picked;
+        self.picked.clear();
+        Ok(())
     }
 }
 
 fn to_json<T: serde::Serialize>(v: &T) -> serde_json::Value {
     serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
-}
-
-async fn send_json(tx: &mut Sink, m: &ServerMessage) -> Result<(), axum::Error> {
-    let text = serde_json::to_string(m).unwrap_or_default();
-    tx.send(Message::Text(text.into())).await
 }

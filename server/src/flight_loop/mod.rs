@@ -1,32 +1,33 @@
 //! The real-time flight loop (DESIGN §2–3): one named OS thread that runs the `controller`
 //! flight step against the simulated Bee++ at 2 kHz.
 //!
-//! The loop talks to the async side only through bounded lock-free queues ([`LoopChannels`]):
-//! commands in (drained at the start of a tick), replies, telemetry and timing out. After
-//! start-up it allocates nothing, takes no lock and never waits on anything but its own
-//! deadline: a full output queue drops and counts. Kill has its own flag, checked before the
-//! queue, so it never waits behind other commands. Replaced values (a configuration, a
-//! trajectory) travel back inside the reply, so they are freed on the async side.
+//! The loop talks to the async side only through [`LoopChannels`]: bounded lock-free queues
+//! (commands in, drained at the start of a tick; replies, telemetry, timing and kill reports
+//! out) and a few atomics. After start-up it allocates nothing, takes no lock and never waits on
+//! anything but its own deadline: a full telemetry ring drops and counts, and a command is taken
+//! only while its reply has room. Kill is a counter checked before the queue, so it never waits
+//! behind other commands, and state commands queued before a kill are refused after it.
+//! Replaced values (a configuration, a trajectory, a refused command) travel back inside the
+//! reply, so they are freed on the async side.
 
-mod core;
+mod link;
 mod pacing;
 mod realtime;
+mod tick;
 mod timing;
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::thread::JoinHandle;
 
 use controller::flight::{CommandError, FlightConfig, FlightState, Mode, StateCommand};
 use controller::trajectory::Trajectory;
-use crossbeam_queue::ArrayQueue;
-use protocol::TelemetrySample;
-use protocol::api::LoopTiming;
 
-pub use self::core::LoopCore;
+pub use link::{LoopChannels, LoopLife, TickClock};
 pub use pacing::{Pacing, PacingError};
 pub use realtime::last_core;
 pub use realtime::{Placement, RealtimeOutcome};
+pub use tick::LoopCore;
 
 /// A command for the loop, applied at the start of the next tick. A configuration travels
 /// inline (about 7.5 kB): the queue's slots are allocated once, and nothing is boxed or freed
@@ -54,11 +55,8 @@ pub enum LoopCommand {
     MocapBlocked(bool),
 }
 
-/// What applying a command did; replaced values ride back to be freed off the loop.
-#[expect(
-    clippy::large_enum_variant,
-    reason = "inline on purpose: no allocation in the loop"
-)]
+/// What applying a command did; replaced values ride back to be freed off the loop (inline:
+/// the loop allocates no box).
 #[derive(Debug, Clone)]
 pub enum Outcome {
     /// The state command's result, with the state before it.
@@ -77,26 +75,53 @@ pub enum Outcome {
     Mode(Mode),
     /// The mocap block flag now in force.
     MocapBlocked(bool),
-    /// A kill took effect (from the kill flag), with the state before.
-    Killed {
-        /// State before.
-        from: FlightState,
+    /// The loop did not apply the command, for `reason`; the command rides back to be freed.
+    Refused {
+        /// Why.
+        reason: Refusal,
+        /// The command, unapplied.
+        command: LoopCommand,
     },
 }
 
-/// A command with its correlation id.
+/// Why the loop refused a command without applying it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Refusal {
+    /// It reached the loop after its expiry.
+    Expired,
+    /// The hub withdrew it (its deadline passed) before the loop took it.
+    Withdrawn,
+    /// A state command queued before a kill: the kill came after it and stands.
+    KilledAfter,
+}
+
+/// A kill the loop applied.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KillReport {
+    /// The tick at whose start it was applied.
+    pub tick: u64,
+    /// Flight-clock time of that tick, s.
+    pub time_s: f64,
+    /// The state before.
+    pub from: FlightState,
+}
+
+/// A command with its correlation id and expiry.
 #[derive(Debug, Clone)]
 pub struct Envelope {
-    /// Correlation id (the hub's).
+    /// Correlation id (the hub's, increasing from 1).
     pub id: u64,
+    /// The loop refuses the command at a tick that starts after this time (monotonic ns of
+    /// [`LoopChannels::mono_ns`]).
+    pub expires_ns: u64,
     /// The command.
     pub command: LoopCommand,
 }
 
-/// The loop's answer to one command (or to the kill flag, with id 0).
+/// The loop's answer to one command.
 #[derive(Debug, Clone)]
 pub struct LoopReply {
-    /// The command's id; 0 for a kill.
+    /// The command's id.
     pub id: u64,
     /// The tick at whose start it was applied.
     pub tick: u64,
@@ -104,52 +129,6 @@ pub struct LoopReply {
     pub time_s: f64,
     /// What happened.
     pub outcome: Outcome,
-}
-
-/// Id of the replies that report a kill.
-pub const KILL_REPLY_ID: u64 = 0;
-
-/// The queues and flags shared between the loop and the async side.
-#[derive(Debug)]
-pub struct LoopChannels {
-    /// Commands in.
-    pub commands: ArrayQueue<Envelope>,
-    /// Replies out.
-    pub replies: ArrayQueue<LoopReply>,
-    /// Telemetry out, one sample per tick.
-    pub telemetry: ArrayQueue<TelemetrySample>,
-    /// Timing figures out, one per window.
-    pub timing: ArrayQueue<LoopTiming>,
-    /// Set to kill at the next tick, whatever is queued.
-    pub kill: AtomicBool,
-    /// Set to end the loop thread.
-    pub stop: AtomicBool,
-    /// Telemetry samples dropped because the ring was full.
-    pub telemetry_drops: AtomicU64,
-    /// Replies dropped because their queue was full (the replaced value was freed in the loop).
-    pub reply_drops: AtomicU64,
-}
-
-impl LoopChannels {
-    /// Queues with room for `commands` commands and replies and `telemetry` samples.
-    #[must_use]
-    pub fn new(commands: usize, telemetry: usize) -> Self {
-        Self {
-            commands: ArrayQueue::new(commands.max(1)),
-            replies: ArrayQueue::new(2 * commands.max(1)),
-            telemetry: ArrayQueue::new(telemetry.max(1)),
-            timing: ArrayQueue::new(64),
-            kill: AtomicBool::new(false),
-            stop: AtomicBool::new(false),
-            telemetry_drops: AtomicU64::new(0),
-            reply_drops: AtomicU64::new(0),
-        }
-    }
-
-    /// Asks the loop to kill at its next tick.
-    pub fn request_kill(&self) {
-        self.kill.store(true, Ordering::Release);
-    }
 }
 
 /// The running loop thread.
@@ -201,6 +180,7 @@ pub fn spawn(
     let thread = std::thread::Builder::new()
         .name("beeline-flight".to_owned())
         .spawn(move || {
+            let _end = EndGuard(Arc::clone(core.channels()));
             let outcome = realtime::apply(placement);
             let _ = tx.send(outcome);
             pacing.run(&mut core);
@@ -211,4 +191,13 @@ pub fn spawn(
         thread: Some(thread),
         realtime,
     })
+}
+
+/// Marks the loop thread's end in the channels, in a panic too (it is dropped while unwinding).
+struct EndGuard(Arc<LoopChannels>);
+
+impl Drop for EndGuard {
+    fn drop(&mut self) {
+        self.0.ended(std::thread::panicking());
+    }
 }

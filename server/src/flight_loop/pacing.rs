@@ -2,7 +2,7 @@
 //! deadline, then spin (DESIGN §2). Unpaced, the same loop runs as fast as the CPU allows.
 
 use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use super::LoopCore;
 use super::timing::TimingWindow;
@@ -88,6 +88,7 @@ impl Pacing {
         let channels = std::sync::Arc::clone(core.channels());
         let mut window = TimingWindow::new(self.window_ticks(), self.paced, self.speed);
         let period = self.wall_period();
+        channels.set_wall_period(if self.paced { period } else { Duration::ZERO });
         let mut base = Instant::now();
         let mut k: u32 = 0;
         while !channels.stop.load(Ordering::Acquire) {
@@ -97,7 +98,7 @@ impl Pacing {
             } else {
                 Instant::now()
             };
-            core.tick(unix_time_ns());
+            core.tick(channels.clock());
             let end = Instant::now();
             let next = deadline + period;
             let overrun = self.paced && end > next;
@@ -133,10 +134,4 @@ fn wait_until(deadline: Instant, spin: Duration) -> Instant {
         }
         std::hint::spin_loop();
     }
-}
-
-fn unix_time_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }

@@ -1,16 +1,17 @@
 //! The hub between the flight loop and the clients (DESIGN §1): it validates and certifies
-//! what clients ask for, hands it to the loop through the lock-free queue, waits for the loop's
-//! reply, records who changed what, and fans telemetry and events out to every client.
+//! what clients ask for, hands it to the loop through the lock-free queue, mirrors and audits
+//! what the loop applied (`requests`), and fans telemetry and events out to every client.
 //!
 //! REST and WebSocket call the same operations here, so they share validation and semantics.
-//! Writes are serialised (one at a time); reads never wait for the loop.
+//! Writes are serialised (one at a time, each settled by the loop's reply or withdrawn at its
+//! deadline); reads never wait for the loop; kill never waits for anything.
 
 mod pump;
+mod requests;
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
-use std::time::Duration;
 
 use controller::flight::{CommandError, FlightConfig, FlightState, Mode, StateCommand};
 use controller::params::{ParamError, ParamSet, ParamValue};
@@ -18,18 +19,17 @@ use controller::trajectory::Trajectory;
 use controller::trim::{HoverTrim, trimmed};
 use controller::vehicle::VehicleParams;
 use protocol::api::{
-    ErrorBody, ErrorCode, FlightCommandReply, LoopTiming, MocapBlock, ParamSchemaEntry,
-    ParamsApplied, Status,
+    ErrorBody, ErrorCode, FlightCommandReply, LOOP_STALL_S, LoopHealth, LoopTiming, MocapBlock,
+    ParamSchemaEntry, ParamsApplied, Status,
 };
 use protocol::{Event, EventKind, TelemetrySample};
-use tokio::sync::{Semaphore, broadcast, oneshot};
+use tokio::sync::broadcast;
 
-use crate::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopReply, Outcome};
+use crate::flight_loop::{LoopChannels, LoopCommand, LoopLife, Outcome};
+use requests::{Pending, mismatched, refused};
 
 pub use pump::run_pump;
-
-/// How long a write waits for the loop's reply before answering 503.
-const REPLY_TIMEOUT: Duration = Duration::from_secs(2);
+pub use requests::COMMAND_TTL;
 /// Telemetry batches (about one per millisecond) a client may fall behind before it skips.
 const TELEMETRY_BACKLOG: usize = 512;
 /// Events a client may fall behind (events are rare; this is seconds of a busy session).
@@ -93,10 +93,13 @@ pub struct Hub {
     info: StationInfo,
     settings: Mutex<Settings>,
     latest: Mutex<Latest>,
-    write_lock: tokio::sync::Mutex<()>,
-    pending: Mutex<HashMap<u64, oneshot::Sender<LoopReply>>>,
-    kill_waiters: Mutex<Vec<(String, oneshot::Sender<LoopReply>)>>,
-    in_flight: Semaphore,
+    /// Held from a write's validation until the loop's reply settles it.
+    write_lock: Arc<tokio::sync::Mutex<()>>,
+    /// The command with the loop, if any.
+    pending: Mutex<Option<Pending>>,
+    /// Who asked for the newest kill.
+    kill_who: Mutex<String>,
+    /// The next command id (from 1).
     next_id: AtomicU64,
     event_seq: Mutex<u64>,
     events: broadcast::Sender<Arc<Event>>,
@@ -116,10 +119,14 @@ fn invalid(message: &str, details: Vec<ParamError>) -> ErrorBody {
     }
 }
 
-fn unix_ms() -> u64 {
+fn unix_ns() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+fn unix_ms() -> u64 {
+    unix_ns() / 1_000_000
 }
 
 /// Initial values for [`Hub::new`].
@@ -143,7 +150,6 @@ impl Hub {
     /// A hub for the loop behind `channels`, starting from `init` (what the loop was built with).
     #[must_use]
     pub fn new(channels: Arc<LoopChannels>, init: HubInit) -> Self {
-        let permits = channels.commands.capacity();
         Self {
             channels,
             token: init.token,
@@ -156,10 +162,9 @@ impl Hub {
                 mocap_blocked: false,
             }),
             latest: Mutex::new(Latest::default()),
-            write_lock: tokio::sync::Mutex::new(()),
-            pending: Mutex::new(HashMap::new()),
-            kill_waiters: Mutex::new(Vec::new()),
-            in_flight: Semaphore::new(permits),
+            write_lock: Arc::new(tokio::sync::Mutex::new(())),
+            pending: Mutex::new(None),
+            kill_who: Mutex::new(String::new()),
             next_id: AtomicU64::new(1),
             event_seq: Mutex::new(0),
             events: broadcast::channel(EVENT_BACKLOG).0,
@@ -222,7 +227,34 @@ impl Hub {
             clients: self.clients.load(Ordering::Relaxed),
             vehicle: self.info.vehicle.clone(),
             scenario: self.info.scenario.clone(),
+            sample_age_s: s.map(|s| unix_ns().saturating_sub(s.unix_time_ns) as f64 * 1e-9),
+            flight_loop: self.loop_health(),
         }
+    }
+
+    /// Whether the loop ticks, read from the loop's own heartbeat and thread state.
+    #[must_use]
+    pub fn loop_health(&self) -> LoopHealth {
+        match self.channels.life() {
+            LoopLife::Stopped => LoopHealth::Stopped,
+            LoopLife::Panicked => LoopHealth::Panicked,
+            LoopLife::Running => {
+                // A loop paced slower than real time ticks less often.
+                let stall_s = LOOP_STALL_S.max(4.0 * self.channels.wall_period_s());
+                if self.loop_silence_s() > stall_s {
+                    LoopHealth::Stalled
+                } else {
+                    LoopHealth::Running
+                }
+            }
+        }
+    }
+
+    /// Time since the loop's newest tick started (since the channels were made, before the
+    /// first tick), s.
+    fn loop_silence_s(&self) -> f64 {
+        let now = self.channels.mono_ns();
+        now.saturating_sub(self.channels.heartbeat_ns().unwrap_or(0)) as f64 * 1e-9
     }
 
     /// Current parameter values by key.
@@ -267,52 +299,31 @@ impl Hub {
 
     /// Records and broadcasts an event.
     fn emit(&self, tick: u64, time_s: f64, who: &str, kind: EventKind) {
-        let mut seq = lock(&self.event_seq);
-        *seq += 1;
-        let event = Event {
-            seq: *seq,
-            tick,
-            time_s,
-            unix_ms: unix_ms(),
-            who: who.to_owned(),
-            kind,
+        let event = {
+            let mut seq = lock(&self.event_seq);
+            *seq += 1;
+            let event = Arc::new(Event {
+                seq: *seq,
+                tick,
+                time_s,
+                unix_ms: unix_ms(),
+                who: who.to_owned(),
+                kind,
+            });
+            // Sent under the lock so that clients see the numbers in order; a broadcast send
+            // never waits. No receiver is not an error: nobody is watching.
+            let _ = self.events.send(Arc::clone(&event));
+            event
         };
+        // Logged after the lock: a slow log never holds anyone up (and it drops when full).
         tracing::info!(target: "beeline::events", seq = event.seq, who, "{:?}", event.kind);
-        // No receiver is not an error: nobody is watching.
-        let _ = self.events.send(Arc::new(event));
-    }
-
-    /// Hands `command` to the loop and waits for its reply.
-    async fn submit(&self, command: LoopCommand) -> Result<LoopReply, ErrorBody> {
-        let unavailable = |m: &str| ErrorBody::new(ErrorCode::Unavailable, m);
-        let _permit = self
-            .in_flight
-            .try_acquire()
-            .map_err(|_| unavailable("too many commands waiting for the flight loop"))?;
-        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
-        let (tx, rx) = oneshot::channel();
-        lock(&self.pending).insert(id, tx);
-        if self
-            .channels
-            .commands
-            .push(Envelope { id, command })
-            .is_err()
-        {
-            lock(&self.pending).remove(&id);
-            return Err(unavailable("the flight loop's command queue is full"));
-        }
-        if let Ok(Ok(reply)) = tokio::time::timeout(REPLY_TIMEOUT, rx).await {
-            Ok(reply)
-        } else {
-            lock(&self.pending).remove(&id);
-            Err(unavailable("the flight loop did not answer in time"))
-        }
     }
 
     /// A flight command (`kill` takes its own path and never waits behind other commands).
     ///
     /// # Errors
-    /// 409 for an invalid transition or a vehicle that is not ready; 503 when the loop is gone.
+    /// 409 for an invalid transition, a vehicle that is not ready, or a command a kill
+    /// overtook; 503 when the loop did not take it in time (it was not applied) or has ended.
     pub async fn flight_command(
         &self,
         command: StateCommand,
@@ -321,63 +332,53 @@ impl Hub {
         if command == StateCommand::Kill {
             return self.kill(who).await;
         }
-        let _writer = self.write_lock.lock().await;
-        let reply = self.submit(LoopCommand::State(command)).await?;
-        let Outcome::State { from, result } = reply.outcome else {
-            return Err(ErrorBody::new(ErrorCode::Internal, "mismatched loop reply"));
-        };
-        match result {
-            Ok(to) => {
-                if to != from {
-                    self.emit(
-                        reply.tick,
-                        reply.time_s,
-                        who,
-                        EventKind::StateChanged { from, to },
-                    );
-                }
-                Ok(FlightCommandReply { state: to })
-            }
-            Err(e) => {
-                let code = match e {
-                    CommandError::Transition(_) => ErrorCode::InvalidTransition,
-                    CommandError::NotReady(_) => ErrorCode::NotReady,
-                };
-                Err(ErrorBody {
-                    state: Some(from),
-                    ..ErrorBody::new(code, e.to_string())
-                })
-            }
-        }
-    }
-
-    /// Kills at the loop's next tick, ahead of anything queued.
-    async fn kill(&self, who: &str) -> Result<FlightCommandReply, ErrorBody> {
-        let (tx, rx) = oneshot::channel();
-        lock(&self.kill_waiters).push((who.to_owned(), tx));
-        self.channels.request_kill();
-        match tokio::time::timeout(REPLY_TIMEOUT, rx).await {
-            Ok(Ok(_)) => Ok(FlightCommandReply {
-                state: FlightState::Killed,
-            }),
-            _ => Err(ErrorBody::new(
-                ErrorCode::Unavailable,
-                "the kill is requested but the flight loop did not confirm it in time",
-            )),
-        }
+        let writer = self.writer().await?;
+        let who = who.to_owned();
+        self.submit(
+            writer,
+            LoopCommand::State(command),
+            move |hub, reply| match reply.outcome {
+                Outcome::State { from, result } => match result {
+                    Ok(to) => {
+                        if to != from {
+                            hub.emit(
+                                reply.tick,
+                                reply.time_s,
+                                &who,
+                                EventKind::StateChanged { from, to },
+                            );
+                        }
+                        Ok(FlightCommandReply { state: to })
+                    }
+                    Err(e) => {
+                        let code = match e {
+                            CommandError::Transition(_) => ErrorCode::InvalidTransition,
+                            CommandError::NotReady(_) => ErrorCode::NotReady,
+                        };
+                        Err(ErrorBody {
+                            state: Some(from),
+                            ..ErrorBody::new(code, e.to_string())
+                        })
+                    }
+                },
+                Outcome::Refused { reason, .. } => Err(refused(reason)),
+                _ => Err(mismatched()),
+            },
+        )
+        .await
     }
 
     /// Applies a batch of parameter changes atomically, certifying the position gains.
     ///
     /// # Errors
     /// 422 with one detail per bad entry (unknown key, wrong type, out of bounds, ground-only in
-    /// flight, uncertifiable gains); nothing changes then.
+    /// flight, uncertifiable gains); nothing changes then. 503 as [`Self::flight_command`].
     pub async fn patch_params(
         &self,
         changes: BTreeMap<String, ParamValue>,
         who: &str,
     ) -> Result<ParamsApplied, ErrorBody> {
-        let _writer = self.write_lock.lock().await;
+        let writer = self.writer().await?;
         let list: Vec<(String, ParamValue)> = changes.into_iter().collect();
         let in_flight = self.flight_state().is_in_flight();
         let (current, dt_s) = {
@@ -393,65 +394,67 @@ impl Hub {
                 d,
             )
         })?;
-        let mut reply_tick = None;
-        if !applied.is_empty() {
-            let ground_only = applied
-                .iter()
-                .any(|c| controller::params::spec(&c.key).is_some_and(|(_, s)| !s.in_flight));
-            let reply = self
-                .submit(LoopCommand::Config {
-                    config: config.clone(),
-                    ground_only,
-                })
-                .await?;
-            match reply.outcome {
-                Outcome::Config(Ok(old)) => drop(old),
-                Outcome::Config(Err(_refused)) => {
-                    return Err(invalid(
-                        "the vehicle took off meanwhile; ground-only parameters were not changed",
-                        applied
-                            .iter()
-                            .map(|c| ParamError::new(&c.key, &c.new, "cannot be changed in flight"))
-                            .collect(),
-                    ));
-                }
-                _ => return Err(ErrorBody::new(ErrorCode::Internal, "mismatched loop reply")),
-            }
-            reply_tick = Some((reply.tick, reply.time_s));
-            let mut s = lock(&self.settings);
-            s.params = next.clone();
-            s.config = config;
-        }
-        if let Some((tick, time_s)) = reply_tick {
-            self.emit(
-                tick,
-                time_s,
-                who,
-                EventKind::ParamsChanged {
-                    changes: applied.clone(),
-                },
-            );
-        }
-        Ok(ParamsApplied {
+        let answer = ParamsApplied {
             applied: list
                 .iter()
                 .filter_map(|(k, _)| next.get(k).map(|v| (k.clone(), v)))
                 .collect(),
-            changes: applied,
-        })
+            changes: applied.clone(),
+        };
+        if applied.is_empty() {
+            return Ok(answer);
+        }
+        let ground_only = applied
+            .iter()
+            .any(|c| controller::params::spec(&c.key).is_some_and(|(_, s)| !s.in_flight));
+        let command = LoopCommand::Config {
+            config: config.clone(),
+            ground_only,
+        };
+        let who = who.to_owned();
+        // Boxed: the configuration travels inline in the command and the closure (~15 kB).
+        Box::pin(self.submit(writer, command, move |hub, reply| {
+            match reply.outcome {
+                Outcome::Config(Ok(old)) => {
+                    drop(old);
+                    {
+                        let mut s = lock(&hub.settings);
+                        s.params = next;
+                        s.config = config;
+                    }
+                    hub.emit(
+                        reply.tick,
+                        reply.time_s,
+                        &who,
+                        EventKind::ParamsChanged { changes: applied },
+                    );
+                    Ok(answer)
+                }
+                Outcome::Config(Err(_refused)) => Err(invalid(
+                    "the vehicle took off meanwhile; ground-only parameters were not changed",
+                    applied
+                        .iter()
+                        .map(|c| ParamError::new(&c.key, &c.new, "cannot be changed in flight"))
+                        .collect(),
+                )),
+                Outcome::Refused { reason, .. } => Err(refused(reason)),
+                _ => Err(mismatched()),
+            }
+        }))
+        .await
     }
 
     /// Replaces the mission trajectory after validating it against the geofence and the
     /// vehicle's limits; mid-flight it blends in smoothly.
     ///
     /// # Errors
-    /// 422 naming the offending field.
+    /// 422 naming the offending field; 503 as [`Self::flight_command`].
     pub async fn set_trajectory(
         &self,
         trajectory: Trajectory,
         who: &str,
     ) -> Result<Trajectory, ErrorBody> {
-        let _writer = self.write_lock.lock().await;
+        let writer = self.writer().await?;
         let limits = lock(&self.settings).config.trajectory_limits;
         trajectory.validate(&limits).map_err(|e| {
             invalid(
@@ -459,73 +462,90 @@ impl Hub {
                 vec![ParamError::new(e.field(), trajectory.kind(), e.to_string())],
             )
         })?;
-        let reply = self
-            .submit(LoopCommand::Trajectory(trajectory.clone()))
-            .await?;
-        drop(reply.outcome);
-        let old = std::mem::replace(&mut lock(&self.settings).trajectory, trajectory.clone());
-        self.emit(
-            reply.tick,
-            reply.time_s,
-            who,
-            EventKind::TrajectoryChanged {
-                old,
-                new: trajectory.clone(),
-            },
-        );
-        Ok(trajectory)
+        let who = who.to_owned();
+        let command = LoopCommand::Trajectory(trajectory.clone());
+        self.submit(writer, command, move |hub, reply| match reply.outcome {
+            Outcome::Trajectory(replaced) => {
+                drop(replaced);
+                let old =
+                    std::mem::replace(&mut lock(&hub.settings).trajectory, trajectory.clone());
+                hub.emit(
+                    reply.tick,
+                    reply.time_s,
+                    &who,
+                    EventKind::TrajectoryChanged {
+                        old,
+                        new: trajectory.clone(),
+                    },
+                );
+                Ok(trajectory)
+            }
+            Outcome::Refused { reason, .. } => Err(refused(reason)),
+            _ => Err(mismatched()),
+        })
+        .await
     }
 
     /// Switches controller and estimator, bumplessly.
     ///
     /// # Errors
-    /// 503 when the loop is gone.
+    /// 503 as [`Self::flight_command`].
     pub async fn set_mode(&self, mode: Mode, who: &str) -> Result<Mode, ErrorBody> {
-        let _writer = self.write_lock.lock().await;
-        let reply = self.submit(LoopCommand::Mode(mode)).await?;
-        let Outcome::Mode(old) = reply.outcome else {
-            return Err(ErrorBody::new(ErrorCode::Internal, "mismatched loop reply"));
-        };
-        lock(&self.settings).mode = mode;
-        if old != mode {
-            self.emit(
-                reply.tick,
-                reply.time_s,
-                who,
-                EventKind::ModeChanged { old, new: mode },
-            );
-        }
-        Ok(mode)
+        let writer = self.writer().await?;
+        let who = who.to_owned();
+        self.submit(
+            writer,
+            LoopCommand::Mode(mode),
+            move |hub, reply| match reply.outcome {
+                Outcome::Mode(old) => {
+                    lock(&hub.settings).mode = mode;
+                    if old != mode {
+                        hub.emit(
+                            reply.tick,
+                            reply.time_s,
+                            &who,
+                            EventKind::ModeChanged { old, new: mode },
+                        );
+                    }
+                    Ok(mode)
+                }
+                Outcome::Refused { reason, .. } => Err(refused(reason)),
+                _ => Err(mismatched()),
+            },
+        )
+        .await
     }
 
     /// Blocks or restores the simulated mocap (a dropout drill).
     ///
     /// # Errors
-    /// 503 when the loop is gone.
+    /// 503 as [`Self::flight_command`].
     pub async fn set_mocap_blocked(
         &self,
         block: MocapBlock,
         who: &str,
     ) -> Result<MocapBlock, ErrorBody> {
-        let _writer = self.write_lock.lock().await;
-        let reply = self
-            .submit(LoopCommand::MocapBlocked(block.blocked))
-            .await?;
-        let changed = {
-            let mut s = lock(&self.settings);
-            std::mem::replace(&mut s.mocap_blocked, block.blocked) != block.blocked
-        };
-        if changed {
-            self.emit(
-                reply.tick,
-                reply.time_s,
-                who,
-                EventKind::MocapBlocked {
-                    blocked: block.blocked,
-                },
-            );
-        }
-        Ok(block)
+        let writer = self.writer().await?;
+        let who = who.to_owned();
+        let command = LoopCommand::MocapBlocked(block.blocked);
+        self.submit(writer, command, move |hub, reply| match reply.outcome {
+            Outcome::MocapBlocked(blocked) => {
+                let changed =
+                    std::mem::replace(&mut lock(&hub.settings).mocap_blocked, blocked) != blocked;
+                if changed {
+                    hub.emit(
+                        reply.tick,
+                        reply.time_s,
+                        &who,
+                        EventKind::MocapBlocked { blocked },
+                    );
+                }
+                Ok(MocapBlock { blocked })
+            }
+            Outcome::Refused { reason, .. } => Err(refused(reason)),
+            _ => Err(mismatched()),
+        })
+        .await
     }
 }
 

@@ -1,16 +1,18 @@
-//! The hub's pump: every millisecond it drains the loop's queues — replies, telemetry, timing —
-//! in tick order, resolves the writers waiting for replies, notices the state changes the loop
-//! made itself (phase changes, failsafes), and publishes telemetry batches to the clients.
+//! The hub's pump: every millisecond it drains the loop's queues — replies, kill reports,
+//! telemetry, timing — in tick order, settles the command with the loop (or withdraws it at its
+//! deadline), notices the state changes the loop made itself (phase changes, failsafes), watches
+//! the loop's heartbeat, and publishes telemetry batches to the clients.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Duration;
 
 use controller::flight::FlightState;
+use protocol::api::LoopHealth;
 use protocol::{EventKind, TelemetrySample};
 
 use super::{Hub, lock};
-use crate::flight_loop::{KILL_REPLY_ID, LoopReply, Outcome};
+use crate::flight_loop::{KillReport, LoopReply, Outcome};
 
 /// Overrun warnings are summed up over at least this much flight time, s (one per second would
 /// drown the event log on a machine that stalls often).
@@ -20,7 +22,8 @@ const LOOP_WHO: &str = "loop";
 
 struct Pump {
     hub: Arc<Hub>,
-    pending: VecDeque<LoopReply>,
+    replies: VecDeque<LoopReply>,
+    kills: VecDeque<KillReport>,
     /// The state events have reported so far (replies and samples, in tick order).
     state: FlightState,
     /// The state of the newest sample (for the take-off time).
@@ -30,6 +33,12 @@ struct Pump {
     overruns_unreported: u64,
     worst_lateness_us: f64,
     last_warning_s: f64,
+    /// The loop's health as last reported in events.
+    health: LoopHealth,
+    /// The newest heartbeat seen while the loop ran (to measure a stall once it ends).
+    last_beat_ns: u64,
+    /// The newest sample's tick and time (events about the loop carry them).
+    newest: (u64, f64),
 }
 
 /// Runs the pump until the task is aborted.
@@ -38,13 +47,17 @@ pub async fn run_pump(hub: Arc<Hub>) {
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut pump = Pump {
         hub,
-        pending: VecDeque::new(),
+        replies: VecDeque::new(),
+        kills: VecDeque::new(),
         state: FlightState::Disarmed,
         sample_state: FlightState::Disarmed,
         batch: Vec::with_capacity(256),
         overruns_unreported: 0,
         worst_lateness_us: 0.0,
         last_warning_s: 0.0,
+        health: LoopHealth::Running,
+        last_beat_ns: 0,
+        newest: (0, 0.0),
     };
     loop {
         interval.tick().await;
@@ -56,8 +69,11 @@ impl Pump {
     fn drain(&mut self) {
         let hub = Arc::clone(&self.hub);
         let ch = &hub.channels;
+        while let Some(k) = ch.kills.pop() {
+            self.kills.push_back(k);
+        }
         while let Some(r) = ch.replies.pop() {
-            self.pending.push_back(r);
+            self.replies.push_back(r);
         }
         while let Some(s) = ch.telemetry.pop() {
             self.batch.push(s);
@@ -65,11 +81,7 @@ impl Pump {
         let batch = std::mem::take(&mut self.batch);
         let mut takeoff = None;
         for s in &batch {
-            while self.pending.front().is_some_and(|r| r.tick <= s.tick) {
-                if let Some(r) = self.pending.pop_front() {
-                    self.resolve(r);
-                }
-            }
+            self.settle_until(Some(s.tick));
             if s.state != self.state {
                 self.loop_changed_state(s);
             }
@@ -78,12 +90,9 @@ impl Pump {
             }
             self.sample_state = s.state;
         }
-        if batch.is_empty() {
-            // No telemetry (it was dropped, or the loop has stopped): answer the writers anyway.
-            while let Some(r) = self.pending.pop_front() {
-                self.resolve(r);
-            }
-        }
+        // What the telemetry did not cover (it was dropped, or the loop has stopped).
+        self.settle_until(None);
+        hub.expire_pending();
         let mut timings = Vec::new();
         while let Some(t) = ch.timing.pop() {
             timings.push(t);
@@ -100,29 +109,11 @@ impl Pump {
                 latest.takeoff_time_s = takeoff;
             }
         }
-        for t in &timings {
-            self.overruns_unreported += u64::from(t.overruns);
-            self.worst_lateness_us = self.worst_lateness_us.max(t.lateness_max_us);
+        if let Some(s) = batch.last() {
+            self.newest = (s.tick, s.time_s);
         }
-        let (tick, time_s) = batch.last().map_or((0, 0.0), |s| (s.tick, s.time_s));
-        if self.overruns_unreported > 0 && time_s - self.last_warning_s >= WARNING_PERIOD_S {
-            hub.emit(
-                tick,
-                time_s,
-                LOOP_WHO,
-                EventKind::Warning {
-                    message: format!(
-                        "{} loop overruns in the last {:.0} s (worst lateness {:.1} ms)",
-                        self.overruns_unreported,
-                        time_s - self.last_warning_s,
-                        self.worst_lateness_us * 1e-3
-                    ),
-                },
-            );
-            self.last_warning_s = time_s;
-            self.overruns_unreported = 0;
-            self.worst_lateness_us = 0.0;
-        }
+        self.watch_loop();
+        self.warn_overruns(&timings);
         if !batch.is_empty() {
             let shared: Arc<[TelemetrySample]> = Arc::from(batch.as_slice());
             // No receiver is not an error: nobody is watching.
@@ -132,37 +123,46 @@ impl Pump {
         self.batch.clear();
     }
 
-    fn resolve(&mut self, reply: LoopReply) {
-        let hub = Arc::clone(&self.hub);
-        if reply.id == KILL_REPLY_ID {
-            let waiters = std::mem::take(&mut *lock(&hub.kill_waiters));
-            if let Outcome::Killed { from } = reply.outcome
-                && from != FlightState::Killed
-            {
-                let who = waiters.first().map_or(LOOP_WHO, |(w, _)| w.as_str());
-                hub.emit(
-                    reply.tick,
-                    reply.time_s,
-                    who,
-                    EventKind::StateChanged {
-                        from,
-                        to: FlightState::Killed,
-                    },
-                );
+    /// Settles the kills and replies of the ticks up to `tick` (all of them for `None`), kills
+    /// first within a tick (the loop applies a kill before the tick's commands).
+    fn settle_until(&mut self, tick: Option<u64>) {
+        let due = |t: u64| tick.is_none_or(|limit| t <= limit);
+        loop {
+            let kill_tick = self.kills.front().map(|k| k.tick).filter(|&t| due(t));
+            let reply_tick = self.replies.front().map(|r| r.tick).filter(|&t| due(t));
+            match (kill_tick, reply_tick) {
+                (Some(k), r) if r.is_none_or(|r| k <= r) => {
+                    if let Some(k) = self.kills.pop_front() {
+                        self.killed(k);
+                    }
+                }
+                (_, Some(_)) => {
+                    if let Some(r) = self.replies.pop_front() {
+                        if let Outcome::State { result: Ok(to), .. } = r.outcome {
+                            self.state = to;
+                        }
+                        self.hub.settle_reply(r);
+                    }
+                }
+                _ => return,
             }
-            self.state = FlightState::Killed;
-            for (_, tx) in waiters {
-                let _ = tx.send(reply.clone());
-            }
-            return;
         }
-        if let Outcome::State { result: Ok(to), .. } = reply.outcome {
-            self.state = to;
+    }
+
+    fn killed(&mut self, k: KillReport) {
+        if k.from != FlightState::Killed {
+            let who = lock(&self.hub.kill_who).clone();
+            self.hub.emit(
+                k.tick,
+                k.time_s,
+                &who,
+                EventKind::StateChanged {
+                    from: k.from,
+                    to: FlightState::Killed,
+                },
+            );
         }
-        if let Some(tx) = lock(&hub.pending).remove(&reply.id) {
-            // The writer may have given up (timeout): the reply, and what it carries, drop here.
-            let _ = tx.send(reply);
-        }
+        self.state = FlightState::Killed;
     }
 
     fn loop_changed_state(&mut self, s: &TelemetrySample) {
@@ -185,6 +185,69 @@ impl Pump {
                     state: s.state,
                 },
             );
+        }
+    }
+
+    /// Reports a loop that stopped ticking, ticks again, or whose thread ended.
+    fn watch_loop(&mut self) {
+        let hub = Arc::clone(&self.hub);
+        let health = hub.loop_health();
+        let beat = hub.channels.heartbeat_ns().unwrap_or(0);
+        let (tick, time_s) = self.newest;
+        let silent_s = |from_ns: u64, to_ns: u64| to_ns.saturating_sub(from_ns) as f64 * 1e-9;
+        if health != self.health {
+            let kind = match health {
+                LoopHealth::Stalled => Some(EventKind::LoopStalled {
+                    silent_s: silent_s(beat, hub.channels.mono_ns()),
+                }),
+                LoopHealth::Running => Some(EventKind::LoopResumed {
+                    silent_s: silent_s(self.last_beat_ns, beat),
+                }),
+                LoopHealth::Stopped | LoopHealth::Panicked if self.health.is_alive() => {
+                    Some(EventKind::LoopEnded {
+                        panicked: health == LoopHealth::Panicked,
+                    })
+                }
+                _ => None,
+            };
+            if let Some(kind) = kind {
+                if health == LoopHealth::Running {
+                    tracing::info!("the flight loop ticks again");
+                } else {
+                    tracing::warn!("the flight loop is {health:?}");
+                }
+                hub.emit(tick, time_s, LOOP_WHO, kind);
+            }
+            self.health = health;
+        }
+        if health == LoopHealth::Running {
+            self.last_beat_ns = beat;
+        }
+    }
+
+    fn warn_overruns(&mut self, timings: &[protocol::api::LoopTiming]) {
+        for t in timings {
+            self.overruns_unreported += u64::from(t.overruns);
+            self.worst_lateness_us = self.worst_lateness_us.max(t.lateness_max_us);
+        }
+        let (tick, time_s) = self.newest;
+        if self.overruns_unreported > 0 && time_s - self.last_warning_s >= WARNING_PERIOD_S {
+            self.hub.emit(
+                tick,
+                time_s,
+                LOOP_WHO,
+                EventKind::Warning {
+                    message: format!(
+                        "{} loop overruns in the last {:.0} s (worst lateness {:.1} ms)",
+                        self.overruns_unreported,
+                        time_s - self.last_warning_s,
+                        self.worst_lateness_us * 1e-3
+                    ),
+                },
+            );
+            self.last_warning_s = time_s;
+            self.overruns_unreported = 0;
+            self.worst_lateness_us = 0.0;
         }
     }
 }

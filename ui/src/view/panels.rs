@@ -3,6 +3,7 @@
 //! the operator asked for into [`Actions`]; they never talk to the station themselves.
 
 use controller::flight::{PositionController, RateEstimator};
+use protocol::api::LoopHealth;
 use protocol::{FlightState, Mode, ParamValue, StateCommand};
 
 use super::Actions;
@@ -103,11 +104,28 @@ pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
             if s.skipped > 0 {
                 ui.label(format!("skipped {}", s.skipped));
             }
+            if let Some(warning) = loop_warning(s.loop_health) {
+                ui.colored_label(
+                    egui::Color32::from_rgb(255, 60, 60),
+                    egui::RichText::new(warning).strong(),
+                );
+            }
             if let Some(n) = &s.notice {
                 ui.colored_label(egui::Color32::from_rgb(255, 140, 80), n);
             }
         });
     });
+}
+
+/// The top bar's warning about the flight loop, when it is not ticking.
+#[must_use]
+pub fn loop_warning(health: LoopHealth) -> Option<&'static str> {
+    match health {
+        LoopHealth::Running => None,
+        LoopHealth::Stalled => Some("FLIGHT LOOP STALLED: no tick for over 50 ms"),
+        LoopHealth::Stopped => Some("FLIGHT LOOP STOPPED: nothing is flown; restart the station"),
+        LoopHealth::Panicked => Some("FLIGHT LOOP CRASHED: nothing is flown; restart the station"),
+    }
 }
 
 /// Token, flight commands, mode, trajectory and gains.

@@ -92,6 +92,39 @@ fn kill_is_always_offered_even_to_a_read_only_viewer() {
 }
 
 #[test]
+fn a_stalled_or_ended_flight_loop_is_shown_in_the_top_bar_until_it_ticks_again() {
+    let event = |seq, kind| protocol::ServerMessage::Event {
+        event: protocol::Event {
+            seq,
+            tick: 0,
+            time_s: 0.0,
+            unix_ms: 0,
+            who: "loop".to_owned(),
+            kind,
+        },
+    };
+    let mut b = bench(true);
+    b.state.apply(event(
+        1,
+        protocol::EventKind::LoopStalled { silent_s: 0.08 },
+    ));
+    let mut h = harness(b);
+    h.run();
+    h.get_by_label_contains("FLIGHT LOOP STALLED");
+    h.state_mut().state.apply(event(
+        2,
+        protocol::EventKind::LoopResumed { silent_s: 0.09 },
+    ));
+    h.run();
+    assert!(h.query_by_label_contains("FLIGHT LOOP").is_none());
+    h.state_mut()
+        .state
+        .apply(event(3, protocol::EventKind::LoopEnded { panicked: true }));
+    h.run();
+    h.get_by_label_contains("FLIGHT LOOP CRASHED");
+}
+
+#[test]
 fn operator_buttons_send_their_flight_commands_in_the_order_clicked() {
     let mut h = harness(bench(true));
     h.run();

@@ -1,0 +1,145 @@
+//! One tick of the loop: the kill counter, the queued commands, the simulated vehicle with its
+//! flight step, and the telemetry push. Time comes in as an argument, so the same tick runs
+//! paced, unpaced, or driven by a test.
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use controller::flight::StateCommand;
+use controller::sim::Simulation;
+use protocol::TelemetrySample;
+
+use super::{
+    Envelope, KillReport, LoopChannels, LoopCommand, LoopReply, Outcome, Refusal, TickClock,
+};
+
+/// The loop's state: the simulated vehicle and the queues.
+#[derive(Debug)]
+pub struct LoopCore {
+    sim: Simulation,
+    channels: Arc<LoopChannels>,
+    /// Kill requests applied so far.
+    kills_seen: u64,
+    /// State commands with an id up to this one were queued before the newest kill: refused.
+    refuse_state_up_to: u64,
+}
+
+impl LoopCore {
+    /// A loop over `sim`, talking through `channels`.
+    #[must_use]
+    pub fn new(sim: Simulation, channels: Arc<LoopChannels>) -> Self {
+        Self {
+            sim,
+            channels,
+            kills_seen: 0,
+            refuse_state_up_to: 0,
+        }
+    }
+
+    /// The shared queues.
+    #[must_use]
+    pub fn channels(&self) -> &Arc<LoopChannels> {
+        &self.channels
+    }
+
+    /// The simulation (for tests between ticks).
+    #[must_use]
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// Runs one tick at `clock`: heartbeat → kill → queued commands → flight step and plant →
+    /// telemetry. Allocates nothing and never blocks.
+    pub fn tick(&mut self, clock: TickClock) {
+        self.channels.beat(clock.mono_ns);
+        let tick = self.sim.tick();
+        let time_s = self.sim.time_s();
+        let (requested, watermark) = self.channels.kills_requested();
+        if requested > self.kills_seen {
+            self.kills_seen = requested;
+            self.refuse_state_up_to = self.refuse_state_up_to.max(watermark);
+            let from = self.sim.flight().state();
+            // Kill is valid from every state.
+            let _ = self.sim.command(StateCommand::Kill);
+            // A full report queue loses only the event's detail: the state change is in the
+            // telemetry, and the confirmation is the counter below.
+            let _ = self.channels.kills.push(KillReport { tick, time_s, from });
+            self.channels.kills_applied(requested);
+        }
+        // Take a command only while its reply has room: the loop is the only producer of
+        // replies, so the push below cannot fail.
+        while self.channels.replies.len() < self.channels.replies.capacity() {
+            let Some(envelope) = self.channels.commands.pop() else {
+                break;
+            };
+            let id = envelope.id;
+            let outcome = self.decide(envelope, clock.mono_ns, time_s);
+            let _ = self.channels.replies.push(LoopReply {
+                id,
+                tick,
+                time_s,
+                outcome,
+            });
+        }
+        let s = self.sim.step();
+        let sample =
+            TelemetrySample::from_flight(&s.flight, clock.unix_time_ns, Some(&s.truth.position_m));
+        if self.channels.telemetry.push(sample).is_err() {
+            self.channels
+                .telemetry_drops
+                .fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Applies or refuses one command. The claim is taken first, so that the hub's withdrawal
+    /// and the loop's decision can never both happen.
+    fn decide(&mut self, envelope: Envelope, now_ns: u64, time_s: f64) -> Outcome {
+        let Envelope {
+            id,
+            expires_ns,
+            command,
+        } = envelope;
+        let refused = |reason, command| Outcome::Refused { reason, command };
+        if !self.channels.take(id) {
+            return refused(Refusal::Withdrawn, command);
+        }
+        if now_ns > expires_ns {
+            return refused(Refusal::Expired, command);
+        }
+        if matches!(command, LoopCommand::State(_)) && id <= self.refuse_state_up_to {
+            return refused(Refusal::KilledAfter, command);
+        }
+        self.apply(command, time_s)
+    }
+
+    fn apply(&mut self, command: LoopCommand, time_s: f64) -> Outcome {
+        let flight = self.sim.flight_mut();
+        match command {
+            LoopCommand::State(c) => {
+                let from = flight.state();
+                Outcome::State {
+                    from,
+                    result: flight.command(c, time_s),
+                }
+            }
+            LoopCommand::Config {
+                config,
+                ground_only,
+            } => Outcome::Config(if ground_only && flight.state().is_in_flight() {
+                Err(config)
+            } else {
+                Ok(flight.set_config(config))
+            }),
+            LoopCommand::Trajectory(t) => Outcome::Trajectory(flight.set_trajectory(t, time_s)),
+            LoopCommand::Mode(m) => {
+                let old = flight.mode();
+                flight.set_mode(m);
+                Outcome::Mode(old)
+            }
+            LoopCommand::MocapBlocked(b) => {
+                self.sim.set_mocap_blocked(b);
+                Outcome::MocapBlocked(b)
+            }
+        }
+    }
+}

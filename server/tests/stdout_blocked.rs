@@ -1,0 +1,105 @@
+//! The `beeline` binary with its standard output into a pipe that nobody reads: once the pipe
+//! is full, every log line would block the thread that writes it. The station must go on
+//! answering, kill and status included (issue 11: after about 250 events the API used to stop
+//! answering for as long as the pipe stayed full).
+
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const TOKEN: &str = "blocked-stdout-token";
+/// Longer than any answer of a healthy station on a loaded two-core machine.
+const ANSWER_WAIT: Duration = Duration::from_secs(5);
+
+/// Kills the child when the test ends, whatever happens.
+struct Station(Child);
+
+impl Drop for Station {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    let l = TcpListener::bind("127.0.0.1:0").expect("binds");
+    l.local_addr().expect("has an address").port()
+}
+
+/// One HTTP/1.1 request on its own connection; the status code and body, or `None` when no
+/// answer came within [`ANSWER_WAIT`].
+fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&str>) -> Option<(u16, String)> {
+    let mut tcp = TcpStream::connect_timeout(&addr, ANSWER_WAIT).ok()?;
+    tcp.set_read_timeout(Some(ANSWER_WAIT)).ok()?;
+    tcp.set_write_timeout(Some(ANSWER_WAIT)).ok()?;
+    let body = body.unwrap_or("");
+    let request = format!(
+        "{method} {path} HTTP/1.1\r\nhost: beeline\r\nconnection: close\r\nauthorization: Bearer {TOKEN}\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    tcp.write_all(request.as_bytes()).ok()?;
+    let mut answer = String::new();
+    tcp.read_to_string(&mut answer).ok()?;
+    let status = answer.split(' ').nth(1)?.parse().ok()?;
+    let body = answer
+        .split("\r\n\r\n")
+        .nth(1)
+        .unwrap_or_default()
+        .to_owned();
+    Some((status, body))
+}
+
+#[test]
+fn kill_and_status_answer_while_standard_output_is_not_read() {
+    let dir = std::env::temp_dir().join(format!("beeline-stdout-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("scratch folder");
+    let config = dir.join("station.toml");
+    std::fs::write(
+        &config,
+        "[loop]\nrealtime_priority = false\npin_core = false\n[vehicle]\ntrim = \"none\"\n",
+    )
+    .expect("writes the configuration");
+    let addr: SocketAddr = format!("127.0.0.1:{}", free_port())
+        .parse()
+        .expect("an address");
+    let child = Command::new(env!("CARGO_BIN_EXE_beeline"))
+        .args(["serve", "--addr", &addr.to_string(), "--token", TOKEN])
+        .arg("--config")
+        .arg(&config)
+        .env("RUST_LOG", "info")
+        .stdin(Stdio::null())
+        // A pipe nobody reads: it fills after about 64 KiB.
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("starts beeline");
+    let _station = Station(child);
+    let started = Instant::now();
+    while http(addr, "GET", "/api/status", None).is_none() {
+        assert!(
+            started.elapsed() < Duration::from_mins(1),
+            "the station never answered"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // Every applied change is an event and a log line of a few hundred bytes: 1500 of them are
+    // several times what the pipe holds.
+    for i in 0..1500 {
+        let value = if i % 2 == 0 { 3.0 } else { 3.5 };
+        let body = format!("{{\"flight.takeoff_duration_s\": {value}}}");
+        let answer = http(addr, "PATCH", "/api/params", Some(&body));
+        assert!(
+            answer.as_ref().is_some_and(|(code, _)| *code == 200),
+            "change {i} was not answered in time: {answer:?}"
+        );
+    }
+    let status = http(addr, "GET", "/api/status", None).expect("status answers");
+    assert_eq!(status.0, 200);
+    let kill = http(addr, "POST", "/api/flight/kill", None).expect("kill answers");
+    assert_eq!(kill.0, 200, "{kill:?}");
+    assert!(kill.1.contains("\"killed\""), "{kill:?}");
+    let status = http(addr, "GET", "/api/status", None).expect("status answers");
+    assert!(status.1.contains("\"state\":\"killed\""), "{status:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
