@@ -36,4 +36,5 @@ pub mod scenario;
 pub mod sim;
 pub mod trajectory;
 pub mod trim;
+pub mod validate;
 pub mod vehicle;

@@ -17,7 +17,7 @@ pub mod truth;
 
 use serde::{Deserialize, Serialize};
 
-use crate::math::Vec3;
+use crate::validate::{FieldError, check};
 
 pub use environment::{
     GroundConfig, GroundEffectConfig, TetherConfig, WindConfig, WindGust, WindStep,
@@ -26,85 +26,6 @@ pub use sensing::{MocapConfig, MocapLinkConfig, MocapNoiseConfig};
 pub use truth::{
     ActuatorDynamicsConfig, ActuatorMapConfig, BiasConfig, MassPropertiesConfig, VibrationConfig,
 };
-
-/// Why a scenario (or the nominal vehicle handed to the plant) was rejected.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ScenarioError {
-    /// A value is NaN or infinite.
-    #[error("`{field}` = {value} is not finite")]
-    NonFinite {
-        /// Dotted path of the field, e.g. `mocap_noise.position_std_m`.
-        field: String,
-        /// The rejected value.
-        value: f64,
-    },
-    /// A value lies outside its allowed range.
-    #[error("`{field}` = {value} is out of range: must be {bound}")]
-    OutOfRange {
-        /// Dotted path of the field, e.g. `wind.std_m_s[2]`.
-        field: String,
-        /// The rejected value.
-        value: f64,
-        /// The violated bound, e.g. `in [0, 10]`.
-        bound: String,
-    },
-}
-
-/// An allowed range: closed `[lo, hi]` or half-open `(lo, hi]`.
-#[derive(Debug, Clone, Copy)]
-enum Bound {
-    Closed(f64, f64),
-    AboveUpTo(f64, f64),
-}
-
-impl std::fmt::Display for Bound {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Closed(lo, hi) => write!(f, "in [{lo}, {hi}]"),
-            Self::AboveUpTo(lo, hi) => write!(f, "in ({lo}, {hi}]"),
-        }
-    }
-}
-
-/// Checks one scalar; `path` is the dotted field path used in the error.
-pub(crate) fn check(path: &str, value: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
-    check_bound(path, value, Bound::Closed(lo, hi))
-}
-
-/// Checks one scalar that must be strictly above `lo`.
-pub(crate) fn check_positive(path: &str, value: f64, hi: f64) -> Result<(), ScenarioError> {
-    check_bound(path, value, Bound::AboveUpTo(0.0, hi))
-}
-
-fn check_bound(path: &str, value: f64, bound: Bound) -> Result<(), ScenarioError> {
-    if !value.is_finite() {
-        return Err(ScenarioError::NonFinite {
-            field: path.to_owned(),
-            value,
-        });
-    }
-    let ok = match bound {
-        Bound::Closed(lo, hi) => (lo..=hi).contains(&value),
-        Bound::AboveUpTo(lo, hi) => value > lo && value <= hi,
-    };
-    if ok {
-        Ok(())
-    } else {
-        Err(ScenarioError::OutOfRange {
-            field: path.to_owned(),
-            value,
-            bound: bound.to_string(),
-        })
-    }
-}
-
-/// Checks every component of a vector against `[lo, hi]`; errors name `path[i]`.
-pub(crate) fn check3(path: &str, v: &Vec3, lo: f64, hi: f64) -> Result<(), ScenarioError> {
-    for (i, c) in v.iter().enumerate() {
-        check(&format!("{path}[{i}]"), *c, lo, hi)?;
-    }
-    Ok(())
-}
 
 /// Physics integration settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -215,8 +136,8 @@ impl Scenario {
     /// Rejects non-finite or out-of-range values; the error names the field, value and bound.
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         let substeps = f64::from(self.physics.substeps_per_tick);
         check("physics.substeps_per_tick", substeps, 1.0, 1000.0)?;
         self.mocap.validate()?;
@@ -270,7 +191,7 @@ mod tests {
         s.wind.std_m_s.y = f64::NAN;
         let err = s.validate().expect_err("NaN");
         assert!(
-            matches!(err, ScenarioError::NonFinite { ref field, .. } if field == "wind.std_m_s[1]")
+            matches!(err, FieldError::NonFinite { ref field, .. } if field == "wind.std_m_s[1]")
         );
     }
 }

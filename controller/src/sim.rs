@@ -6,13 +6,19 @@
 //! scenario and seed give bit-identical flights.
 
 use crate::flight::{
-    CommandError, FlightConfig, FlightController, FlightSample, FlightState, Mode, StateCommand,
-    TickInput,
+    CommandError, FlightConfig, FlightController, FlightLoop, FlightSample, FlightState, Mode,
+    StateCommand, Vehicle,
 };
 use crate::math::Vec3;
+use crate::mocap::MocapFrame;
 use crate::plant::{Plant, RigidBodyState};
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::Scenario;
 use crate::trajectory::Trajectory;
+use crate::validate::FieldError;
+use crate::vehicle::{VehicleParams, WING_COUNT};
+
+/// Longest wait on the ground for the attitude estimator before a take-off gives up, s.
+const WARM_UP_TIMEOUT_S: f64 = 30.0;
 
 /// One tick of a simulated flight: the flight step's record and the plant's true state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,57 +39,26 @@ impl SimSample {
     }
 }
 
-/// A simulated vehicle and its flight controller (cloneable, so a test can fork a flight).
+/// The simulated Bee++ on the other side of the seam: the plant's mocap model delivers the
+/// frames, and the commanded amplitudes drive its actuators over the tick.
 #[derive(Debug, Clone)]
-pub struct Simulation {
+pub struct SimulatedBee {
     plant: Plant,
-    flight: FlightController,
-    tick: u64,
-    mocap_blocked: bool,
 }
 
-impl Simulation {
-    /// A vehicle on the ground at the origin, disarmed, that will fly `mission`.
+impl SimulatedBee {
+    /// A vehicle drawn from `nominal` for `scenario` and `seed`, on the ground at the origin.
     ///
     /// # Errors
-    /// [`ScenarioError`] when the scenario is invalid.
+    /// [`FieldError`] when the scenario or the vehicle is invalid.
     pub fn new(
-        config: FlightConfig,
-        mode: Mode,
-        mission: Trajectory,
+        nominal: &VehicleParams,
         scenario: &Scenario,
         seed: u64,
-    ) -> Result<Self, ScenarioError> {
-        let plant = Plant::new(&config.vehicle, scenario, seed)?;
+    ) -> Result<Self, FieldError> {
         Ok(Self {
-            plant,
-            flight: FlightController::new(config, mode, mission),
-            tick: 0,
-            mocap_blocked: false,
+            plant: Plant::new(nominal, scenario, seed)?,
         })
-    }
-
-    /// Index of the next tick.
-    #[must_use]
-    pub fn tick(&self) -> u64 {
-        self.tick
-    }
-
-    /// Flight-clock time of the next tick, s.
-    #[must_use]
-    pub fn time_s(&self) -> f64 {
-        self.tick as f64 * self.flight.config().dt_s
-    }
-
-    /// The flight controller.
-    #[must_use]
-    pub fn flight(&self) -> &FlightController {
-        &self.flight
-    }
-
-    /// The flight controller, for operator commands between ticks.
-    pub fn flight_mut(&mut self) -> &mut FlightController {
-        &mut self.flight
     }
 
     /// The plant.
@@ -91,11 +66,86 @@ impl Simulation {
     pub fn plant(&self) -> &Plant {
         &self.plant
     }
+}
+
+impl Vehicle for SimulatedBee {
+    fn newest_frame(&mut self, _time_s: f64) -> Option<MocapFrame> {
+        self.plant.poll_mocap()
+    }
+
+    fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], dt_s: f64) {
+        self.plant.step(voltages_v, dt_s);
+    }
+
+    fn true_position_m(&self) -> Option<Vec3> {
+        Some(self.plant.state().position_m)
+    }
+}
+
+/// A simulated vehicle and its flight controller (cloneable, so a test can fork a flight).
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    flight: FlightLoop<SimulatedBee>,
+}
+
+impl Simulation {
+    /// A vehicle on the ground at the origin, disarmed, that will fly `mission`.
+    ///
+    /// # Errors
+    /// [`FieldError`] when the scenario is invalid.
+    pub fn new(
+        config: FlightConfig,
+        mode: Mode,
+        mission: Trajectory,
+        scenario: &Scenario,
+        seed: u64,
+    ) -> Result<Self, FieldError> {
+        let vehicle = SimulatedBee::new(&config.vehicle, scenario, seed)?;
+        let flight = FlightController::new(config, mode, mission);
+        Ok(Self {
+            flight: FlightLoop::new(flight, vehicle),
+        })
+    }
+
+    /// The closed loop, to fly through the seam elsewhere (the station's flight loop).
+    #[must_use]
+    pub fn into_loop(self) -> FlightLoop<SimulatedBee> {
+        self.flight
+    }
+
+    /// Index of the next tick.
+    #[must_use]
+    pub fn tick(&self) -> u64 {
+        self.flight.tick()
+    }
+
+    /// Flight-clock time of the next tick, s.
+    #[must_use]
+    pub fn time_s(&self) -> f64 {
+        self.flight.time_s()
+    }
+
+    /// The flight controller.
+    #[must_use]
+    pub fn flight(&self) -> &FlightController {
+        self.flight.flight()
+    }
+
+    /// The flight controller, for operator commands between ticks.
+    pub fn flight_mut(&mut self) -> &mut FlightController {
+        self.flight.flight_mut()
+    }
+
+    /// The plant.
+    #[must_use]
+    pub fn plant(&self) -> &Plant {
+        self.flight.vehicle().plant()
+    }
 
     /// Stops (or restores) the delivery of mocap frames to the flight step, as when the
     /// tracking system loses the vehicle.
     pub fn set_mocap_blocked(&mut self, blocked: bool) {
-        self.mocap_blocked = blocked;
+        self.flight.set_mocap_blocked(blocked);
     }
 
     /// Applies an operator command before the next tick.
@@ -103,34 +153,33 @@ impl Simulation {
     /// # Errors
     /// As [`FlightController::command`].
     pub fn command(&mut self, command: StateCommand) -> Result<FlightState, CommandError> {
-        let t = self.time_s();
-        self.flight.command(command, t)
+        self.flight.command(command)
     }
 
     /// Steps on the ground until the attitude estimator has warmed up, then arms and takes off.
     ///
     /// # Errors
-    /// As [`FlightController::command`].
+    /// As [`FlightController::command`], and [`CommandError::NotReady`] when the estimator has
+    /// not warmed up within 30 s (no mocap frames, say).
     pub fn arm_and_take_off(&mut self) -> Result<FlightState, CommandError> {
-        while !self.step().flight.ekf_running {}
+        let deadline_s = self.time_s() + WARM_UP_TIMEOUT_S;
+        while !self.step().flight.ekf_running {
+            if self.time_s() > deadline_s {
+                return Err(CommandError::NotReady(
+                    "the attitude estimator did not warm up within 30 s",
+                ));
+            }
+        }
         self.command(StateCommand::Arm)?;
         self.command(StateCommand::Takeoff)
     }
 
     /// Runs one control tick.
     pub fn step(&mut self) -> SimSample {
-        let t = self.time_s();
-        let truth = *self.plant.state();
-        let wind_m_s = self.plant.wind_m_s();
-        let mocap = self.plant.poll_mocap().filter(|_| !self.mocap_blocked);
-        let flight = self.flight.step(&TickInput {
-            tick: self.tick,
-            time_s: t,
-            mocap,
-        });
-        self.plant
-            .step(&flight.voltages_v, self.flight.config().dt_s);
-        self.tick += 1;
+        let plant = self.flight.vehicle().plant();
+        let truth = *plant.state();
+        let wind_m_s = plant.wind_m_s();
+        let flight = self.flight.step();
         SimSample {
             flight,
             truth,
@@ -188,7 +237,7 @@ pub struct PhaseTimes {
 pub enum FlightError {
     /// The scenario is invalid.
     #[error(transparent)]
-    Scenario(#[from] ScenarioError),
+    Scenario(#[from] FieldError),
     /// An operator command was refused.
     #[error("command refused at t = {time_s:.3} s: {error}")]
     Command {

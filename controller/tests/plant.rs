@@ -7,7 +7,8 @@ use controller::mocap::MocapFrame;
 use controller::plant::mocap_model::{MocapModel, MocapParams};
 use controller::plant::wind::WindModel;
 use controller::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
-use controller::scenario::{Scenario, ScenarioError, WindConfig};
+use controller::scenario::{Scenario, WindConfig};
+use controller::validate::FieldError;
 use controller::vehicle::{VehicleParams, WING_COUNT};
 
 const TICK_S: f64 = 0.5e-3;
@@ -636,7 +637,7 @@ fn scenario_rejects_negative_noise_naming_the_field() {
     assert!(text.contains("[0, 0.1]"), "{text}");
     assert!(matches!(
         Plant::new(&bee(), &s, 1),
-        Err(ScenarioError::OutOfRange { .. })
+        Err(FieldError::OutOfRange { .. })
     ));
     let mut v = bee();
     v.mass_kg = f64::NAN;

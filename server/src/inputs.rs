@@ -7,9 +7,10 @@ use std::path::Path;
 use controller::flight::{CONTROL_PERIOD_S, FlightConfig, Mode, PositionController, RateEstimator};
 use controller::math::Vec3;
 use controller::params::{ParamError, ParamSet, ParamValue};
-use controller::scenario::{Scenario, ScenarioError};
+use controller::scenario::Scenario;
 use controller::trajectory::{Trajectory, TrajectoryError, TrajectoryLimits};
 use controller::trim::TrimPlan;
+use controller::validate::FieldError;
 use controller::vehicle::VehicleParams;
 
 /// The paper-like scenario as shipped in `assets/scenarios/paper.toml` (SPEC §5; calibrated
@@ -41,7 +42,7 @@ pub enum InputError {
         /// Name or file.
         name: String,
         /// The first bad field.
-        source: ScenarioError,
+        source: FieldError,
     },
     /// A trajectory is invalid or leaves the limits.
     #[error("trajectory {name}: {source}")]

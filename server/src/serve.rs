@@ -50,19 +50,22 @@ fn log_realtime(r: &RealtimeOutcome) {
 /// # Errors
 /// An invalid scenario.
 pub fn assemble(resolved: &Resolved) -> anyhow::Result<(LoopCore, Arc<Hub>)> {
-    let sim = Simulation::new(
+    // The simulated Bee++ is the only vehicle so far; the loop flies it through the seam.
+    let flight = Simulation::new(
         resolved.flight_config.clone(),
         resolved.mode,
         resolved.trajectory.clone(),
         &resolved.scenario,
         resolved.seed,
     )
-    .with_context(|| format!("scenario {}", resolved.scenario_name))?;
+    .with_context(|| format!("scenario {}", resolved.scenario_name))?
+    .into_loop()
+    .boxed();
     let channels = Arc::new(LoopChannels::new(
         resolved.command_queue,
         resolved.telemetry_ring,
     ));
-    let core = LoopCore::new(sim, Arc::clone(&channels));
+    let core = LoopCore::new(flight, Arc::clone(&channels));
     if let Some(t) = &resolved.trim {
         let ratios: Vec<String> = t
             .gain_ratio(&VehicleParams::bee_plus_plus().lift_gain_n_per_v2)

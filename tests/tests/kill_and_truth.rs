@@ -105,7 +105,7 @@ async fn a_reset_queued_before_a_kill_is_refused_and_the_kill_stands() {
     let ticket = b.hub.request_kill("test");
     b.tick_and_settle(1).await;
     assert!(b.core.channels().kill_confirmed(ticket));
-    assert_eq!(b.core.sim().flight().state(), FlightState::Killed);
+    assert_eq!(b.core.flight().flight().state(), FlightState::Killed);
     let hub = Arc::clone(&b.hub);
     let reset = tokio::spawn(async move { hub.flight_command(StateCommand::Reset, "test").await });
     b.until_queued(1).await;
@@ -118,7 +118,7 @@ async fn a_reset_queued_before_a_kill_is_refused_and_the_kill_stands() {
     assert_eq!(e.code, ErrorCode::InvalidTransition);
     assert!(e.message.contains("kill arrived after"), "{}", e.message);
     assert!(b.core.channels().kill_confirmed(second));
-    assert_eq!(b.core.sim().flight().state(), FlightState::Killed);
+    assert_eq!(b.core.flight().flight().state(), FlightState::Killed);
     // Arm queued before a kill of a disarmed vehicle: refused too.
     let hub = Arc::clone(&b.hub);
     let reset = tokio::spawn(async move { hub.flight_command(StateCommand::Reset, "test").await });
@@ -139,14 +139,14 @@ async fn a_reset_queued_before_a_kill_is_refused_and_the_kill_stands() {
     b.tick_and_settle(1).await;
     let e = arm.await.expect("joins").expect_err("the Arm is refused");
     assert!(e.message.contains("kill arrived after"), "{}", e.message);
-    assert_eq!(b.core.sim().flight().state(), FlightState::Killed);
+    assert_eq!(b.core.flight().flight().state(), FlightState::Killed);
     // A command sent after the kill is applied.
     let hub = Arc::clone(&b.hub);
     let reset = tokio::spawn(async move { hub.flight_command(StateCommand::Reset, "test").await });
     b.until_queued(1).await;
     b.tick_and_settle(1).await;
     assert!(reset.await.expect("joins").is_ok());
-    assert_eq!(b.core.sim().flight().state(), FlightState::Disarmed);
+    assert_eq!(b.core.flight().flight().state(), FlightState::Disarmed);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -162,7 +162,7 @@ async fn a_change_whose_requester_went_away_is_mirrored_and_audited() {
     assert!(write.await.is_err_and(|e| e.is_cancelled()));
     b.tick_and_settle(2).await;
     assert_eq!(
-        b.core.sim().flight().mode(),
+        b.core.flight().flight().mode(),
         OTHER_MODE,
         "the loop applied it"
     );
@@ -186,14 +186,14 @@ async fn a_change_whose_requester_went_away_is_mirrored_and_audited() {
     b.until_queued(1).await;
     b.tick_and_settle(1).await;
     assert!(patch.await.expect("joins").is_ok());
-    assert_eq!(b.core.sim().flight().mode(), OTHER_MODE);
+    assert_eq!(b.core.flight().flight().mode(), OTHER_MODE);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_command_the_loop_did_not_take_before_its_expiry_is_reported_failed_and_never_applied() {
     let mut b = Bench::new();
     b.warm_up().await;
-    let before = b.core.sim().flight().mode();
+    let before = b.core.flight().flight().mode();
     let _ = b.received();
     let hub = Arc::clone(&b.hub);
     let write = tokio::spawn(async move { hub.set_mode(OTHER_MODE, "test").await });
@@ -205,7 +205,7 @@ async fn a_command_the_loop_did_not_take_before_its_expiry_is_reported_failed_an
     assert!(e.message.contains("will not be applied"), "{}", e.message);
     // When the loop runs again it refuses the command.
     b.tick_and_settle(5).await;
-    assert_eq!(b.core.sim().flight().mode(), before, "not applied");
+    assert_eq!(b.core.flight().flight().mode(), before, "not applied");
     assert_eq!(b.hub.mode(), before);
     let changed = b
         .received()
@@ -218,7 +218,7 @@ async fn a_command_the_loop_did_not_take_before_its_expiry_is_reported_failed_an
     b.until_queued(1).await;
     b.tick_and_settle(1).await;
     assert_eq!(write.await.expect("joins").expect("applied"), OTHER_MODE);
-    assert_eq!(b.core.sim().flight().mode(), OTHER_MODE);
+    assert_eq!(b.core.flight().flight().mode(), OTHER_MODE);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -67,7 +67,7 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
     )
     .expect("valid test setup");
     let channels = Arc::new(LoopChannels::new(16, 64));
-    let mut core = LoopCore::new(sim, Arc::clone(&channels));
+    let mut core = LoopCore::new(sim.into_loop().boxed(), Arc::clone(&channels));
     let drain = |ch: &LoopChannels| {
         while ch.telemetry.pop().is_some() {}
         let mut replies = Vec::new();
@@ -90,7 +90,7 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
         add(&mut total, counted(&mut core, 100));
         drain(&channels);
     }
-    assert_eq!(core.sim().flight().state(), FlightState::Flying);
+    assert_eq!(core.flight().flight().state(), FlightState::Flying);
     // Every other command kind, prepared off the loop, applied at the next tick.
     let stiffer = ParamSet::defaults()
         .with("position.kp_xy", ParamValue::Number(2.0e-2))
@@ -148,7 +148,7 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
     push(&core, 10, LoopCommand::State(StateCommand::Reset));
     let ticket = channels.request_kill(10);
     add(&mut total, counted(&mut core, 10));
-    assert_eq!(core.sim().flight().state(), FlightState::Killed);
+    assert_eq!(core.flight().flight().state(), FlightState::Killed);
     assert!(channels.kill_confirmed(ticket));
     assert!(matches!(
         drain(&channels)[0].outcome,

@@ -470,9 +470,9 @@ impl FlightConfig {
             p,
             errors: Vec::new(),
         };
-        if let Err(e) = crate::plant::truth::validate_vehicle(vehicle) {
+        if let Err(e) = crate::vehicle::validate(vehicle) {
             return Err(vec![ParamError::new(
-                "vehicle",
+                e.field(),
                 "nominal vehicle",
                 e.to_string(),
             )]);

@@ -19,9 +19,9 @@ use crate::estimate::{
 use crate::math::quat::same_hemisphere;
 use crate::math::{Quat, Vec3, is_finite3};
 use crate::mocap::MocapFrame;
-use crate::plant::aero::drag;
 use crate::trajectory::{BlendDuration, Setpoint, Trajectory, TrajectoryPlayer};
 use crate::vehicle::WING_COUNT;
+use crate::vehicle::aero::drag;
 
 use super::config::{FailsafeAction, FlightConfig, Mode, PositionController, RateEstimator};
 use super::sample::{FlightSample, SaturationFlags};

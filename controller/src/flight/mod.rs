@@ -4,6 +4,7 @@
 pub mod config;
 pub mod controller;
 pub mod sample;
+pub mod seam;
 pub mod supervisor;
 
 pub use config::{
@@ -11,4 +12,5 @@ pub use config::{
 };
 pub use controller::{CommandError, FlightController, TickInput};
 pub use sample::{FlightSample, SaturationFlags};
+pub use seam::{FlightLoop, Vehicle};
 pub use supervisor::{FailsafeReason, FlightState, StateCommand, TransitionError};

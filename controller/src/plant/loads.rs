@@ -13,13 +13,13 @@ use nalgebra::Vector4;
 use crate::math::{Mat3, Vec3};
 use crate::scenario::Scenario;
 
-use super::aero::{DragLoads, drag};
 use super::disturbances::{
     TetherLoads, bias_torque_nm, ground_effect_factor, tether_loads, vibration_loads,
 };
 use super::ground::{ContactLoads, GroundParams, GroundState, contact_loads};
 use super::rigid_body::{BodyLoads, RigidBodyState};
 use super::truth::TruthParams;
+use crate::vehicle::aero::{DragLoads, drag};
 
 /// What the loads depend on besides the pose and time.
 pub(crate) struct LoadInputs<'a> {

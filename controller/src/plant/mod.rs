@@ -15,7 +15,6 @@
 //! [`truth`] (per-flight draws), [`mocap_model`].
 
 pub mod actuators;
-pub mod aero;
 pub mod disturbances;
 pub mod ground;
 mod loads;
@@ -29,7 +28,8 @@ use serde::{Deserialize, Serialize};
 use crate::math::rng::Rng;
 use crate::math::{Quat, Vec3};
 use crate::mocap::MocapFrame;
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::Scenario;
+use crate::validate::FieldError;
 use crate::vehicle::{VehicleParams, WING_COUNT};
 
 use actuators::{ActuatorParams, ActuatorState, LagFactors};
@@ -39,7 +39,7 @@ use mocap_model::{MocapModel, MocapParams, MocapStats};
 pub use rigid_body::RigidBodyState;
 use rigid_body::{RigidBodyParams, rk4_step};
 pub use truth::TruthParams;
-use truth::{streams, validate_vehicle};
+use truth::streams;
 use wind::WindModel;
 
 /// Tolerance when comparing capture times with physics-step ends, s.
@@ -127,18 +127,18 @@ impl Plant {
     /// the ground at the origin with zero thrust, at t = 0.
     ///
     /// # Errors
-    /// [`ScenarioError`] if the scenario or the nominal vehicle (fields `vehicle.*`) is invalid.
+    /// [`FieldError`] if the scenario or the nominal vehicle (fields `vehicle.*`) is invalid.
     pub fn new(
         nominal: &VehicleParams,
         scenario: &Scenario,
         seed: u64,
-    ) -> Result<Self, ScenarioError> {
+    ) -> Result<Self, FieldError> {
         scenario.validate()?;
-        validate_vehicle(nominal)?;
+        crate::vehicle::validate(nominal)?;
         let root = Rng::new(seed);
         let truth = TruthParams::draw(nominal, scenario, &root);
         let body_params = RigidBodyParams::new(truth.vehicle.mass_kg, truth.inertia_kg_m2)
-            .ok_or_else(|| ScenarioError::OutOfRange {
+            .ok_or_else(|| FieldError::OutOfRange {
                 field: "vehicle.inertia_diag_kg_m2".to_owned(),
                 value: truth.inertia_kg_m2.determinant(),
                 bound: "an invertible inertia".to_owned(),

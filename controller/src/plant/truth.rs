@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::math::quat::exp_map;
 use crate::math::rng::Rng;
 use crate::math::{GRAVITY_M_S2, Mat3, Quat, Vec3};
-use crate::scenario::{Scenario, ScenarioError, check, check_positive, check3};
+use crate::scenario::Scenario;
 use crate::vehicle::{VehicleParams, WING_COUNT};
 
 /// Stream numbers of the per-flight draws (arguments of [`Rng::fork`] on the flight seed).
@@ -73,63 +73,6 @@ pub struct TruthParams {
     pub vibration: VibrationTruth,
     /// Mocap body-frame definition error: reported `q = q_NB ⊗ q_err`.
     pub mocap_frame_error: Quat,
-}
-
-/// Rejects a nominal vehicle the plant cannot simulate; fields are named `vehicle.*`.
-///
-/// # Errors
-/// [`ScenarioError`] for the first non-finite or non-physical field.
-pub fn validate_vehicle(v: &VehicleParams) -> Result<(), ScenarioError> {
-    check_positive("vehicle.mass_kg", v.mass_kg, 1.0)?;
-    check3(
-        "vehicle.inertia_diag_kg_m2",
-        &v.inertia_diag_kg_m2,
-        1e-15,
-        1e-3,
-    )?;
-    let d = &v.inertia_diag_kg_m2;
-    check("vehicle.inertia_diag_kg_m2[0]", d.x, 1e-15, d.y + d.z)?;
-    check("vehicle.inertia_diag_kg_m2[1]", d.y, 1e-15, d.x + d.z)?;
-    check("vehicle.inertia_diag_kg_m2[2]", d.z, 1e-15, d.x + d.y)?;
-    check_positive("vehicle.voltage_max_v", v.voltage_max_v, 1e4)?;
-    for (i, k) in v.lift_gain_n_per_v2.iter().enumerate() {
-        // Positive: the mixer divides by k_L to find the voltage.
-        check_positive(&format!("vehicle.lift_gain_n_per_v2[{i}]"), *k, 1e-3)?;
-    }
-    check_positive("vehicle.thrust_max_n", v.thrust_max_n, 1.0)?;
-    check_positive(
-        "vehicle.torque_max_roll_pitch_nm",
-        v.torque_max_roll_pitch_nm,
-        1e-2,
-    )?;
-    check_positive("vehicle.torque_max_yaw_nm", v.torque_max_yaw_nm, 1e-2)?;
-    check(
-        "vehicle.drag_coeff_n_s_per_m",
-        v.drag_coeff_n_s_per_m,
-        0.0,
-        1.0,
-    )?;
-    check3("vehicle.drag_point_m", &v.drag_point_m, -0.1, 0.1)?;
-    check_positive(
-        "vehicle.actuator_time_constant_s",
-        v.actuator_time_constant_s,
-        1.0,
-    )?;
-    check_positive("vehicle.flapping_hz", v.flapping_hz, 1e4)?;
-    check("vehicle.wings.cop_radius_m", v.wings.cop_radius_m, 0.0, 0.1)?;
-    check(
-        "vehicle.wings.cop_height_m",
-        v.wings.cop_height_m,
-        -0.1,
-        0.1,
-    )?;
-    check(
-        "vehicle.wings.stroke_tilt_rad",
-        v.wings.stroke_tilt_rad,
-        -1.5,
-        1.5,
-    )?;
-    Ok(())
 }
 
 /// A standard normal draw clipped to ±`clip`.

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::math::Vec3;
 
-use super::{ScenarioError, check, check_positive, check3};
+use crate::validate::{FieldError, check, check_positive, check3};
 
 /// Ground contact on the four leg tips (SPEC §1.5); per leg.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -173,8 +173,8 @@ impl GroundConfig {
     /// Rejects non-finite or out-of-range values (field paths `ground.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check_positive("ground.stiffness_n_per_m", self.stiffness_n_per_m, 1e4)?;
         check(
             "ground.damping_n_s_per_m",
@@ -195,8 +195,8 @@ impl TetherConfig {
     /// Rejects non-finite or out-of-range values (field paths `tether.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check("tether.stiffness_n_per_m", self.stiffness_n_per_m, 0.0, 1.0)?;
         check("tether.wire_weight_n", self.wire_weight_n, 0.0, 1e-3)?;
         let kth = self.angular_stiffness_nm_per_rad;
@@ -215,8 +215,8 @@ impl WindConfig {
     /// Rejects non-finite or out-of-range values (field paths `wind.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check3("wind.std_m_s", &self.std_m_s, 0.0, 10.0)?;
         check_positive("wind.correlation_time_s", self.correlation_time_s, 1000.0)?;
         check3("wind.mean_m_s", &self.mean_m_s, -20.0, 20.0)?;
@@ -237,8 +237,8 @@ impl GroundEffectConfig {
     /// Rejects non-finite or out-of-range values (field paths `ground_effect.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check("ground_effect.thrust_gain", self.thrust_gain, 0.0, 1.0)?;
         check_positive("ground_effect.decay_height_m", self.decay_height_m, 0.1)
     }

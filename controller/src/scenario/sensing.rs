@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::math::Vec3;
 
-use super::{ScenarioError, check, check_positive, check3};
+use crate::validate::{FieldError, check, check_positive, check3};
 
 /// Motion-capture output format (SPEC §0, §6.1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -89,8 +89,8 @@ impl MocapConfig {
     /// Rejects non-finite or out-of-range values (field paths `mocap.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check_positive("mocap.rate_hz", self.rate_hz, 10_000.0)
     }
 }
@@ -99,8 +99,8 @@ impl MocapNoiseConfig {
     /// Rejects non-finite or out-of-range values (field paths `mocap_noise.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check("mocap_noise.position_std_m", self.position_std_m, 0.0, 0.1)?;
         check(
             "mocap_noise.attitude_std_rad",
@@ -128,8 +128,8 @@ impl MocapLinkConfig {
     /// not exceed the latency, so no frame arrives before it was captured.
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check("mocap_link.latency_s", self.latency_s, 0.0, 0.1)?;
         check("mocap_link.jitter_s", self.jitter_s, 0.0, self.latency_s)?;
         check(

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::math::Vec3;
 
-use super::{ScenarioError, check, check3};
+use crate::validate::{FieldError, check, check3};
 
 /// D3: wing misalignment / CoM offset, drawn per flight (SPEC §5).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -137,8 +137,8 @@ impl BiasConfig {
     /// Rejects non-finite or out-of-range values (field paths `bias.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check3("bias.torque_std_nm", &self.torque_std_nm, 0.0, 1e-4)?;
         check("bias.lift_offset_rel", self.lift_offset_rel, 0.0, 0.5)
     }
@@ -148,8 +148,8 @@ impl ActuatorMapConfig {
     /// Rejects non-finite or out-of-range values (field paths `actuator_map.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check(
             "actuator_map.cross_coupling_std",
             self.cross_coupling_std,
@@ -183,8 +183,8 @@ impl MassPropertiesConfig {
     /// Rejects non-finite or out-of-range values (field paths `mass_properties.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check(
             "mass_properties.inertia_rel_std",
             self.inertia_rel_std,
@@ -201,8 +201,8 @@ impl VibrationConfig {
     /// Rejects non-finite or out-of-range values (field paths `vibration.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check("vibration.torque_at_f_nm", self.torque_at_f_nm, 0.0, 1e-4)?;
         check("vibration.torque_at_2f_nm", self.torque_at_2f_nm, 0.0, 1e-4)?;
         check(
@@ -218,8 +218,8 @@ impl ActuatorDynamicsConfig {
     /// Rejects non-finite or out-of-range values (field paths `actuator_dynamics.*`).
     ///
     /// # Errors
-    /// [`ScenarioError`] for the first offending field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
         check(
             "actuator_dynamics.dac_bits",
             f64::from(self.dac_bits),

@@ -27,7 +27,7 @@ pub use link::{LoopChannels, LoopLife, TickClock};
 pub use pacing::{Pacing, PacingError};
 pub use realtime::last_core;
 pub use realtime::{Placement, RealtimeOutcome};
-pub use tick::LoopCore;
+pub use tick::{FlownVehicle, LoopCore};
 
 /// A command for the loop, applied at the start of the next tick. A configuration travels
 /// inline (about 7.5 kB): the queue's slots are allocated once, and nothing is boxed or freed

@@ -1,22 +1,25 @@
-//! One tick of the loop: the kill counter, the queued commands, the simulated vehicle with its
-//! flight step, and the telemetry push. Time comes in as an argument, so the same tick runs
-//! paced, unpaced, or driven by a test.
+//! One tick of the loop: the kill counter, the queued commands, the flight step over the vehicle
+//! seam, and the telemetry push. The loop does not know what it flies (the simulated Bee++, the
+//! arena, a script: any [`Vehicle`]). Time comes in as an argument, so the same tick runs paced,
+//! unpaced, or driven by a test.
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use controller::flight::StateCommand;
-use controller::sim::Simulation;
+use controller::flight::{FlightLoop, StateCommand, Vehicle};
 use protocol::TelemetrySample;
 
 use super::{
     Envelope, KillReport, LoopChannels, LoopCommand, LoopReply, Outcome, Refusal, TickClock,
 };
 
-/// The loop's state: the simulated vehicle and the queues.
+/// What the loop flies: the flight step closed over a vehicle behind the seam.
+pub type FlownVehicle = FlightLoop<Box<dyn Vehicle + Send>>;
+
+/// The loop's state: the flight over its vehicle, and the queues.
 #[derive(Debug)]
 pub struct LoopCore {
-    sim: Simulation,
+    flight: FlownVehicle,
     channels: Arc<LoopChannels>,
     /// Kill requests applied so far.
     kills_seen: u64,
@@ -25,11 +28,11 @@ pub struct LoopCore {
 }
 
 impl LoopCore {
-    /// A loop over `sim`, talking through `channels`.
+    /// A loop flying `flight`, talking through `channels`.
     #[must_use]
-    pub fn new(sim: Simulation, channels: Arc<LoopChannels>) -> Self {
+    pub fn new(flight: FlownVehicle, channels: Arc<LoopChannels>) -> Self {
         Self {
-            sim,
+            flight,
             channels,
             kills_seen: 0,
             refuse_state_up_to: 0,
@@ -42,25 +45,25 @@ impl LoopCore {
         &self.channels
     }
 
-    /// The simulation (for tests between ticks).
+    /// The flight and its vehicle (for tests between ticks).
     #[must_use]
-    pub fn sim(&self) -> &Simulation {
-        &self.sim
+    pub fn flight(&self) -> &FlownVehicle {
+        &self.flight
     }
 
     /// Runs one tick at `clock`: heartbeat → kill → queued commands → flight step and plant →
     /// telemetry. Allocates nothing and never blocks.
     pub fn tick(&mut self, clock: TickClock) {
         self.channels.beat(clock.mono_ns);
-        let tick = self.sim.tick();
-        let time_s = self.sim.time_s();
+        let tick = self.flight.tick();
+        let time_s = self.flight.time_s();
         let (requested, watermark) = self.channels.kills_requested();
         if requested > self.kills_seen {
             self.kills_seen = requested;
             self.refuse_state_up_to = self.refuse_state_up_to.max(watermark);
-            let from = self.sim.flight().state();
+            let from = self.flight.flight().state();
             // Kill is valid from every state.
-            let _ = self.sim.command(StateCommand::Kill);
+            let _ = self.flight.command(StateCommand::Kill);
             // A full report queue loses only the event's detail: the state change is in the
             // telemetry, and the confirmation is the counter below.
             let _ = self.channels.kills.push(KillReport { tick, time_s, from });
@@ -81,9 +84,10 @@ impl LoopCore {
                 outcome,
             });
         }
-        let s = self.sim.step();
-        let sample =
-            TelemetrySample::from_flight(&s.flight, clock.unix_time_ns, Some(&s.truth.position_m));
+        // Where the vehicle truly is at the tick (a simulator knows), before it moves.
+        let truth = self.flight.vehicle().true_position_m();
+        let s = self.flight.step();
+        let sample = TelemetrySample::from_flight(&s, clock.unix_time_ns, truth.as_ref());
         if self.channels.telemetry.push(sample).is_err() {
             self.channels
                 .telemetry_drops
@@ -113,7 +117,7 @@ impl LoopCore {
     }
 
     fn apply(&mut self, command: LoopCommand, time_s: f64) -> Outcome {
-        let flight = self.sim.flight_mut();
+        let flight = self.flight.flight_mut();
         match command {
             LoopCommand::State(c) => {
                 let from = flight.state();
@@ -137,7 +141,7 @@ impl LoopCore {
                 Outcome::Mode(old)
             }
             LoopCommand::MocapBlocked(b) => {
-                self.sim.set_mocap_blocked(b);
+                self.flight.set_mocap_blocked(b);
                 Outcome::MocapBlocked(b)
             }
         }

@@ -6,10 +6,15 @@
 //! `F_i = L_i (cos β b3 + s_i sin β t_i)` at `p_i = (R cos α_i, R sin α_i, h)`, so the
 //! stroke-averaged wrench is `u = [f_t, τ1, τ2, τ3]ᵀ = M L`.
 
+pub mod aero;
+mod validate;
+
 use nalgebra::{Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 
 use crate::math::{Mat3, Vec3};
+
+pub use validate::validate;
 
 /// Number of wings (and actuators) of the Bee++.
 pub const WING_COUNT: usize = 4;

@@ -1,0 +1,141 @@
+//! The vehicle seam (DESIGN §5): the flight step flies whatever is on the other side of the
+//! wires through [`Vehicle`] — each tick it asks for the newest motion-capture frame and hands
+//! out the actuator command. The simulated Bee++ is one implementation, a real arena (VRPN in,
+//! a drive link out) another, a scripted log a third; [`FlightLoop`] closes the loop over any of
+//! them, and the flight step cannot tell which it flies.
+
+use crate::math::Vec3;
+use crate::mocap::MocapFrame;
+use crate::vehicle::WING_COUNT;
+
+use super::{CommandError, FlightController, FlightSample, FlightState, StateCommand, TickInput};
+
+/// The vehicle as the flight loop sees it.
+pub trait Vehicle: std::fmt::Debug {
+    /// The newest motion-capture frame that arrived since the previous call, if any, with its
+    /// capture time; `time_s` is the flight clock of the tick that asks.
+    fn newest_frame(&mut self, time_s: f64) -> Option<MocapFrame>;
+
+    /// Hands out this tick's actuator command: wing drive amplitudes, V, held for `dt_s` until
+    /// the next tick.
+    fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], dt_s: f64);
+
+    /// The vehicle's true position in 𝒩, m, when something knows it (a simulator); `None` for a
+    /// real vehicle.
+    fn true_position_m(&self) -> Option<Vec3> {
+        None
+    }
+}
+
+impl<V: Vehicle + ?Sized> Vehicle for Box<V> {
+    fn newest_frame(&mut self, time_s: f64) -> Option<MocapFrame> {
+        (**self).newest_frame(time_s)
+    }
+
+    fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], dt_s: f64) {
+        (**self).actuate(voltages_v, dt_s);
+    }
+
+    fn true_position_m(&self) -> Option<Vec3> {
+        (**self).true_position_m()
+    }
+}
+
+/// The flight step closed over one vehicle: tick `k` at `t_k = k·T_s` hands the newest frame
+/// to [`FlightController::step`] and the resulting command to the vehicle.
+#[derive(Debug, Clone)]
+pub struct FlightLoop<V> {
+    flight: FlightController,
+    vehicle: V,
+    tick: u64,
+    mocap_blocked: bool,
+}
+
+impl<V: Vehicle> FlightLoop<V> {
+    /// `flight` flying `vehicle`, from tick 0.
+    #[must_use]
+    pub fn new(flight: FlightController, vehicle: V) -> Self {
+        Self {
+            flight,
+            vehicle,
+            tick: 0,
+            mocap_blocked: false,
+        }
+    }
+
+    /// The same loop with its vehicle behind a trait object, for a caller that flies any vehicle.
+    #[must_use]
+    pub fn boxed(self) -> FlightLoop<Box<dyn Vehicle + Send>>
+    where
+        V: Send + 'static,
+    {
+        FlightLoop {
+            flight: self.flight,
+            vehicle: Box::new(self.vehicle),
+            tick: self.tick,
+            mocap_blocked: self.mocap_blocked,
+        }
+    }
+
+    /// Index of the next tick.
+    #[must_use]
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Flight-clock time of the next tick, s.
+    #[must_use]
+    pub fn time_s(&self) -> f64 {
+        self.tick as f64 * self.flight.config().dt_s
+    }
+
+    /// The flight controller.
+    #[must_use]
+    pub fn flight(&self) -> &FlightController {
+        &self.flight
+    }
+
+    /// The flight controller, for operator commands between ticks.
+    pub fn flight_mut(&mut self) -> &mut FlightController {
+        &mut self.flight
+    }
+
+    /// The vehicle.
+    #[must_use]
+    pub fn vehicle(&self) -> &V {
+        &self.vehicle
+    }
+
+    /// Stops (or restores) the delivery of mocap frames to the flight step, as when the
+    /// tracking system loses the vehicle (a dropout drill; the vehicle still produces them).
+    pub fn set_mocap_blocked(&mut self, blocked: bool) {
+        self.mocap_blocked = blocked;
+    }
+
+    /// Applies an operator command before the next tick.
+    ///
+    /// # Errors
+    /// As [`FlightController::command`].
+    pub fn command(&mut self, command: StateCommand) -> Result<FlightState, CommandError> {
+        let t = self.time_s();
+        self.flight.command(command, t)
+    }
+
+    /// Runs one control tick.
+    pub fn step(&mut self) -> FlightSample {
+        let time_s = self.time_s();
+        let mocap = self
+            .vehicle
+            .newest_frame(time_s)
+            .filter(|_| !self.mocap_blocked);
+        let sample = self.flight.step(&TickInput {
+            tick: self.tick,
+            time_s,
+            mocap,
+        });
+        self.vehicle
+            .actuate(&sample.voltages_v, self.flight.config().dt_s);
+        self.tick += 1;
+        sample
+    }
+}

@@ -1,0 +1,161 @@
+//! The loop flies through the vehicle seam (DESIGN §5): a flight flown with the simulated Bee++,
+//! and the same flight flown with a scripted vehicle that is not the simulator (it replays the
+//! frames the simulator delivered and keeps the commands it is handed), give the same commands
+//! and the same telemetry, tick for tick. The flight step cannot tell what it flies.
+
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex, PoisonError};
+
+use controller::flight::{
+    FlightConfig, FlightController, FlightLoop, FlightState, Mode, StateCommand, Vehicle,
+};
+use controller::math::Vec3;
+use controller::mocap::MocapFrame;
+use controller::scenario::Scenario;
+use controller::sim::SimulatedBee;
+use controller::trajectory::Trajectory;
+use controller::vehicle::WING_COUNT;
+use protocol::TelemetrySample;
+use server::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopCore};
+
+type Shared<T> = Arc<Mutex<Vec<T>>>;
+
+fn push_to<T>(v: &Shared<T>, x: T) {
+    v.lock().unwrap_or_else(PoisonError::into_inner).push(x);
+}
+
+fn taken<T>(v: &Shared<T>) -> Vec<T> {
+    std::mem::take(&mut *v.lock().unwrap_or_else(PoisonError::into_inner))
+}
+
+/// The simulator, with what crosses the seam written down.
+#[derive(Debug)]
+struct Recorded {
+    inner: SimulatedBee,
+    frames: Shared<Option<MocapFrame>>,
+    commands: Shared<[f64; WING_COUNT]>,
+}
+
+impl Vehicle for Recorded {
+    fn newest_frame(&mut self, time_s: f64) -> Option<MocapFrame> {
+        let frame = self.inner.newest_frame(time_s);
+        push_to(&self.frames, frame);
+        frame
+    }
+
+    fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], dt_s: f64) {
+        push_to(&self.commands, *voltages_v);
+        self.inner.actuate(voltages_v, dt_s);
+    }
+
+    fn true_position_m(&self) -> Option<Vec3> {
+        self.inner.true_position_m()
+    }
+}
+
+/// A vehicle that is nothing but a script: recorded frames in, commands kept.
+#[derive(Debug)]
+struct Scripted {
+    frames: VecDeque<Option<MocapFrame>>,
+    commands: Shared<[f64; WING_COUNT]>,
+}
+
+impl Vehicle for Scripted {
+    fn newest_frame(&mut self, _time_s: f64) -> Option<MocapFrame> {
+        self.frames.pop_front().flatten()
+    }
+
+    fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], _dt_s: f64) {
+        push_to(&self.commands, *voltages_v);
+    }
+}
+
+/// Operator commands at fixed ticks: arm, take off, then land after 4 s of hover.
+const SCRIPT: [(u64, StateCommand); 3] = [
+    (400, StateCommand::Arm),
+    (401, StateCommand::Takeoff),
+    (14_000, StateCommand::Land),
+];
+const TICKS: u64 = 20_000;
+
+/// Flies the script on `vehicle` through the station's loop; returns the telemetry.
+fn fly(vehicle: Box<dyn Vehicle + Send>) -> Vec<TelemetrySample> {
+    let config = FlightConfig::paper();
+    let flight = FlightController::new(config, Mode::PAPER, Trajectory::paper_hover());
+    let channels = Arc::new(LoopChannels::new(4, 16));
+    let mut core = LoopCore::new(FlightLoop::new(flight, vehicle), Arc::clone(&channels));
+    let mut telemetry = Vec::new();
+    for tick in 0..TICKS {
+        if let Some((_, command)) = SCRIPT.iter().find(|(t, _)| *t == tick) {
+            channels.offer(tick);
+            let expires_ns = channels.mono_ns() + 60_000_000_000;
+            assert!(
+                channels
+                    .commands
+                    .push(Envelope {
+                        id: tick,
+                        expires_ns,
+                        command: LoopCommand::State(*command),
+                    })
+                    .is_ok()
+            );
+        }
+        let clock = channels.clock();
+        core.tick(clock);
+        while channels.replies.pop().is_some() {}
+        while let Some(s) = channels.telemetry.pop() {
+            telemetry.push(s);
+        }
+    }
+    telemetry
+}
+
+fn bits(commands: &[[f64; WING_COUNT]]) -> Vec<[u64; WING_COUNT]> {
+    commands.iter().map(|c| c.map(f64::to_bits)).collect()
+}
+
+#[test]
+fn a_scripted_vehicle_fed_the_simulators_frames_is_flown_exactly_like_the_simulator() {
+    let config = FlightConfig::paper();
+    let frames = Shared::default();
+    let sim_commands = Shared::default();
+    let simulated = Recorded {
+        inner: SimulatedBee::new(&config.vehicle, &Scenario::nominal(), 7).expect("valid"),
+        frames: Arc::clone(&frames),
+        commands: Arc::clone(&sim_commands),
+    };
+    let with_sim = fly(Box::new(simulated));
+    let script_commands = Shared::default();
+    let scripted = Scripted {
+        frames: taken(&frames).into(),
+        commands: Arc::clone(&script_commands),
+    };
+    let with_script = fly(Box::new(scripted));
+
+    let (sim_commands, script_commands) = (taken(&sim_commands), taken(&script_commands));
+    assert_eq!(sim_commands.len() as u64, TICKS);
+    assert_eq!(
+        bits(&sim_commands),
+        bits(&script_commands),
+        "the same commands"
+    );
+    // It was a flight: airborne, then landed, with the wings driven.
+    let states: Vec<FlightState> = with_sim.iter().map(|s| s.state).collect();
+    assert!(states.contains(&FlightState::Flying) && states.last() == Some(&FlightState::Landed));
+    assert!(sim_commands.iter().any(|c| c.iter().all(|v| *v > 100.0)));
+    // The same telemetry, except that only the simulator knows where the vehicle truly is.
+    assert_eq!(with_sim.len(), with_script.len());
+    for (a, b) in with_sim.iter().zip(&with_script) {
+        assert!(a.true_position_m.is_some() && b.true_position_m.is_none());
+        let a = TelemetrySample {
+            true_position_m: None,
+            unix_time_ns: 0,
+            ..*a
+        };
+        let b = TelemetrySample {
+            unix_time_ns: 0,
+            ..*b
+        };
+        assert_eq!(a, b, "tick {}", a.tick);
+    }
+}
