@@ -1,5 +1,5 @@
 //! A motion-capture sample as the flight step receives it, whatever produced it (the simulated
-//! mocap model of [`crate::plant`], a VRPN client, a replayed log).
+//! mocap model of the `sim` crate, a VRPN client, a replayed log).
 
 use serde::{Deserialize, Serialize};
 

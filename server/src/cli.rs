@@ -11,8 +11,8 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::flight::{Mode, PositionController, RateEstimator};
 use controller::metrics::{report_cm3_from_m, report_deg3_from_rad};
-use controller::sim::{FlightPlan, fly};
-use controller::trim::{calibrate_hover, trimmed};
+use sim::simulation::{FlightPlan, fly};
+use sim::trim::{calibrate_hover, trimmed};
 
 use crate::experiment::{self, Experiment, window_metrics};
 use crate::flight_log::CsvWriter;

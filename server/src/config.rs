@@ -9,10 +9,10 @@ use std::time::Duration;
 
 use controller::flight::{CONTROL_PERIOD_S, FlightConfig, Mode, PositionController, RateEstimator};
 use controller::params::{ParamError, ParamSet, ParamValue};
-use controller::scenario::Scenario;
 use controller::trajectory::Trajectory;
-use controller::trim::{HoverTrim, calibrate_hover, trimmed};
 use serde::Deserialize;
+use sim::scenario::Scenario;
+use sim::trim::{HoverTrim, calibrate_hover, trimmed};
 
 use crate::flight_loop::{Pacing, Placement, last_core};
 use crate::inputs::{self, InputError, TrimArg};

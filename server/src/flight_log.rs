@@ -5,7 +5,7 @@ use std::io::{self, Write};
 
 use controller::math::quat::euler_zyx;
 use controller::math::{Quat, Vec3};
-use controller::sim::SimSample;
+use sim::simulation::SimSample;
 
 /// Column names, in order.
 pub const COLUMNS: &[&str] = &[
@@ -136,9 +136,9 @@ impl<W: Write> CsvWriter<W> {
 mod tests {
     use super::*;
     use controller::flight::{FlightConfig, Mode};
-    use controller::scenario::Scenario;
-    use controller::sim::Simulation;
     use controller::trajectory::Trajectory;
+    use sim::scenario::Scenario;
+    use sim::simulation::Simulation;
 
     #[test]
     fn every_row_has_one_value_per_column() {

@@ -7,11 +7,11 @@ use std::path::Path;
 use controller::flight::{CONTROL_PERIOD_S, FlightConfig, Mode, PositionController, RateEstimator};
 use controller::math::Vec3;
 use controller::params::{ParamError, ParamSet, ParamValue};
-use controller::scenario::Scenario;
 use controller::trajectory::{Trajectory, TrajectoryError, TrajectoryLimits};
-use controller::trim::TrimPlan;
 use controller::validate::FieldError;
 use controller::vehicle::VehicleParams;
+use sim::scenario::Scenario;
+use sim::trim::TrimPlan;
 
 /// The paper-like scenario as shipped in `assets/scenarios/paper.toml` (SPEC §5; calibrated
 /// for issue 3). `--scenario paper` means this file.

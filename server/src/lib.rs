@@ -3,7 +3,7 @@
 //! The part of Beeline that owns time and I/O: the `beeline` command line, the headless flight
 //! and experiment runners, the real-time flight loop, the hub between the loop and the clients,
 //! and the REST/WebSocket API. It never re-implements the mathematics: every flight is
-//! `controller::flight::FlightController::step` on `controller::sim::Simulation`.
+//! `controller::flight::FlightController::step` on `sim::simulation::Simulation`.
 
 pub mod api;
 pub mod cli;

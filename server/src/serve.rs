@@ -8,8 +8,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 use controller::flight::StateCommand;
-use controller::sim::Simulation;
 use controller::vehicle::VehicleParams;
+use sim::simulation::Simulation;
 use tokio::task::JoinHandle;
 
 use crate::api;

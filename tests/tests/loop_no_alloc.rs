@@ -10,11 +10,11 @@ use controller::flight::{
     FlightConfig, FlightState, Mode, PositionController, RateEstimator, StateCommand,
 };
 use controller::params::{ParamSet, ParamValue};
-use controller::scenario::Scenario;
-use controller::sim::Simulation;
 use controller::trajectory::Trajectory;
 use controller::vehicle::VehicleParams;
 use server::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopCore, Outcome, Refusal};
+use sim::scenario::Scenario;
+use sim::simulation::Simulation;
 use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
 
 #[global_allocator]

@@ -11,12 +11,12 @@ use controller::flight::{
 };
 use controller::math::Vec3;
 use controller::mocap::MocapFrame;
-use controller::scenario::Scenario;
-use controller::sim::SimulatedBee;
 use controller::trajectory::Trajectory;
 use controller::vehicle::WING_COUNT;
 use protocol::TelemetrySample;
 use server::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopCore};
+use sim::scenario::Scenario;
+use sim::simulation::SimulatedBee;
 
 type Shared<T> = Arc<Mutex<Vec<T>>>;
 

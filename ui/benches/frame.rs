@@ -6,11 +6,11 @@
 use std::hint::black_box;
 
 use controller::flight::{FlightConfig, Mode};
-use controller::scenario::Scenario;
-use controller::sim::Simulation;
 use controller::trajectory::Trajectory;
 use criterion::{Criterion, criterion_group, criterion_main};
 use protocol::TelemetrySample;
+use sim::scenario::Scenario;
+use sim::simulation::Simulation;
 use ui::state::DashState;
 use ui::view::plots::Plots;
 use ui::view::{Actions, panels};

@@ -1,7 +1,7 @@
 //! The reference paper's study, reproduced headless on the simulated Bee++ (issue 3, SPEC §6):
 //! back-to-back hover and circle runs for each controller/estimator configuration, run `i` of
 //! every configuration with the same seed (a paired comparison), spread over the CPU cores.
-//! Each seed's vehicle is first trimmed by a hover calibration ([`controller::trim`]), once for
+//! Each seed's vehicle is first trimmed by a hover calibration ([`sim::trim`]), once for
 //! all four configurations, as the lab trims its prototype before an experiment.
 //!
 //! Metrics (SPEC §6.2): per-axis RMS of the true position error over the protocol's own window
@@ -20,10 +20,10 @@ use controller::flight::{FlightConfig, Mode};
 use controller::math::Vec3;
 use controller::math::quat::euler_zyx;
 use controller::metrics::{EulerStdAccumulator, RmsAccumulator, TimeWindow};
-use controller::scenario::Scenario;
-use controller::sim::{FlightError, FlightPlan, PhaseTimes, fly};
 use controller::trajectory::Trajectory;
-use controller::trim::{HoverTrim, TrimPlan, calibrate_hover, trimmed};
+use sim::scenario::Scenario;
+use sim::simulation::{FlightError, FlightPlan, PhaseTimes, fly};
+use sim::trim::{HoverTrim, TrimPlan, calibrate_hover, trimmed};
 
 /// One protocol: a mission flown `runs` times per configuration.
 #[derive(Debug, Clone, PartialEq)]

@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use controller::trim::HoverTrim;
+use sim::trim::HoverTrim;
 
 use super::Experiment;
 use super::results::{ConfigResult, Results};
@@ -356,7 +356,7 @@ fn failures_line(md: &mut String, results: &Results) {
              per-wing lift gains 10–20 % low the wings that must rise for a torque saturate, and \
              with the {:.0}-ms envelope lag and the mocap latency on top the attitude loop can stop \
              tracking and diverge in the stronger gusts of a realisation.",
-            controller::plant::nominal_hover_voltage_v(&vehicle),
+            sim::plant::nominal_hover_voltage_v(&vehicle),
             vehicle.voltage_max_v,
             vehicle.actuator_time_constant_s * 1e3,
         );

@@ -16,13 +16,13 @@ use std::sync::{Arc, Mutex, PoisonError};
 use controller::flight::{CommandError, FlightConfig, FlightState, Mode, StateCommand};
 use controller::params::{ParamError, ParamSet, ParamValue};
 use controller::trajectory::Trajectory;
-use controller::trim::{HoverTrim, trimmed};
 use controller::vehicle::VehicleParams;
 use protocol::api::{
     ErrorBody, ErrorCode, FlightCommandReply, LOOP_STALL_S, LoopHealth, LoopTiming, MocapBlock,
     ParamSchemaEntry, ParamsApplied, Status,
 };
 use protocol::{Event, EventKind, TelemetrySample};
+use sim::trim::{HoverTrim, trimmed};
 use tokio::sync::broadcast;
 
 use crate::flight_loop::{LoopChannels, LoopCommand, LoopLife, Outcome};

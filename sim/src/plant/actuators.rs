@@ -10,12 +10,12 @@
 //!    (`τ L̇ = L_cmd − L`, integrated exactly under the zero-order hold);
 //! 4. the D3 misalignment offset `δ_i` is added, faded in over the first hover-lift's worth of
 //!    lift so that a wing at rest produces nothing: `L_i = max(0, L + δ_i min(1, L/L_hover))`;
-//! 5. the wrench is `u = M_true L` ([`crate::vehicle::wrench_from_lifts`]).
+//! 5. the wrench is `u = M_true L` ([`controller::vehicle::wrench_from_lifts`]).
 
 use nalgebra::{Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 
-use crate::vehicle::{WING_COUNT, wrench_from_lifts};
+use controller::vehicle::{WING_COUNT, wrench_from_lifts};
 
 /// The envelope lag's factors over one interval (see [`ActuatorParams::lag_over`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,7 +169,7 @@ impl ActuatorParams {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vehicle::VehicleParams;
+    use controller::vehicle::VehicleParams;
 
     fn params(lag: bool) -> ActuatorParams {
         let v = VehicleParams::bee_plus_plus();

@@ -5,17 +5,17 @@
 //! `[t_k, t_{k+1})` with its substeps. Unpaced and deterministic: the same configuration,
 //! scenario and seed give bit-identical flights.
 
-use crate::flight::{
+use crate::plant::{Plant, RigidBodyState};
+use crate::scenario::Scenario;
+use controller::flight::{
     CommandError, FlightConfig, FlightController, FlightLoop, FlightSample, FlightState, Mode,
     StateCommand, Vehicle,
 };
-use crate::math::Vec3;
-use crate::mocap::MocapFrame;
-use crate::plant::{Plant, RigidBodyState};
-use crate::scenario::Scenario;
-use crate::trajectory::Trajectory;
-use crate::validate::FieldError;
-use crate::vehicle::{VehicleParams, WING_COUNT};
+use controller::math::Vec3;
+use controller::mocap::MocapFrame;
+use controller::trajectory::Trajectory;
+use controller::validate::FieldError;
+use controller::vehicle::{VehicleParams, WING_COUNT};
 
 /// Longest wait on the ground for the attitude estimator before a take-off gives up, s.
 const WARM_UP_TIMEOUT_S: f64 = 30.0;

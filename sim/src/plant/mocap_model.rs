@@ -17,11 +17,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::math::quat::{exp_map, negate};
-use crate::math::rng::Rng;
-use crate::math::{Quat, Vec3};
-use crate::mocap::MocapFrame;
 use crate::scenario::Scenario;
+use controller::math::quat::{exp_map, negate};
+use controller::math::rng::Rng;
+use controller::math::{Quat, Vec3};
+use controller::mocap::MocapFrame;
 
 /// Tolerance for comparing times on the flight clock, s.
 const TIME_EPS_S: f64 = 1e-9;
@@ -296,7 +296,7 @@ mod tests {
     #[test]
     fn perfect_mocap_reports_the_truth_immediately() {
         let mut m = model(&Scenario::calm());
-        let q = crate::math::quat::from_euler_zyx(0.1, 0.2, 0.3);
+        let q = controller::math::quat::from_euler_zyx(0.1, 0.2, 0.3);
         assert!(m.capture(&Vec3::new(1.0, 2.0, 3.0), &q));
         let f = m.poll(0.0).expect("zero latency");
         assert_eq!(f.sequence, 0);

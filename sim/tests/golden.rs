@@ -8,9 +8,9 @@ use std::path::PathBuf;
 
 use controller::flight::{FlightConfig, Mode};
 use controller::math::quat::euler_zyx;
-use controller::scenario::Scenario;
-use controller::sim::{FlightPlan, fly};
 use controller::trajectory::Trajectory;
+use sim::scenario::Scenario;
+use sim::simulation::{FlightPlan, fly};
 
 const HEADER: &str = "t_s,state,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,est_roll_rad,est_pitch_rad,est_yaw_rad,fad_x_n,fad_y_n,fad_z_n,thrust_n,tau_x_nm,tau_y_nm,tau_z_nm,v1_v,v2_v,v3_v,v4_v";
 /// Every 100th tick (20 Hz) of a 3-s paper-scenario hover, take-off included.

@@ -10,11 +10,11 @@
 use nalgebra::Matrix4;
 use serde::{Deserialize, Serialize};
 
-use crate::math::quat::exp_map;
-use crate::math::rng::Rng;
-use crate::math::{GRAVITY_M_S2, Mat3, Quat, Vec3};
 use crate::scenario::Scenario;
-use crate::vehicle::{VehicleParams, WING_COUNT};
+use controller::math::quat::exp_map;
+use controller::math::rng::Rng;
+use controller::math::{GRAVITY_M_S2, Mat3, Quat, Vec3};
+use controller::vehicle::{VehicleParams, WING_COUNT};
 
 /// Stream numbers of the per-flight draws (arguments of [`Rng::fork`] on the flight seed).
 pub mod streams {

@@ -4,9 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::math::Vec3;
+use controller::math::Vec3;
 
-use crate::validate::{FieldError, check, check3};
+use controller::validate::{FieldError, check, check3};
 
 /// D3: wing misalignment / CoM offset, drawn per flight (SPEC §5).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

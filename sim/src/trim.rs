@@ -24,11 +24,11 @@
 use nalgebra::Vector4;
 use serde::{Deserialize, Serialize};
 
-use crate::flight::{FlightConfig, Mode};
 use crate::scenario::Scenario;
-use crate::sim::{FlightError, FlightPlan, fly};
-use crate::trajectory::{BlendDuration, Trajectory};
-use crate::vehicle::WING_COUNT;
+use crate::simulation::{FlightError, FlightPlan, fly};
+use controller::flight::{FlightConfig, Mode};
+use controller::trajectory::{BlendDuration, Trajectory};
+use controller::vehicle::WING_COUNT;
 
 /// How the calibration hover is flown.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -145,7 +145,7 @@ pub fn calibrate_hover(
         ..FlightPlan::paper(Trajectory::paper_hover(), plan.hover_s)
     };
     let benchmark = Mode {
-        controller: crate::flight::PositionController::Benchmark,
+        controller: controller::flight::PositionController::Benchmark,
         ..Mode::PAPER
     };
     // Squared amplitudes of every flying tick, with their times; the tail is chosen afterwards,

@@ -3,9 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::math::Vec3;
+use controller::math::Vec3;
 
-use crate::validate::{FieldError, check, check_positive, check3};
+use controller::validate::{FieldError, check, check_positive, check3};
 
 /// Ground contact on the four leg tips (SPEC §1.5); per leg.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

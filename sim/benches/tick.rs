@@ -12,12 +12,12 @@ use controller::flight::{FlightConfig, FlightController, FlightState, Mode, Tick
 use controller::math::Vec3;
 use controller::mocap::MocapFrame;
 use controller::params::{ParamSet, ParamValue};
-use controller::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
-use controller::scenario::Scenario;
-use controller::sim::Simulation;
 use controller::trajectory::Trajectory;
 use controller::vehicle::VehicleParams;
 use criterion::{Criterion, criterion_group, criterion_main};
+use sim::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
+use sim::scenario::Scenario;
+use sim::simulation::Simulation;
 
 /// A controller that is flying a hover, and the tick it is at.
 fn hovering_controller() -> (FlightController, u64, MocapFrame) {

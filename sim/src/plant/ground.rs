@@ -13,9 +13,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::math::{GRAVITY_M_S2, Mat3, Quat, Vec3};
 use crate::scenario::GroundConfig;
-use crate::vehicle::WING_AZIMUTH_RAD;
+use controller::math::{GRAVITY_M_S2, Mat3, Quat, Vec3};
+use controller::vehicle::WING_AZIMUTH_RAD;
 
 /// Number of legs.
 pub const LEG_COUNT: usize = 4;

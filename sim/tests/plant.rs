@@ -4,12 +4,12 @@ use controller::math::quat::{exp_map, log_map};
 use controller::math::rng::Rng;
 use controller::math::{GRAVITY_M_S2, Quat, Vec3};
 use controller::mocap::MocapFrame;
-use controller::plant::mocap_model::{MocapModel, MocapParams};
-use controller::plant::wind::WindModel;
-use controller::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
-use controller::scenario::{Scenario, WindConfig};
 use controller::validate::FieldError;
 use controller::vehicle::{VehicleParams, WING_COUNT};
+use sim::plant::mocap_model::{MocapModel, MocapParams};
+use sim::plant::wind::WindModel;
+use sim::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
+use sim::scenario::{Scenario, WindConfig};
 
 const TICK_S: f64 = 0.5e-3;
 

@@ -10,8 +10,8 @@
 
 use nalgebra::Vector4;
 
-use crate::math::{Mat3, Vec3};
 use crate::scenario::Scenario;
+use controller::math::{Mat3, Vec3};
 
 use super::disturbances::{
     TetherLoads, bias_torque_nm, ground_effect_factor, tether_loads, vibration_loads,
@@ -19,7 +19,7 @@ use super::disturbances::{
 use super::ground::{ContactLoads, GroundParams, GroundState, contact_loads};
 use super::rigid_body::{BodyLoads, RigidBodyState};
 use super::truth::TruthParams;
-use crate::vehicle::aero::{DragLoads, drag};
+use controller::vehicle::aero::{DragLoads, drag};
 
 /// What the loads depend on besides the pose and time.
 pub(crate) struct LoadInputs<'a> {

@@ -17,7 +17,7 @@ pub mod truth;
 
 use serde::{Deserialize, Serialize};
 
-use crate::validate::{FieldError, check};
+use controller::validate::{FieldError, check};
 
 pub use environment::{
     GroundConfig, GroundEffectConfig, TetherConfig, WindConfig, WindGust, WindStep,

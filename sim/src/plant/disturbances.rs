@@ -12,9 +12,9 @@
 
 use std::f64::consts::TAU;
 
-use crate::math::quat::euler_zyx;
-use crate::math::{Mat3, Quat, Vec3};
 use crate::scenario::{GroundEffectConfig, TetherConfig};
+use controller::math::quat::euler_zyx;
+use controller::math::{Mat3, Quat, Vec3};
 
 use super::truth::VibrationTruth;
 
@@ -111,7 +111,7 @@ mod tests {
             enabled: true,
             ..TetherConfig::default()
         };
-        let q = crate::math::quat::from_euler_zyx(0.2, 0.0, 0.0);
+        let q = controller::math::quat::from_euler_zyx(0.2, 0.0, 0.0);
         let r = q.to_rotation_matrix().into_inner();
         let t = tether_loads(&c, &Vec3::zeros(), &q, &r);
         assert!(t.torque_body_nm.x < 0.0);

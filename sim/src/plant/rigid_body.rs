@@ -11,7 +11,7 @@
 use nalgebra::Quaternion;
 use serde::{Deserialize, Serialize};
 
-use crate::math::{GRAVITY_M_S2, Mat3, Quat, Vec3, is_finite3};
+use controller::math::{GRAVITY_M_S2, Mat3, Quat, Vec3, is_finite3};
 
 /// Kinematic state of the body (SPEC §0 frames).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -190,7 +190,7 @@ mod tests {
                 torque_body_nm: Vec3::zeros(),
             });
         }
-        let yaw = crate::math::quat::euler_zyx(&x.attitude).z;
+        let yaw = controller::math::quat::euler_zyx(&x.attitude).z;
         assert!((yaw - 2.0).abs() < 1e-9, "yaw {yaw}");
         assert!(x.position_m.norm() < 1e-15);
     }

@@ -2,11 +2,11 @@
 
 use controller::flight::{FlightConfig, Mode, PositionController};
 use controller::math::quat::euler_zyx;
-use controller::plant::Plant;
-use controller::scenario::Scenario;
-use controller::sim::{FlightPlan, fly};
 use controller::trajectory::Trajectory;
-use controller::trim::{TrimError, TrimPlan, calibrate_hover};
+use sim::plant::Plant;
+use sim::scenario::Scenario;
+use sim::simulation::{FlightPlan, fly};
+use sim::trim::{TrimError, TrimPlan, calibrate_hover};
 
 /// Only the per-wing lift-gain errors of D4, 15 % std: the calibration should find them.
 fn gain_errors_only() -> Scenario {

@@ -8,9 +8,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::math::Vec3;
-use crate::math::rng::Rng;
 use crate::scenario::WindConfig;
+use controller::math::Vec3;
+use controller::math::rng::Rng;
 
 /// Wind model: configuration plus its own random stream and OU state.
 #[derive(Debug, Clone, Serialize, Deserialize)]

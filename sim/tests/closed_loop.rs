@@ -9,10 +9,10 @@ use controller::flight::{
 use controller::math::Vec3;
 use controller::metrics::{RmsAccumulator, TimeWindow};
 use controller::params::{ParamSet, ParamValue};
-use controller::scenario::Scenario;
-use controller::sim::{FlightPlan, PhaseTimes, SimSample, Simulation, fly};
 use controller::trajectory::Trajectory;
 use controller::vehicle::VehicleParams;
+use sim::scenario::Scenario;
+use sim::simulation::{FlightPlan, PhaseTimes, SimSample, Simulation, fly};
 
 const BENCHMARK_EKF: Mode = Mode {
     controller: PositionController::Benchmark,

@@ -25,12 +25,12 @@ pub mod wind;
 
 use serde::{Deserialize, Serialize};
 
-use crate::math::rng::Rng;
-use crate::math::{Quat, Vec3};
-use crate::mocap::MocapFrame;
 use crate::scenario::Scenario;
-use crate::validate::FieldError;
-use crate::vehicle::{VehicleParams, WING_COUNT};
+use controller::math::rng::Rng;
+use controller::math::{Quat, Vec3};
+use controller::mocap::MocapFrame;
+use controller::validate::FieldError;
+use controller::vehicle::{VehicleParams, WING_COUNT};
 
 use actuators::{ActuatorParams, ActuatorState, LagFactors};
 use ground::{GroundParams, GroundState, update_anchors};
@@ -134,7 +134,7 @@ impl Plant {
         seed: u64,
     ) -> Result<Self, FieldError> {
         scenario.validate()?;
-        crate::vehicle::validate(nominal)?;
+        controller::vehicle::validate(nominal)?;
         let root = Rng::new(seed);
         let truth = TruthParams::draw(nominal, scenario, &root);
         let body_params = RigidBodyParams::new(truth.vehicle.mass_kg, truth.inertia_kg_m2)
@@ -376,6 +376,6 @@ impl Plant {
 
 /// Normalised linear interpolation of two nearby attitudes (same hemisphere first).
 fn nlerp(a: &Quat, b: &Quat, alpha: f64) -> Quat {
-    let b = crate::math::quat::same_hemisphere(b, a);
+    let b = controller::math::quat::same_hemisphere(b, a);
     Quat::new_normalize(a.into_inner() * (1.0 - alpha) + b.into_inner() * alpha)
 }
