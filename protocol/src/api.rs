@@ -222,6 +222,18 @@ pub struct Status {
     pub sample_age_s: Option<f64>,
     /// Whether the flight loop is ticking.
     pub flight_loop: LoopHealth,
+    /// The failsafe's box in force.
+    pub geofence: Geofence,
+}
+
+/// The failsafe's box in 𝒩: leaving it fires the geofence failsafe.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Geofence {
+    /// Minimum corner, m.
+    pub min_m: [f64; 3],
+    /// Maximum corner, m.
+    pub max_m: [f64; 3],
 }
 
 /// Whether the flight loop is ticking.

@@ -21,6 +21,7 @@ use std::collections::BTreeMap;
 use controller::flight::{Mode, StateCommand};
 use controller::params::ParamValue;
 use controller::trajectory::Trajectory;
+use controller::vehicle::VehicleParams;
 use serde::{Deserialize, Serialize};
 
 use crate::api::{ErrorBody, ErrorCode, ParamSchemaEntry, Status};
@@ -166,6 +167,8 @@ pub enum ServerMessage {
         status: Box<Status>,
         /// The mission trajectory.
         trajectory: Trajectory,
+        /// The nominal vehicle the flight step flies with (mass, inertia, limits, wing geometry).
+        vehicle: VehicleParams,
         /// Telemetry settings in force.
         telemetry: TelemetrySubscription,
         /// Whether this connection may write (token given in the URL or not required).

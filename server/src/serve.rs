@@ -8,7 +8,6 @@ use std::time::Duration;
 
 use anyhow::Context;
 use controller::flight::StateCommand;
-use controller::vehicle::VehicleParams;
 use sim::simulation::Simulation;
 use tokio::task::JoinHandle;
 
@@ -68,7 +67,7 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<(LoopCore, Arc<Hub>)> {
     let core = LoopCore::new(flight, Arc::clone(&channels));
     if let Some(t) = &resolved.trim {
         let ratios: Vec<String> = t
-            .gain_ratio(&VehicleParams::bee_plus_plus().lift_gain_n_per_v2)
+            .gain_ratio(&resolved.flight_config.vehicle.lift_gain_n_per_v2)
             .iter()
             .map(|r| format!("{r:.3}"))
             .collect();
@@ -84,7 +83,7 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<(LoopCore, Arc<Hub>)> {
             info: StationInfo {
                 vehicle: "sim".to_owned(),
                 scenario: resolved.scenario_name.clone(),
-                nominal_vehicle: VehicleParams::bee_plus_plus(),
+                nominal_vehicle: resolved.flight_config.vehicle,
                 trim: resolved.trim,
             },
             params: resolved.params.clone(),

@@ -44,12 +44,22 @@ async fn a_websocket_operator_flies_the_whole_mission() {
         schema,
         operator,
         client,
+        vehicle,
+        status,
         ..
     }) = &op.hello
     else {
         unreachable!()
     };
     assert_eq!(*protocol_version, protocol::PROTOCOL_VERSION);
+    // The dashboard learns the vehicle and the failsafe box from the station, not from its own
+    // copy: the 95-mg Bee++, and a box whose floor is 5 cm below the ground.
+    assert!((vehicle.mass_kg - 95e-6).abs() < 1e-9, "{vehicle:?}");
+    assert!(
+        (status.geofence.min_m[2] + 0.05).abs() < 1e-12,
+        "{:?}",
+        status.geofence
+    );
     assert_eq!(schema.len(), controller::params::REGISTRY.len());
     assert!(!operator && client.starts_with("ws#"));
 

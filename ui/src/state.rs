@@ -4,6 +4,7 @@
 
 use std::collections::BTreeMap;
 
+use controller::vehicle::VehicleParams;
 use protocol::api::{ErrorBody, LoopHealth, Status};
 use protocol::telemetry::decode_frame;
 use protocol::{
@@ -100,6 +101,8 @@ pub struct DashState {
     pub bad_frames: u64,
     /// Whether the station's flight loop ticks (from the hello's status and the loop events).
     pub loop_health: LoopHealth,
+    /// The nominal vehicle the station flies with (from the hello).
+    pub vehicle: Option<VehicleParams>,
 }
 
 impl Default for DashState {
@@ -130,6 +133,7 @@ impl Default for DashState {
             trajectory_error: None,
             bad_frames: 0,
             loop_health: LoopHealth::Running,
+            vehicle: None,
         }
     }
 }
@@ -209,6 +213,7 @@ impl DashState {
                 params,
                 status,
                 trajectory,
+                vehicle,
                 operator,
                 ..
             } => {
@@ -219,6 +224,7 @@ impl DashState {
                 self.loop_health = status.flight_loop;
                 self.status = Some(*status);
                 self.trajectory = Some(trajectory);
+                self.vehicle = Some(vehicle);
                 self.operator = operator;
             }
             ServerMessage::Telemetry { skipped, samples } => {

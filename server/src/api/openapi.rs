@@ -112,7 +112,10 @@ fn components() -> Value {
             "vehicle": {"type": "string"}, "scenario": {"type": "string"},
             "sample_age_s": {"type": ["number", "null"], "description": "Age of the newest telemetry sample the station holds (wall clock now minus its stamp at the source), s; null before the first."},
             "flight_loop": {"type": "string", "enum": ["running", "stalled", "stopped", "panicked"],
-                "description": "running; stalled: no tick for more than 50 ms; stopped or panicked: the loop thread ended, and every flight command is refused."}}},
+                "description": "running; stalled: no tick for more than 50 ms; stopped or panicked: the loop thread ended, and every flight command is refused."},
+            "geofence": {"type": "object", "additionalProperties": false, "required": ["min_m", "max_m"],
+                "description": "The failsafe's box in force, 𝒩, m: leaving it fires the geofence failsafe.",
+                "properties": {"min_m": vec3(), "max_m": vec3()}}}},
         "ParamValue": param_value,
         "ParamSchemaEntry": {"type": "object", "required": ["key", "unit", "type", "default", "min", "max", "step", "in_flight", "doc"], "properties": {
             "key": {"type": "string"}, "unit": {"type": "string"},

@@ -166,6 +166,7 @@ fn hello(hub: &Hub, who: &str, subscription: TelemetrySubscription) -> ServerMes
         params: hub.params(),
         status: Box::new(hub.status()),
         trajectory: hub.trajectory(),
+        vehicle: hub.vehicle(),
         telemetry: subscription,
         operator: false,
     }

@@ -3,6 +3,7 @@
 
 use std::fmt::Write as _;
 
+use controller::vehicle::VehicleParams;
 use sim::trim::HoverTrim;
 
 use super::Experiment;
@@ -75,7 +76,7 @@ pub fn render(experiment: &Experiment, results: &Results, trims: &[(u64, HoverTr
             );
         }
     }
-    discussion(&mut md, results);
+    discussion(&mut md, results, &experiment.config.vehicle);
     md
 }
 
@@ -205,7 +206,7 @@ fn protocol_section(
     let _ = writeln!(md);
 }
 
-fn discussion(md: &mut String, results: &Results) {
+fn discussion(md: &mut String, results: &Results, vehicle: &VehicleParams) {
     let _ = writeln!(md, "## Discussion\n");
     let Some(hover) = results.protocols.get("hover") else {
         return;
@@ -283,7 +284,7 @@ fn discussion(md: &mut String, results: &Results) {
             );
         }
     }
-    failures_line(md, results);
+    failures_line(md, results, vehicle);
     stiffness_check(md, results);
 }
 
@@ -340,7 +341,7 @@ fn stiffness_check(md: &mut String, results: &Results) {
 }
 
 /// The discussion's word on flights that ended in a failsafe (nothing when none did).
-fn failures_line(md: &mut String, results: &Results) {
+fn failures_line(md: &mut String, results: &Results, vehicle: &VehicleParams) {
     let failed: usize = results
         .protocols
         .values()
@@ -348,7 +349,6 @@ fn failures_line(md: &mut String, results: &Results) {
         .map(|c| c.failures.len())
         .sum();
     if failed > 0 {
-        let vehicle = controller::vehicle::VehicleParams::bee_plus_plus();
         let _ = writeln!(
             md,
             "* **Flights that did not complete.** {failed} flight(s) ended in a failsafe. The \
@@ -356,7 +356,7 @@ fn failures_line(md: &mut String, results: &Results) {
              per-wing lift gains 10–20 % low the wings that must rise for a torque saturate, and \
              with the {:.0}-ms envelope lag and the mocap latency on top the attitude loop can stop \
              tracking and diverge in the stronger gusts of a realisation.",
-            sim::plant::nominal_hover_voltage_v(&vehicle),
+            sim::plant::nominal_hover_voltage_v(vehicle),
             vehicle.voltage_max_v,
             vehicle.actuator_time_constant_s * 1e3,
         );

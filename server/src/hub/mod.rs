@@ -18,8 +18,8 @@ use controller::params::{ParamError, ParamSet, ParamValue};
 use controller::trajectory::Trajectory;
 use controller::vehicle::VehicleParams;
 use protocol::api::{
-    ErrorBody, ErrorCode, FlightCommandReply, LOOP_STALL_S, LoopHealth, LoopTiming, MocapBlock,
-    ParamSchemaEntry, ParamsApplied, Status,
+    ErrorBody, ErrorCode, FlightCommandReply, Geofence, LOOP_STALL_S, LoopHealth, LoopTiming,
+    MocapBlock, ParamSchemaEntry, ParamsApplied, Status,
 };
 use protocol::{Event, EventKind, TelemetrySample};
 use sim::trim::{HoverTrim, trimmed};
@@ -229,6 +229,10 @@ impl Hub {
             scenario: self.info.scenario.clone(),
             sample_age_s: s.map(|s| unix_ns().saturating_sub(s.unix_time_ns) as f64 * 1e-9),
             flight_loop: self.loop_health(),
+            geofence: Geofence {
+                min_m: settings.config.failsafe.geofence_min_m.into(),
+                max_m: settings.config.failsafe.geofence_max_m.into(),
+            },
         }
     }
 
@@ -277,6 +281,12 @@ impl Hub {
     #[must_use]
     pub fn trajectory(&self) -> Trajectory {
         lock(&self.settings).trajectory.clone()
+    }
+
+    /// The nominal vehicle the flight step flies with.
+    #[must_use]
+    pub fn vehicle(&self) -> VehicleParams {
+        self.info.nominal_vehicle
     }
 
     /// The mode in use.

@@ -22,20 +22,12 @@ fn state_color(s: FlightState) -> egui::Color32 {
     }
 }
 
-fn number(state: &DashState, key: &str, fallback: f64) -> f64 {
-    match state.params.get(key) {
-        Some(ParamValue::Number(x)) => *x,
-        _ => fallback,
-    }
-}
-
-/// The failsafe box from the parameters, m.
+/// The failsafe's box in force (from the station's status), m; `None` before the hello.
 #[must_use]
 #[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
-pub fn geofence(state: &DashState) -> ([f32; 3], [f32; 3]) {
-    let xy = number(state, "failsafe.geofence_xy_m", 0.5) as f32;
-    let z = number(state, "failsafe.geofence_z_max_m", 0.6) as f32;
-    ([-xy, -xy, 0.0], [xy, xy, z])
+pub fn geofence(state: &DashState) -> Option<([f32; 3], [f32; 3])> {
+    let fence = state.status.as_ref()?.geofence;
+    Some((fence.min_m.map(|x| x as f32), fence.max_m.map(|x| x as f32)))
 }
 
 /// Connection, state, mode, flight time, RMS, loop health, notices — and KILL.

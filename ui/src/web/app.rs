@@ -225,9 +225,10 @@ impl eframe::App for Dashboard {
         self.perf.section(0, panels_done - start);
         egui::CentralPanel::default().show(ui, |ui| {
             let height = ui.available_height();
-            let (lo, hi) = panels::geofence(&self.state);
+            // Before the hello there is nothing to draw (no samples either): an empty box.
+            let (lo, hi) = panels::geofence(&self.state).unwrap_or_default();
             #[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
-            let weight = controller::vehicle::VehicleParams::bee_plus_plus().weight_n() as f32;
+            let weight = self.state.vehicle.map_or(0.0, |v| v.weight_n() as f32);
             ui.allocate_ui(egui::vec2(ui.available_width(), height * 0.5), |ui| {
                 self.viewer.show(
                     ui,
