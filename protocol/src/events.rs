@@ -25,6 +25,20 @@ pub struct Event {
     pub kind: EventKind,
 }
 
+/// Something the body-rate estimator did that an operator should know.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorIssue {
+    /// Its covariance stopped being positive definite and was reset.
+    CovarianceReset,
+    /// Too many measurements in a row failed the gate: it started again from the next one.
+    Reinitialised,
+    /// Its warm-up was interrupted and started again.
+    WarmupRestarted,
+    /// It refused a non-finite input (torque or time step).
+    InputRejected,
+}
+
 /// What an [`Event`] reports.
 #[expect(
     clippy::large_enum_variant,
@@ -70,6 +84,19 @@ pub enum EventKind {
     MocapBlocked {
         /// True while blocked.
         blocked: bool,
+    },
+    /// The body-rate estimator (MEKF) reset its covariance, re-initialised, restarted its
+    /// warm-up, or refused a non-finite input.
+    Estimator {
+        /// What it did.
+        issue: EstimatorIssue,
+        /// How often it has done so since the station started.
+        count: u64,
+    },
+    /// Events the flight loop reported were lost (its event queue was full).
+    EventsLost {
+        /// How many, since the previous report.
+        count: u64,
     },
     /// The flight loop has not ticked for longer than `api::LOOP_STALL_S`.
     LoopStalled {

@@ -17,7 +17,7 @@ pub use api::{ErrorBody, ErrorCode, ParamSchemaEntry, Status};
 pub use controller::flight::{FailsafeReason, FlightState, Mode, StateCommand};
 pub use controller::params::{ParamChange, ParamError, ParamValue};
 pub use controller::trajectory::Trajectory;
-pub use events::{Event, EventKind};
+pub use events::{EstimatorIssue, Event, EventKind};
 pub use telemetry::{TelemetryDecodeError, TelemetrySample};
 pub use ws::{ClientMessage, ClientRequest, ServerMessage, TelemetryFormat};
 

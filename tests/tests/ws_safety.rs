@@ -194,6 +194,43 @@ async fn a_client_that_stops_reading_skips_telemetry_and_slows_nobody() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn state_changes_and_failsafes_reach_a_client_whose_telemetry_is_skipped() {
+    let station = start(&test_config(4.0)).await;
+    let mut op = WsClient::connect(&station, "?rate_hz=200").await;
+    let mut slow = WsClient::connect(&station, "?rate_hz=2000").await;
+    // `slow` reads nothing while the vehicle takes off, flies and loses its motion capture.
+    take_off(&mut op).await;
+    let (ok, _) = op
+        .call(json!({"type": "set_mocap_blocked", "blocked": true}))
+        .await;
+    assert!(ok);
+    assert!(op.until(WAIT, |s| s.state == FlightState::Failsafe).await);
+    op.pump_for(Duration::from_secs(2)).await;
+    let (ok, _) = slow.call(json!({"type": "get_status"})).await;
+    assert!(ok);
+    slow.pump_for(Duration::from_millis(500)).await;
+    assert!(slow.skipped > 0, "its telemetry was skipped");
+    let by_loop = |from, to| {
+        slow.events
+            .iter()
+            .any(|e| e.who == "loop" && e.kind == EventKind::StateChanged { from, to })
+    };
+    assert!(by_loop(FlightState::TakingOff, FlightState::Flying));
+    assert!(by_loop(FlightState::Flying, FlightState::Failsafe));
+    assert!(slow.events.iter().any(|e| e.kind
+        == EventKind::Failsafe {
+            reason: FailsafeReason::MocapStale,
+            state: FlightState::Failsafe
+        }));
+    // Every event, numbered without a gap, and the same ones the operator's client got.
+    assert!(slow.events.windows(2).all(|w| w[1].seq == w[0].seq + 1));
+    let seqs = |c: &WsClient| c.events.iter().map(|e| e.seq).collect::<Vec<_>>();
+    let op_seqs = seqs(&op);
+    assert!(seqs(&slow).iter().all(|s| op_seqs.contains(s)));
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_failsafe_fires_when_the_simulated_mocap_stops() {
     let station = start(&test_config(4.0)).await;
     let mut op = WsClient::connect(&station, "?rate_hz=2000").await;

@@ -11,6 +11,7 @@
 
 pub mod columns;
 pub mod commands;
+pub mod event_text;
 pub mod forms;
 pub mod ring;
 pub mod state;

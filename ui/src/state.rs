@@ -13,6 +13,7 @@ use protocol::{
 };
 
 use crate::commands::{Outbox, Pending};
+use crate::event_text::EventLine;
 use crate::forms::{ParamForm, TrajectoryForm};
 use crate::ring::Ring;
 
@@ -83,8 +84,8 @@ pub struct DashState {
     pub skipped: u64,
     /// Event log.
     pub events: Ring<Event>,
-    /// The event log as display lines (`header`, `body`), formatted once on arrival.
-    pub event_lines: Ring<(String, String)>,
+    /// The event log as display lines, formatted once on arrival.
+    pub event_lines: Ring<EventLine>,
     /// RMS error since the last take-off.
     pub rms: RunningRms,
     /// The last refusal or failure to show in the status line.
@@ -136,22 +137,6 @@ impl Default for DashState {
             vehicle: None,
         }
     }
-}
-
-/// The log line of an event: `#seq t=… who` and `kind {fields}`.
-#[must_use]
-pub fn event_line(e: &Event) -> (String, String) {
-    let body = serde_json::to_value(&e.kind).map_or_else(
-        |_| String::new(),
-        |mut v| {
-            let kind = v["type"].as_str().unwrap_or("event").replace('_', " ");
-            if let Some(o) = v.as_object_mut() {
-                o.remove("type");
-            }
-            format!("{kind} {v}")
-        },
-    );
-    (format!("#{} t={:.2}s {}", e.seq, e.time_s, e.who), body)
 }
 
 impl DashState {
@@ -265,7 +250,7 @@ impl DashState {
             }
             _ => {}
         }
-        self.event_lines.push(event_line(&event));
+        self.event_lines.push(EventLine::of(&event));
         self.events.push(event);
     }
 
@@ -399,9 +384,12 @@ mod tests {
             "unix_ms": 0, "who": "loop", "type": "failsafe", "reason": FailsafeReason::Tilt, "state": "failsafe"}});
         st.apply_text(&ev.to_string()).unwrap();
         assert_eq!(st.events.len(), 2);
-        let (head, body) = st.event_lines.iter().next().unwrap();
-        assert_eq!(head, "#1 t=0.01s rest 127.0.0.1:1");
-        assert!(body.starts_with("params changed {\"changes\":"), "{body}");
+        let line = st.event_lines.iter().next().unwrap();
+        assert_eq!(line.head, "#1 t=0.01s");
+        assert_eq!(
+            line.sentence,
+            "position.kp_xy 0.018 → 0.02, by rest 127.0.0.1:1"
+        );
         assert!(st.notice.as_deref().unwrap().contains("Tilt"));
         assert!(st.apply_text("{\"type\": \"nonsense\"}").is_err());
     }

@@ -396,6 +396,7 @@ impl FlightController {
             saturation: SaturationFlags::default(),
             ekf_running: self.ekf.is_running(),
             ekf_rejected,
+            ekf_health: *self.ekf.health(),
         };
         if !self.state.is_powered() || descent_over {
             // Nothing flies, so there is nothing to keep bumpless: the next flight starts afresh.

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::Mode;
 use super::supervisor::{FailsafeReason, FlightState};
+use crate::estimate::Health;
 use crate::math::{Quat, Vec3};
 use crate::trajectory::Setpoint;
 use crate::vehicle::WING_COUNT;
@@ -98,4 +99,7 @@ pub struct FlightSample {
     pub ekf_running: bool,
     /// The MEKF's gate rejected this tick's frame.
     pub ekf_rejected: bool,
+    /// The body-rate MEKF's health after this tick: this tick's flags and the running counts of
+    /// rejected measurements, covariance resets and re-initialisations.
+    pub ekf_health: Health,
 }

@@ -17,7 +17,7 @@ use crossbeam_queue::ArrayQueue;
 use protocol::TelemetrySample;
 use protocol::api::LoopTiming;
 
-use super::{Envelope, KillReport, LoopReply};
+use super::{Envelope, LoopEvent, LoopReply};
 
 /// Claim states, in the low two bits of the claim word (the command id is above them).
 const OFFERED: u64 = 1;
@@ -62,9 +62,11 @@ pub struct LoopChannels {
     pub telemetry: ArrayQueue<TelemetrySample>,
     /// Timing figures out, one per window.
     pub timing: ArrayQueue<LoopTiming>,
-    /// The kills the loop applied, for the event log (full: the state change still shows in
-    /// telemetry, and the confirmation counters are unaffected).
-    pub kills: ArrayQueue<KillReport>,
+    /// What the loop did or noticed on its own, for the event log; when full, an event is
+    /// dropped and counted in `event_drops` (the kill confirmation counters are unaffected).
+    pub events: ArrayQueue<LoopEvent>,
+    /// Loop events dropped because their queue was full.
+    pub event_drops: AtomicU64,
     /// Set to end the loop thread.
     pub stop: AtomicBool,
     /// Telemetry samples dropped because the ring was full.
@@ -88,7 +90,8 @@ impl LoopChannels {
             replies: ArrayQueue::new(commands.max(1)),
             telemetry: ArrayQueue::new(telemetry.max(1)),
             timing: ArrayQueue::new(64),
-            kills: ArrayQueue::new(16),
+            events: ArrayQueue::new(1024),
+            event_drops: AtomicU64::new(0),
             stop: AtomicBool::new(false),
             telemetry_drops: AtomicU64::new(0),
             kill_requested: AtomicU64::new(0),

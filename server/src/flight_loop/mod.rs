@@ -20,8 +20,11 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::thread::JoinHandle;
 
-use controller::flight::{CommandError, FlightConfig, FlightState, Mode, StateCommand};
+use controller::flight::{
+    CommandError, FailsafeReason, FlightConfig, FlightState, Mode, StateCommand,
+};
 use controller::trajectory::Trajectory;
+use protocol::EstimatorIssue;
 
 pub use link::{LoopChannels, LoopLife, TickClock};
 pub use pacing::{Pacing, PacingError};
@@ -95,15 +98,54 @@ pub enum Refusal {
     KilledAfter,
 }
 
-/// A kill the loop applied.
+/// Something the loop itself did or noticed in a tick, reported where it happened instead of
+/// being reconstructed from telemetry (which a slow reader may drop).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct KillReport {
-    /// The tick at whose start it was applied.
+pub struct LoopEvent {
+    /// The tick.
     pub tick: u64,
     /// Flight-clock time of that tick, s.
     pub time_s: f64,
-    /// The state before.
-    pub from: FlightState,
+    /// What happened.
+    pub kind: LoopEventKind,
+}
+
+/// What a [`LoopEvent`] reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LoopEventKind {
+    /// A requested kill took effect at the start of the tick.
+    Killed {
+        /// The state before.
+        from: FlightState,
+    },
+    /// The flight step changed the state on its own: a phase ended, or a failsafe fired.
+    StateChanged {
+        /// The state before.
+        from: FlightState,
+        /// The state after.
+        to: FlightState,
+        /// The failsafe that fired, when one did.
+        failsafe: Option<FailsafeReason>,
+    },
+    /// The body-rate estimator reset, re-initialised or refused its input.
+    Estimator {
+        /// What it did.
+        issue: EstimatorIssue,
+        /// How often it has done so since start-up.
+        count: u64,
+    },
+}
+
+impl LoopEventKind {
+    /// Where in its tick the event happened: a kill before the tick's commands (0), the flight
+    /// step's own changes after them (2); commands' replies are 1.
+    #[must_use]
+    pub fn phase(&self) -> u8 {
+        match self {
+            Self::Killed { .. } => 0,
+            Self::StateChanged { .. } | Self::Estimator { .. } => 2,
+        }
+    }
 }
 
 /// A command with its correlation id and expiry.

@@ -9,8 +9,12 @@ use std::sync::atomic::Ordering;
 use controller::flight::{FlightLoop, StateCommand, Vehicle};
 use protocol::TelemetrySample;
 
+use controller::estimate::Health;
+use protocol::EstimatorIssue;
+
 use super::{
-    Envelope, KillReport, LoopChannels, LoopCommand, LoopReply, Outcome, Refusal, TickClock,
+    Envelope, LoopChannels, LoopCommand, LoopEvent, LoopEventKind, LoopReply, Outcome, Refusal,
+    TickClock,
 };
 
 /// What the loop flies: the flight step closed over a vehicle behind the seam.
@@ -25,6 +29,8 @@ pub struct LoopCore {
     kills_seen: u64,
     /// State commands with an id up to this one were queued before the newest kill: refused.
     refuse_state_up_to: u64,
+    /// The estimator's health after the previous tick (its counters, to notice changes).
+    last_health: Health,
 }
 
 impl LoopCore {
@@ -36,6 +42,7 @@ impl LoopCore {
             channels,
             kills_seen: 0,
             refuse_state_up_to: 0,
+            last_health: Health::default(),
         }
     }
 
@@ -64,9 +71,7 @@ impl LoopCore {
             let from = self.flight.flight().state();
             // Kill is valid from every state.
             let _ = self.flight.command(StateCommand::Kill);
-            // A full report queue loses only the event's detail: the state change is in the
-            // telemetry, and the confirmation is the counter below.
-            let _ = self.channels.kills.push(KillReport { tick, time_s, from });
+            self.report(tick, time_s, LoopEventKind::Killed { from });
             self.channels.kills_applied(requested);
         }
         // Take a command only while its reply has room: the loop is the only producer of
@@ -86,13 +91,71 @@ impl LoopCore {
         }
         // Where the vehicle truly is at the tick (a simulator knows), before it moves.
         let truth = self.flight.vehicle().true_position_m();
+        let before = self.flight.flight().state();
         let s = self.flight.step();
+        if s.state != before {
+            let kind = LoopEventKind::StateChanged {
+                from: before,
+                to: s.state,
+                failsafe: s.failsafe,
+            };
+            self.report(tick, time_s, kind);
+        }
+        self.report_estimator(tick, time_s, &s.ekf_health);
         let sample = TelemetrySample::from_flight(&s, clock.unix_time_ns, truth.as_ref());
         if self.channels.telemetry.push(sample).is_err() {
             self.channels
                 .telemetry_drops
                 .fetch_add(1, Ordering::Relaxed);
         }
+    }
+
+    /// Reports an event; a full queue drops it and counts the drop.
+    fn report(&self, tick: u64, time_s: f64, kind: LoopEventKind) {
+        if self
+            .channels
+            .events
+            .push(LoopEvent { tick, time_s, kind })
+            .is_err()
+        {
+            self.channels.event_drops.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Reports each estimator counter that grew this tick (input rejections once per run of
+    /// them, not every tick of it).
+    fn report_estimator(&mut self, tick: u64, time_s: f64, h: &Health) {
+        let last = self.last_health;
+        let grew = [
+            (
+                EstimatorIssue::CovarianceReset,
+                last.covariance_resets,
+                h.covariance_resets,
+            ),
+            (
+                EstimatorIssue::Reinitialised,
+                last.reinitialisations,
+                h.reinitialisations,
+            ),
+            (
+                EstimatorIssue::WarmupRestarted,
+                last.warmup_restarts,
+                h.warmup_restarts,
+            ),
+        ];
+        for (issue, before, now) in grew {
+            if now > before {
+                self.report(tick, time_s, LoopEventKind::Estimator { issue, count: now });
+            }
+        }
+        if h.input_rejected && !last.input_rejected {
+            let kind = LoopEventKind::Estimator {
+                issue: EstimatorIssue::InputRejected,
+                count: h.input_rejections,
+            };
+            self.report(tick, time_s, kind);
+        }
+        self.last_health = *h;
     }
 
     /// Applies or refuses one command. The claim is taken first, so that the hub's withdrawal

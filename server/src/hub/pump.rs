@@ -1,7 +1,8 @@
-//! The hub's pump: every millisecond it drains the loop's queues — replies, kill reports,
-//! telemetry, timing — in tick order, settles the command with the loop (or withdraws it at its
-//! deadline), notices the state changes the loop made itself (phase changes, failsafes), watches
-//! the loop's heartbeat, and publishes telemetry batches to the clients.
+//! The hub's pump: every millisecond it drains the loop's queues — replies, the loop's own
+//! events, telemetry, timing — in tick order, settles the command with the loop (or withdraws it
+//! at its deadline), turns the loop's events (kills, phase changes, failsafes, estimator health)
+//! into the event log, watches the loop's heartbeat, and publishes telemetry batches to the
+//! clients. Events never come from comparing telemetry samples, which a slow reader may drop.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -12,7 +13,7 @@ use protocol::api::LoopHealth;
 use protocol::{EventKind, TelemetrySample};
 
 use super::{Hub, lock};
-use crate::flight_loop::{KillReport, LoopReply, Outcome};
+use crate::flight_loop::{LoopEvent, LoopEventKind, LoopReply};
 
 /// Overrun warnings are summed up over at least this much flight time, s (one per second would
 /// drown the event log on a machine that stalls often).
@@ -23,9 +24,9 @@ const LOOP_WHO: &str = "loop";
 struct Pump {
     hub: Arc<Hub>,
     replies: VecDeque<LoopReply>,
-    kills: VecDeque<KillReport>,
-    /// The state events have reported so far (replies and samples, in tick order).
-    state: FlightState,
+    events: VecDeque<LoopEvent>,
+    /// Loop events lost so far (the loop's count), as last reported.
+    events_lost: u64,
     /// The state of the newest sample (for the take-off time).
     sample_state: FlightState,
     batch: Vec<TelemetrySample>,
@@ -48,8 +49,8 @@ pub async fn run_pump(hub: Arc<Hub>) {
     let mut pump = Pump {
         hub,
         replies: VecDeque::new(),
-        kills: VecDeque::new(),
-        state: FlightState::Disarmed,
+        events: VecDeque::new(),
+        events_lost: 0,
         sample_state: FlightState::Disarmed,
         batch: Vec::with_capacity(256),
         overruns_unreported: 0,
@@ -69,8 +70,8 @@ impl Pump {
     fn drain(&mut self) {
         let hub = Arc::clone(&self.hub);
         let ch = &hub.channels;
-        while let Some(k) = ch.kills.pop() {
-            self.kills.push_back(k);
+        while let Some(e) = ch.events.pop() {
+            self.events.push_back(e);
         }
         while let Some(r) = ch.replies.pop() {
             self.replies.push_back(r);
@@ -82,9 +83,6 @@ impl Pump {
         let mut takeoff = None;
         for s in &batch {
             self.settle_until(Some(s.tick));
-            if s.state != self.state {
-                self.loop_changed_state(s);
-            }
             if s.state == FlightState::TakingOff && self.sample_state != FlightState::TakingOff {
                 takeoff = Some(s.time_s);
             }
@@ -113,6 +111,7 @@ impl Pump {
             self.newest = (s.tick, s.time_s);
         }
         self.watch_loop();
+        self.report_lost_events();
         self.warn_overruns(&timings);
         if !batch.is_empty() {
             let shared: Arc<[TelemetrySample]> = Arc::from(batch.as_slice());
@@ -123,24 +122,29 @@ impl Pump {
         self.batch.clear();
     }
 
-    /// Settles the kills and replies of the ticks up to `tick` (all of them for `None`), kills
-    /// first within a tick (the loop applies a kill before the tick's commands).
+    /// Settles the replies and reports the loop's events of the ticks up to `tick` (all of them
+    /// for `None`), in the order they happened within a tick (kill, commands, flight step).
     fn settle_until(&mut self, tick: Option<u64>) {
         let due = |t: u64| tick.is_none_or(|limit| t <= limit);
         loop {
-            let kill_tick = self.kills.front().map(|k| k.tick).filter(|&t| due(t));
-            let reply_tick = self.replies.front().map(|r| r.tick).filter(|&t| due(t));
-            match (kill_tick, reply_tick) {
-                (Some(k), r) if r.is_none_or(|r| k <= r) => {
-                    if let Some(k) = self.kills.pop_front() {
-                        self.killed(k);
+            let event = self
+                .events
+                .front()
+                .map(|e| (e.tick, e.kind.phase()))
+                .filter(|&(t, _)| due(t));
+            let reply = self
+                .replies
+                .front()
+                .map(|r| (r.tick, 1))
+                .filter(|&(t, _)| due(t));
+            match (event, reply) {
+                (Some(e), r) if r.is_none_or(|r| e <= r) => {
+                    if let Some(e) = self.events.pop_front() {
+                        self.loop_event(&e);
                     }
                 }
                 (_, Some(_)) => {
                     if let Some(r) = self.replies.pop_front() {
-                        if let Outcome::State { result: Ok(to), .. } = r.outcome {
-                            self.state = to;
-                        }
                         self.hub.settle_reply(r);
                     }
                 }
@@ -149,42 +153,55 @@ impl Pump {
         }
     }
 
-    fn killed(&mut self, k: KillReport) {
-        if k.from != FlightState::Killed {
-            let who = lock(&self.hub.kill_who).clone();
-            self.hub.emit(
-                k.tick,
-                k.time_s,
-                &who,
-                EventKind::StateChanged {
-                    from: k.from,
-                    to: FlightState::Killed,
-                },
-            );
+    /// One of the loop's own events, as the event log says it.
+    fn loop_event(&self, e: &LoopEvent) {
+        let hub = &self.hub;
+        match e.kind {
+            LoopEventKind::Killed { from } => {
+                if from != FlightState::Killed {
+                    let who = lock(&hub.kill_who).clone();
+                    let to = FlightState::Killed;
+                    hub.emit(e.tick, e.time_s, &who, EventKind::StateChanged { from, to });
+                }
+            }
+            LoopEventKind::StateChanged { from, to, failsafe } => {
+                hub.emit(
+                    e.tick,
+                    e.time_s,
+                    LOOP_WHO,
+                    EventKind::StateChanged { from, to },
+                );
+                if let Some(reason) = failsafe
+                    && matches!(to, FlightState::Failsafe | FlightState::Killed)
+                {
+                    let kind = EventKind::Failsafe { reason, state: to };
+                    hub.emit(e.tick, e.time_s, LOOP_WHO, kind);
+                }
+            }
+            LoopEventKind::Estimator { issue, count } => {
+                hub.emit(
+                    e.tick,
+                    e.time_s,
+                    LOOP_WHO,
+                    EventKind::Estimator { issue, count },
+                );
+            }
         }
-        self.state = FlightState::Killed;
     }
 
-    fn loop_changed_state(&mut self, s: &TelemetrySample) {
-        let from = std::mem::replace(&mut self.state, s.state);
-        self.hub.emit(
-            s.tick,
-            s.time_s,
-            LOOP_WHO,
-            EventKind::StateChanged { from, to: s.state },
-        );
-        if let Some(reason) = s.failsafe
-            && matches!(s.state, FlightState::Failsafe | FlightState::Killed)
-        {
-            self.hub.emit(
-                s.tick,
-                s.time_s,
-                LOOP_WHO,
-                EventKind::Failsafe {
-                    reason,
-                    state: s.state,
-                },
-            );
+    /// Says so when the loop had to drop events (its queue was full).
+    fn report_lost_events(&mut self) {
+        let lost = self
+            .hub
+            .channels
+            .event_drops
+            .load(std::sync::atomic::Ordering::Relaxed);
+        if lost > self.events_lost {
+            let (tick, time_s) = self.newest;
+            let count = lost - self.events_lost;
+            self.hub
+                .emit(tick, time_s, LOOP_WHO, EventKind::EventsLost { count });
+            self.events_lost = lost;
         }
     }
 

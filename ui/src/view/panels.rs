@@ -399,16 +399,18 @@ pub fn event_panel(ui: &mut egui::Ui, state: &DashState) {
         .show(ui, |ui| {
             ui.heading("Events");
             // Formatted once on arrival (`DashState::event_lines`), newest first; only the rows
-            // in view are laid out, however full the log. Bodies are cut to one line (the
-            // hover shows them whole).
+            // in view are laid out, however full the log. Sentences are cut to one line; the
+            // hover shows the sentence whole and the event as it came.
             let lines = &state.event_lines;
             let row = 2.0 * ui.text_style_height(&egui::TextStyle::Small)
                 + ui.spacing().item_spacing.y * 2.0;
             egui::ScrollArea::vertical().show_rows(ui, row, lines.len(), |ui, range| {
-                for (head, body) in lines.iter().rev().skip(range.start).take(range.len()) {
-                    ui.label(egui::RichText::new(head).small().weak());
-                    ui.add(egui::Label::new(egui::RichText::new(body).small()).truncate())
-                        .on_hover_text(body);
+                for line in lines.iter().rev().skip(range.start).take(range.len()) {
+                    ui.label(egui::RichText::new(&line.head).small().weak());
+                    ui.add(
+                        egui::Label::new(egui::RichText::new(&line.sentence).small()).truncate(),
+                    )
+                    .on_hover_text(format!("{}\n\n{}", line.sentence, line.detail));
                 }
             });
         });

@@ -110,18 +110,24 @@ fn a_stalled_or_ended_flight_loop_is_shown_in_the_top_bar_until_it_ticks_again()
     ));
     let mut h = harness(b);
     h.run();
-    h.get_by_label_contains("FLIGHT LOOP STALLED");
+    let top_bar = |health| panels::loop_warning(health).unwrap_or_default();
+    h.get_by_label(top_bar(protocol::api::LoopHealth::Stalled));
+    // The event log says it too, in its own words.
+    h.get_by_label("FLIGHT LOOP STALLED: no tick for 80 ms");
     h.state_mut().state.apply(event(
         2,
         protocol::EventKind::LoopResumed { silent_s: 0.09 },
     ));
     h.run();
-    assert!(h.query_by_label_contains("FLIGHT LOOP").is_none());
+    assert!(
+        h.query_by_label(top_bar(protocol::api::LoopHealth::Stalled))
+            .is_none()
+    );
     h.state_mut()
         .state
         .apply(event(3, protocol::EventKind::LoopEnded { panicked: true }));
     h.run();
-    h.get_by_label_contains("FLIGHT LOOP CRASHED");
+    h.get_by_label(top_bar(protocol::api::LoopHealth::Panicked));
 }
 
 #[test]
