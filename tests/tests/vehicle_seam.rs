@@ -13,7 +13,7 @@ use controller::math::Vec3;
 use controller::mocap::MocapFrame;
 use controller::trajectory::Trajectory;
 use controller::vehicle::WING_COUNT;
-use protocol::TelemetrySample;
+use protocol::{EstimatorIssue, TelemetrySample};
 use server::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopCore};
 use sim::scenario::Scenario;
 use sim::simulation::SimulatedBee;
@@ -158,4 +158,87 @@ fn a_scripted_vehicle_fed_the_simulators_frames_is_flown_exactly_like_the_simula
         };
         assert_eq!(a, b, "tick {}", a.tick);
     }
+}
+
+/// A vehicle standing still whose motion capture, from `spin_from_tick` on, reports its yaw
+/// jumping between 0 and 0.45 rad every frame: each jump small enough for the flight step's
+/// intake, the whole impossible for the estimator's model.
+#[derive(Debug)]
+struct Spinning {
+    tick: u64,
+    spin_from_tick: u64,
+}
+
+impl Vehicle for Spinning {
+    fn newest_frame(&mut self, time_s: f64) -> Option<MocapFrame> {
+        let k = self.tick;
+        self.tick += 1;
+        if k % 4 != 0 {
+            return None;
+        }
+        let jumps = k.saturating_sub(self.spin_from_tick) / 4;
+        let yaw_rad = 0.45 * jumps as f64;
+        Some(MocapFrame {
+            sequence: k / 4 + 1,
+            capture_time_s: time_s,
+            arrival_time_s: time_s,
+            position_m: Vec3::zeros(),
+            attitude: controller::math::Quat::from_axis_angle(&Vec3::z_axis(), yaw_rad),
+        })
+    }
+
+    fn actuate(&mut self, _voltages_v: &[f64; WING_COUNT], _dt_s: f64) {}
+}
+
+#[test]
+fn the_estimator_re_initialising_is_reported_by_the_loop_itself() {
+    let flight = FlightController::new(
+        FlightConfig::paper(),
+        Mode::PAPER,
+        Trajectory::paper_hover(),
+    );
+    let vehicle = Spinning {
+        tick: 0,
+        spin_from_tick: 1200,
+    };
+    let channels = Arc::new(LoopChannels::new(4, 16));
+    let mut core = LoopCore::new(
+        FlightLoop::new(flight, Box::new(vehicle)),
+        Arc::clone(&channels),
+    );
+    let mut reported = Vec::new();
+    for tick in 0..4000 {
+        let clock = channels.clock();
+        core.tick(clock);
+        while channels.telemetry.pop().is_some() {}
+        while let Some(e) = channels.events.pop() {
+            if let server::flight_loop::LoopEventKind::Estimator { issue, count } = e.kind {
+                assert_eq!(e.tick, tick);
+                reported.push((issue, count, e.time_s));
+            }
+        }
+    }
+    let h = core.flight().flight().estimator_health();
+    let of = |issue| {
+        reported
+            .iter()
+            .filter(|(i, _, _)| *i == issue)
+            .map(|&(_, count, t)| (count, t))
+            .collect::<Vec<_>>()
+    };
+    let reinit = of(EstimatorIssue::Reinitialised);
+    assert_eq!(
+        reinit.last().map(|r| r.0),
+        Some(h.reinitialisations),
+        "{reported:?}"
+    );
+    // The warm-up restarts at every frame after that: reported at most once a second, with
+    // the running count.
+    let restarts = of(EstimatorIssue::WarmupRestarted);
+    assert!(
+        h.warmup_restarts > 100 && restarts.len() <= 2,
+        "{restarts:?}"
+    );
+    assert!(restarts.windows(2).all(|w| w[1].1 - w[0].1 >= 1.0));
+    assert!(restarts.last().is_some_and(|r| r.0 > 1), "{restarts:?}");
 }

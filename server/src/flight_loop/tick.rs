@@ -29,9 +29,13 @@ pub struct LoopCore {
     kills_seen: u64,
     /// State commands with an id up to this one were queued before the newest kill: refused.
     refuse_state_up_to: u64,
-    /// The estimator's health after the previous tick (its counters, to notice changes).
-    last_health: Health,
+    /// Per estimator issue: the count last reported and when, flight clock, s.
+    estimator_reported: [(u64, f64); 4],
 }
+
+/// Estimator events of one kind are reported at most this often, each with the running count,
+/// so that a run of them (a warm-up restarting at every frame) does not flood the log, s.
+const ESTIMATOR_REPORT_PERIOD_S: f64 = 1.0;
 
 impl LoopCore {
     /// A loop flying `flight`, talking through `channels`.
@@ -42,7 +46,7 @@ impl LoopCore {
             channels,
             kills_seen: 0,
             refuse_state_up_to: 0,
-            last_health: Health::default(),
+            estimator_reported: [(0, f64::NEG_INFINITY); 4],
         }
     }
 
@@ -122,40 +126,22 @@ impl LoopCore {
         }
     }
 
-    /// Reports each estimator counter that grew this tick (input rejections once per run of
-    /// them, not every tick of it).
+    /// Reports each estimator counter that grew since it was last reported, at most once per
+    /// [`ESTIMATOR_REPORT_PERIOD_S`] per kind (the count says how many there were).
     fn report_estimator(&mut self, tick: u64, time_s: f64, h: &Health) {
-        let last = self.last_health;
-        let grew = [
-            (
-                EstimatorIssue::CovarianceReset,
-                last.covariance_resets,
-                h.covariance_resets,
-            ),
-            (
-                EstimatorIssue::Reinitialised,
-                last.reinitialisations,
-                h.reinitialisations,
-            ),
-            (
-                EstimatorIssue::WarmupRestarted,
-                last.warmup_restarts,
-                h.warmup_restarts,
-            ),
+        let counts = [
+            (EstimatorIssue::CovarianceReset, h.covariance_resets),
+            (EstimatorIssue::Reinitialised, h.reinitialisations),
+            (EstimatorIssue::WarmupRestarted, h.warmup_restarts),
+            (EstimatorIssue::InputRejected, h.input_rejections),
         ];
-        for (issue, before, now) in grew {
-            if now > before {
-                self.report(tick, time_s, LoopEventKind::Estimator { issue, count: now });
+        for (i, (issue, count)) in counts.into_iter().enumerate() {
+            let (reported, at_s) = self.estimator_reported[i];
+            if count > reported && time_s - at_s >= ESTIMATOR_REPORT_PERIOD_S {
+                self.report(tick, time_s, LoopEventKind::Estimator { issue, count });
+                self.estimator_reported[i] = (count, time_s);
             }
         }
-        if h.input_rejected && !last.input_rejected {
-            let kind = LoopEventKind::Estimator {
-                issue: EstimatorIssue::InputRejected,
-                count: h.input_rejections,
-            };
-            self.report(tick, time_s, kind);
-        }
-        self.last_health = *h;
     }
 
     /// Applies or refuses one command. The claim is taken first, so that the hub's withdrawal

@@ -27,6 +27,12 @@ impl FlightController {
         Some(frame)
     }
 
+    /// The body-rate MEKF's health: this tick's flags and the running counts.
+    #[must_use]
+    pub fn estimator_health(&self) -> &crate::estimate::Health {
+        self.ekf.health()
+    }
+
     /// Mocap frames dropped because their attitude jumped more than a body can turn.
     #[must_use]
     pub fn outliers_rejected(&self) -> u64 {
