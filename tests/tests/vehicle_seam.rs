@@ -173,7 +173,7 @@ impl Vehicle for Spinning {
     fn newest_frame(&mut self, time_s: f64) -> Option<MocapFrame> {
         let k = self.tick;
         self.tick += 1;
-        if k % 4 != 0 {
+        if !k.is_multiple_of(4) {
             return None;
         }
         let jumps = k.saturating_sub(self.spin_from_tick) / 4;
