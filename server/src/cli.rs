@@ -15,9 +15,9 @@ use sim::simulation::{FlightPlan, fly};
 use sim::trim::{calibrate_hover, trimmed};
 
 use crate::experiment::{self, Experiment, window_metrics};
-use crate::flight_log::CsvWriter;
-use crate::inputs;
-pub use crate::inputs::TrimArg;
+use crate::flight_csv::CsvWriter;
+use crate::flight_setup;
+pub use crate::flight_setup::TrimArg;
 
 /// Beeline: ground station and flight control for insect-scale flapping-wing robots.
 #[derive(Debug, Parser)]
@@ -179,9 +179,9 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
     if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 3600.0) {
         bail!("--duration must be in (0, 3600] s, got {}", args.duration);
     }
-    let scenario = inputs::scenario(&args.scenario)?;
-    let mut config = inputs::flight_config(&args.params)?;
-    let trajectory = inputs::trajectory(&args.trajectory, &config.trajectory_limits)?;
+    let scenario = flight_setup::scenario(&args.scenario)?;
+    let mut config = flight_setup::flight_config(&args.params)?;
+    let trajectory = flight_setup::trajectory(&args.trajectory, &config.trajectory_limits)?;
     let trim = args
         .trim
         .plan()
@@ -263,10 +263,10 @@ fn progress_bar(done: usize, total: usize) {
 /// Bad input, a run that aborts, or an unwritable output folder.
 pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     let started = Instant::now();
-    let scenario = inputs::scenario(&args.scenario)?;
+    let scenario = flight_setup::scenario(&args.scenario)?;
     let ProtocolArg::Paper = args.protocol;
     let mut exp = Experiment::paper(&args.scenario, scenario, args.seed);
-    exp.config = inputs::flight_config(&args.params)?;
+    exp.config = flight_setup::flight_config(&args.params)?;
     exp.param_overrides.clone_from(&args.params);
     exp.trim = args.trim.plan();
     for p in &mut exp.protocols {

@@ -15,7 +15,7 @@ use sim::scenario::Scenario;
 use sim::trim::{HoverTrim, calibrate_hover, trimmed};
 
 use crate::flight_loop::{Pacing, Placement, last_core};
-use crate::inputs::{self, InputError, TrimArg};
+use crate::flight_setup::{self, InputError, TrimArg};
 
 /// The shipped configuration, also the default when no `--config` is given.
 pub const BUILTIN_CONFIG_TOML: &str = include_str!("../../assets/beeline.toml");
@@ -400,10 +400,10 @@ impl ServerConfig {
             },
         };
         let (params, flight_config) =
-            inputs::certified(&self.param_changes()).map_err(ConfigError::Params)?;
-        let scenario = inputs::scenario(&self.vehicle.scenario)?;
+            flight_setup::certified(&self.param_changes()).map_err(ConfigError::Params)?;
+        let scenario = flight_setup::scenario(&self.vehicle.scenario)?;
         let trajectory =
-            inputs::trajectory(&self.vehicle.trajectory, &flight_config.trajectory_limits)?;
+            flight_setup::trajectory(&self.vehicle.trajectory, &flight_config.trajectory_limits)?;
         let trim = self.vehicle.calibrated_trim(&flight_config, &scenario)?;
         let flight_config = trimmed(flight_config, trim.as_ref());
         Ok(Resolved {

@@ -8,12 +8,12 @@
 //! rejected. [`Scenario::validate`] rejects non-finite and out-of-range values, naming the field.
 //! Per-flight random draws are made by [`crate::plant::Plant::new`] from its seed, not here.
 //!
-//! Sections: [`environment`] (contact, D1, D2, D10), [`truth`] (D3, D4, D5, D6, D9) and
+//! Sections: [`environment`] (contact, D1, D2, D10), [`vehicle_draws`] (D3, D4, D5, D6, D9) and
 //! [`sensing`] (mocap format, D7, D8), all re-exported here.
 
 pub mod environment;
 pub mod sensing;
-pub mod truth;
+pub mod vehicle_draws;
 
 use serde::{Deserialize, Serialize};
 
@@ -23,7 +23,7 @@ pub use environment::{
     GroundConfig, GroundEffectConfig, TetherConfig, WindConfig, WindGust, WindStep,
 };
 pub use sensing::{MocapConfig, MocapLinkConfig, MocapNoiseConfig};
-pub use truth::{
+pub use vehicle_draws::{
     ActuatorDynamicsConfig, ActuatorMapConfig, BiasConfig, MassPropertiesConfig, VibrationConfig,
 };
 

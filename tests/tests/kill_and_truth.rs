@@ -29,7 +29,7 @@ struct Bench {
 /// here), with its loop and hub assembled but not started.
 fn assembled() -> (Resolved, LoopCore, Arc<Hub>) {
     let mut config = test_config(1.0);
-    config.vehicle.trim = server::inputs::TrimArg::None;
+    config.vehicle.trim = server::flight_setup::TrimArg::None;
     let resolved = config.resolve(&Overrides::default()).expect("resolves");
     let (core, hub) = assemble(&resolved).expect("assembles");
     (resolved, core, hub)

@@ -9,10 +9,10 @@
 //! Rust, and the panels and plots ([`view`]) are egui drawing code; all are built and tested on
 //! the host. The 3D viewer, the eframe runner and the browser link exist only on wasm32.
 
-pub mod columns;
 pub mod commands;
 pub mod event_text;
 pub mod forms;
+pub mod plot_buckets;
 pub mod ring;
 pub mod state;
 pub mod view;

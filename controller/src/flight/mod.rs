@@ -2,15 +2,15 @@
 //! with the supervisor's flight states and failsafes, and its validated configuration.
 
 pub mod config;
-pub mod controller;
 pub mod sample;
 pub mod seam;
+pub mod step;
 pub mod supervisor;
 
 pub use config::{
     CONTROL_PERIOD_S, FailsafeAction, FlightConfig, Mode, PositionController, RateEstimator,
 };
-pub use controller::{CommandError, FlightController, TickInput};
 pub use sample::{FlightSample, SaturationFlags};
 pub use seam::{FlightLoop, Vehicle};
+pub use step::{CommandError, FlightController, TickInput};
 pub use supervisor::{FailsafeReason, FlightState, StateCommand, TransitionError};

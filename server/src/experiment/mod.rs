@@ -90,7 +90,7 @@ impl Experiment {
                     seed_offset: 1000,
                 },
             ],
-            modes: crate::inputs::PAPER_MODES.to_vec(),
+            modes: crate::flight_setup::PAPER_MODES.to_vec(),
             config: FlightConfig::paper(),
             param_overrides: Vec::new(),
             trace_decimation: 20,

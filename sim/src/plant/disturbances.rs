@@ -16,7 +16,7 @@ use crate::scenario::{GroundEffectConfig, TetherConfig};
 use controller::math::quat::euler_zyx;
 use controller::math::{Mat3, Quat, Vec3};
 
-use super::truth::VibrationTruth;
+use super::true_vehicle::VibrationTruth;
 
 /// Tether loads.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -18,7 +18,7 @@ use super::disturbances::{
 };
 use super::ground::{ContactLoads, GroundParams, GroundState, contact_loads};
 use super::rigid_body::{BodyLoads, RigidBodyState};
-use super::truth::TruthParams;
+use super::true_vehicle::TruthParams;
 use controller::vehicle::aero::{DragLoads, drag};
 
 /// What the loads depend on besides the pose and time.

@@ -12,7 +12,7 @@
 //! integrating (the clock still advances; no more mocap frames are captured).
 //!
 //! Modules: [`rigid_body`], [`actuators`], [`aero`], [`ground`], [`wind`], [`disturbances`],
-//! [`truth`] (per-flight draws), [`mocap_model`].
+//! [`true_vehicle`] (per-flight draws), [`mocap_model`].
 
 pub mod actuators;
 pub mod disturbances;
@@ -20,7 +20,7 @@ pub mod ground;
 mod loads;
 pub mod mocap_model;
 pub mod rigid_body;
-pub mod truth;
+pub mod true_vehicle;
 pub mod wind;
 
 use serde::{Deserialize, Serialize};
@@ -38,8 +38,8 @@ use loads::{LoadBreakdown, LoadInputs, evaluate};
 use mocap_model::{MocapModel, MocapParams, MocapStats};
 pub use rigid_body::RigidBodyState;
 use rigid_body::{RigidBodyParams, rk4_step};
-pub use truth::TruthParams;
-use truth::streams;
+pub use true_vehicle::TruthParams;
+use true_vehicle::streams;
 use wind::WindModel;
 
 /// Tolerance when comparing capture times with physics-step ends, s.

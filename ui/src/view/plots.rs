@@ -4,7 +4,7 @@
 use egui_plot::{Legend, Line, Plot, PlotPoints};
 use protocol::api::LoopTiming;
 
-use crate::columns::{ColumnCache, channel};
+use crate::plot_buckets::{ColumnCache, channel};
 use crate::ring::Ring;
 use crate::state::{DashState, MAX_WINDOW_S};
 
