@@ -369,7 +369,16 @@ impl ServerConfig {
                 ));
             }
             Some(t) => (t.clone(), false),
-            None => (generate_token(), true),
+            None => {
+                let token = generate_token().map_err(|e| {
+                    invalid(
+                        "server.token",
+                        &"(none)",
+                        &format!("cannot draw one from the OS ({e}); set BEELINE_TOKEN"),
+                    )
+                })?;
+                (token, true)
+            }
         };
         let within = |key, value: usize, range: std::ops::RangeInclusive<usize>| {
             if range.contains(&value) {
@@ -434,19 +443,11 @@ impl ServerConfig {
     }
 }
 
-/// A 128-bit token from the OS-seeded hasher keys, as 32 hex digits.
-fn generate_token() -> String {
-    use std::hash::{BuildHasher, Hasher};
-    let half = || {
-        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-        h.write_u128(
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_nanos()),
-        );
-        h.finish()
-    };
-    format!("{:016x}{:016x}", half(), half())
+/// A 128-bit token from the operating system's random source, as 32 hex digits.
+fn generate_token() -> Result<String, getrandom::Error> {
+    let mut bytes = [0_u8; 16];
+    getrandom::fill(&mut bytes)?;
+    Ok(format!("{:032x}", u128::from_be_bytes(bytes)))
 }
 
 #[cfg(test)]
@@ -463,6 +464,21 @@ mod tests {
         assert!(r.pacing.paced);
         assert_eq!(r.mode, Mode::PAPER);
         assert!((r.params.real("failsafe.mocap_stale_s") - 0.05).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_generated_token_is_128_random_bits_in_hex_and_never_repeats() {
+        let tokens: Vec<String> = (0..64)
+            .map(|_| generate_token().expect("the OS has randomness"))
+            .collect();
+        for t in &tokens {
+            assert!(
+                t.len() == 32 && t.chars().all(|c| c.is_ascii_hexdigit()),
+                "{t}"
+            );
+        }
+        let distinct: std::collections::BTreeSet<&String> = tokens.iter().collect();
+        assert_eq!(distinct.len(), tokens.len());
     }
 
     #[test]
