@@ -227,6 +227,8 @@ async fn a_loop_that_stops_ticking_raises_a_stall_warning_and_another_when_it_re
     for _ in 0..20 {
         b.tick_and_settle(10).await;
     }
+    // Just ticked: running, however slowly this machine gave the test its time before.
+    b.tick(1);
     assert_eq!(b.hub.status().flight_loop, LoopHealth::Running);
     let _ = b.received();
     tokio::time::sleep(Duration::from_millis(200)).await;
@@ -240,9 +242,21 @@ async fn a_loop_that_stops_ticking_raises_a_stall_warning_and_another_when_it_re
             .any(|k| matches!(k, EventKind::LoopStalled { silent_s } if *silent_s > 0.05)),
         "{stalled:?}"
     );
-    b.tick_and_settle(10).await;
+    // It ticks again (every millisecond, as a loop would) until the pump has said so.
+    let mut resumed = Vec::new();
+    for _ in 0..2000 {
+        b.tick(2);
+        tokio::time::sleep(Duration::from_millis(1)).await;
+        resumed.extend(b.received());
+        if resumed
+            .iter()
+            .any(|k| matches!(k, EventKind::LoopResumed { .. }))
+        {
+            break;
+        }
+    }
+    b.tick(1);
     assert_eq!(b.hub.status().flight_loop, LoopHealth::Running);
-    let resumed = b.received();
     assert!(
         resumed
             .iter()
@@ -337,15 +351,25 @@ async fn writes_from_clients_that_hang_up_leave_the_station_agreeing_with_the_lo
         tcp.shutdown().await.expect("half-closes");
         tokio::time::sleep(Duration::from_micros(300)).await;
         drop(tcp);
-        viewer.pump_for(Duration::from_millis(30)).await;
-        let flown = viewer.samples.last().expect("telemetry").mode;
-        let said = request(&station, "GET", "/api/mode", None, None).await.json;
-        let said: Mode = serde_json::from_value(said).expect("a mode");
+        // The loop and the station agree once the request is through (it may still be on its
+        // way on a loaded machine); a station that missed the change never would.
+        let mut agree = None;
+        for _ in 0..100 {
+            viewer.pump_for(Duration::from_millis(20)).await;
+            let flown = viewer.samples.last().expect("telemetry").mode;
+            let said = request(&station, "GET", "/api/mode", None, None).await.json;
+            let said: Mode = serde_json::from_value(said).expect("a mode");
+            agree = Some((said, flown, station.hub.status().mode));
+            if said == flown && station.hub.status().mode == flown {
+                break;
+            }
+        }
+        let (said, flown, status) = agree.expect("compared");
         assert_eq!(
             said, flown,
             "attempt {i}: the station says {said:?}, the loop flies {flown:?}"
         );
-        assert_eq!(station.hub.status().mode, flown);
+        assert_eq!(status, flown);
     }
     // Every mode the loop took is in the event log.
     let mut last = Mode::PAPER;

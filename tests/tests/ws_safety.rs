@@ -197,7 +197,8 @@ async fn a_client_that_stops_reading_skips_telemetry_and_slows_nobody() {
 async fn state_changes_and_failsafes_reach_a_client_whose_telemetry_is_skipped() {
     let station = start(&test_config(4.0)).await;
     let mut op = WsClient::connect(&station, "?rate_hz=200").await;
-    let mut slow = WsClient::connect(&station, "?rate_hz=2000").await;
+    // JSON at the full rate: about 12 MB/s at 4× real time, more than the socket buffers hold.
+    let mut slow = WsClient::connect(&station, "?rate_hz=2000&format=json").await;
     // `slow` reads nothing while the vehicle takes off, flies and loses its motion capture.
     take_off(&mut op).await;
     let (ok, _) = op
