@@ -244,17 +244,15 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn progress_bar(done: usize, total: usize) {
-    let width = 30;
-    let filled = done * width / total.max(1);
-    eprint!(
-        "\rflights {done:>3}/{total} [{}{}]",
-        "#".repeat(filled),
-        "-".repeat(width - filled)
-    );
-    if done == total {
-        eprintln!();
+/// The experiment's progress on stderr (drawn only on a terminal; a pipe or CI log gets none).
+fn flights_progress() -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(0);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("flights {pos:>3}/{len} [{bar:30}] {elapsed}")
+    {
+        bar.set_style(style.progress_chars("#>-"));
     }
+    bar
 }
 
 /// `beeline experiment paper`: every run, `results.json` and `report.md`.
@@ -287,7 +285,12 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
     });
     create_dir(&args.out)?;
-    let outcomes = experiment::run(&exp, jobs, &progress_bar);
+    let bar = flights_progress();
+    let outcomes = experiment::run(&exp, jobs, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
     let flights_s = started.elapsed().as_secs_f64();
     let mut results = experiment::results::tabulate(&exp, &outcomes, 0.0);
     let figures = args.out.join("figures");
