@@ -14,7 +14,7 @@ use serde::Deserialize;
 use sim::scenario::Scenario;
 use sim::trim::{HoverTrim, calibrate_hover, trimmed};
 
-use crate::flight_loop::{Pacing, Placement, last_core};
+use crate::flight_loop::{Pacing, PacingError, Placement, last_core};
 use crate::flight_setup::{self, InputError, TrimArg};
 
 /// The shipped configuration, also the default when no `--config` is given.
@@ -96,25 +96,13 @@ impl LoopSection {
             value: value.to_string(),
             reason,
         };
-        if !(self.speed.is_finite() && self.speed > 0.0 && self.speed <= 100.0) {
-            return Err(invalid(
-                "loop.speed",
-                self.speed,
-                "must be in (0, 100]".to_owned(),
-            ));
-        }
-        let wall_period_us = CONTROL_PERIOD_S * 1e6 / self.speed;
-        let spin_us = self.spin_window_us;
-        let spin_window = (spin_us >= 0.0 && spin_us < wall_period_us)
-            .then(|| Duration::try_from_secs_f64(spin_us * 1e-6).ok())
-            .flatten()
-            .ok_or_else(|| {
+        // Checked: NaN, negative and huge values are refused, not a panic.
+        let spin_window =
+            Duration::try_from_secs_f64(self.spin_window_us * 1e-6).map_err(|_| {
                 invalid(
                     "loop.spin_window_us",
-                    spin_us,
-                    format!(
-                        "must be in [0, {wall_period_us}) µs, shorter than the wall-clock tick"
-                    ),
+                    self.spin_window_us,
+                    "must be a duration of at least 0 µs".to_owned(),
                 )
             })?;
         let pacing = Pacing {
@@ -123,9 +111,16 @@ impl LoopSection {
             period_s: CONTROL_PERIOD_S,
             spin_window,
         };
-        pacing
-            .validate()
-            .map_err(|e| invalid("loop", f64::NAN, e.to_string()))?;
+        pacing.validate().map_err(|e| match e {
+            PacingError::Speed(speed) => {
+                invalid("loop.speed", speed, "must be in (0, 100]".to_owned())
+            }
+            PacingError::SpinWindow { spin_us, period_us } => invalid(
+                "loop.spin_window_us",
+                spin_us,
+                format!("must be shorter than the wall-clock tick of {period_us} µs"),
+            ),
+        })?;
         Ok(pacing)
     }
 }

@@ -16,6 +16,29 @@ use server::serve::Station;
 use tokio_tungstenite::tungstenite::Message;
 use tower::ServiceExt;
 
+/// Queues `command` for the loop's next tick as the hub does: offered under `id`, expiring in a
+/// minute.
+///
+/// # Panics
+/// When the command queue is full.
+pub fn queue_command(
+    channels: &server::flight_loop::LoopChannels,
+    id: u64,
+    command: server::flight_loop::LoopCommand,
+) {
+    channels.offer(id);
+    let expires_ns = channels.mono_ns() + 60_000_000_000;
+    let envelope = server::flight_loop::Envelope {
+        id,
+        expires_ns,
+        command,
+    };
+    assert!(
+        channels.commands.push(envelope).is_ok(),
+        "the command queue is full"
+    );
+}
+
 /// The operator token of test stations.
 pub const TOKEN: &str = "test-operator-token";
 

@@ -12,7 +12,7 @@ use controller::flight::{
 use controller::params::{ParamSet, ParamValue};
 use controller::trajectory::Trajectory;
 use controller::vehicle::VehicleParams;
-use server::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopCore, Outcome, Refusal};
+use server::flight_loop::{LoopChannels, LoopCommand, LoopCore, Outcome, Refusal};
 use sim::scenario::Scenario;
 use sim::simulation::Simulation;
 use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
@@ -31,24 +31,9 @@ fn counted(core: &mut LoopCore, ticks: usize) -> (usize, usize, usize) {
     (c.allocations, c.reallocations, c.deallocations)
 }
 
-/// Queues `command` as the hub does: offered under `id`, expiring in a minute.
+/// Adds one counted run to the running total.
 fn add(total: &mut (usize, usize, usize), c: (usize, usize, usize)) {
     *total = (total.0 + c.0, total.1 + c.1, total.2 + c.2);
-}
-
-fn push(core: &LoopCore, id: u64, command: LoopCommand) {
-    let ch = core.channels();
-    ch.offer(id);
-    let expires_ns = ch.mono_ns() + 60_000_000_000;
-    assert!(
-        ch.commands
-            .push(Envelope {
-                id,
-                expires_ns,
-                command
-            })
-            .is_ok()
-    );
 }
 
 fn main() {
@@ -83,9 +68,9 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
         drain(&channels);
     }
     // Arm and take off through the queue; fly with a draining consumer.
-    push(&core, 1, LoopCommand::State(StateCommand::Arm));
+    tests::queue_command(&channels, 1, LoopCommand::State(StateCommand::Arm));
     let mut total = counted(&mut core, 1);
-    push(&core, 2, LoopCommand::State(StateCommand::Takeoff));
+    tests::queue_command(&channels, 2, LoopCommand::State(StateCommand::Takeoff));
     for _ in 0..60 {
         add(&mut total, counted(&mut core, 100));
         drain(&channels);
@@ -114,7 +99,7 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
     ];
     let mut replies = Vec::new();
     for (id, command) in (3..).zip(commands) {
-        push(&core, id, command);
+        tests::queue_command(&channels, id, command);
         add(&mut total, counted(&mut core, 1));
         replies.extend(drain(&channels));
     }
@@ -125,7 +110,7 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
         Outcome::State { result: Err(_), .. }
     ));
     // A command whose offer was replaced (withdrawn, then another offered): refused, handed back.
-    push(&core, 8, LoopCommand::MocapBlocked(true));
+    tests::queue_command(&channels, 8, LoopCommand::MocapBlocked(true));
     channels.offer(9);
     add(&mut total, counted(&mut core, 1));
     assert!(matches!(
@@ -145,7 +130,7 @@ fn the_flight_loop_tick_never_allocates_after_start_up() {
     );
     drain(&channels);
     // Kill through its counter, with a Reset queued before it (refused, handed back).
-    push(&core, 10, LoopCommand::State(StateCommand::Reset));
+    tests::queue_command(&channels, 10, LoopCommand::State(StateCommand::Reset));
     let ticket = channels.request_kill(10);
     add(&mut total, counted(&mut core, 10));
     assert_eq!(core.flight().flight().state(), FlightState::Killed);

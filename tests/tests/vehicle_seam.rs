@@ -14,7 +14,7 @@ use controller::mocap::MocapFrame;
 use controller::trajectory::Trajectory;
 use controller::vehicle::WING_COUNT;
 use protocol::{EstimatorIssue, TelemetrySample};
-use server::flight_loop::{Envelope, LoopChannels, LoopCommand, LoopCore};
+use server::flight_loop::{LoopChannels, LoopCommand, LoopCore};
 use sim::scenario::Scenario;
 use sim::simulation::SimulatedBee;
 
@@ -87,18 +87,7 @@ fn fly(vehicle: Box<dyn Vehicle + Send>) -> Vec<TelemetrySample> {
     let mut telemetry = Vec::new();
     for tick in 0..TICKS {
         if let Some((_, command)) = SCRIPT.iter().find(|(t, _)| *t == tick) {
-            channels.offer(tick);
-            let expires_ns = channels.mono_ns() + 60_000_000_000;
-            assert!(
-                channels
-                    .commands
-                    .push(Envelope {
-                        id: tick,
-                        expires_ns,
-                        command: LoopCommand::State(*command),
-                    })
-                    .is_ok()
-            );
+            tests::queue_command(&channels, tick, LoopCommand::State(*command));
         }
         let clock = channels.clock();
         core.tick(clock);

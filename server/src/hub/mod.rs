@@ -26,7 +26,7 @@ use sim::trim::{HoverTrim, trimmed};
 use tokio::sync::broadcast;
 
 use crate::flight_loop::{LoopChannels, LoopCommand, LoopLife, Outcome};
-use requests::{Pending, mismatched, refused};
+use requests::{Pending, mismatched};
 
 pub use pump::run_pump;
 pub use requests::COMMAND_TTL;
@@ -371,7 +371,6 @@ impl Hub {
                         })
                     }
                 },
-                Outcome::Refused { reason, .. } => Err(refused(reason)),
                 _ => Err(mismatched()),
             },
         )
@@ -447,7 +446,6 @@ impl Hub {
                         .map(|c| ParamError::new(&c.key, &c.new, "cannot be changed in flight"))
                         .collect(),
                 )),
-                Outcome::Refused { reason, .. } => Err(refused(reason)),
                 _ => Err(mismatched()),
             }
         }))
@@ -490,7 +488,6 @@ impl Hub {
                 );
                 Ok(trajectory)
             }
-            Outcome::Refused { reason, .. } => Err(refused(reason)),
             _ => Err(mismatched()),
         })
         .await
@@ -519,7 +516,6 @@ impl Hub {
                     }
                     Ok(mode)
                 }
-                Outcome::Refused { reason, .. } => Err(refused(reason)),
                 _ => Err(mismatched()),
             },
         )
@@ -552,7 +548,6 @@ impl Hub {
                 }
                 Ok(MocapBlock { blocked })
             }
-            Outcome::Refused { reason, .. } => Err(refused(reason)),
             _ => Err(mismatched()),
         })
         .await

@@ -20,7 +20,7 @@ use protocol::api::{ErrorBody, ErrorCode, FlightCommandReply};
 use tokio::sync::{OwnedMutexGuard, oneshot};
 
 use super::{Hub, lock};
-use crate::flight_loop::{Envelope, LoopCommand, LoopReply, Refusal};
+use crate::flight_loop::{Envelope, LoopCommand, LoopReply, Outcome, Refusal};
 
 /// How long a command may wait for the loop before it expires (the loop refuses it after) and
 /// the hub withdraws it.
@@ -79,7 +79,7 @@ fn unavailable(message: impl Into<String>) -> ErrorBody {
 }
 
 /// The error for a command the loop refused without applying it.
-pub(super) fn refused(reason: Refusal) -> ErrorBody {
+fn refused(reason: Refusal) -> ErrorBody {
     match reason {
         Refusal::Expired | Refusal::Withdrawn => unavailable(format!(
             "the flight loop did not take the command within {} s; it expired and will not be \
@@ -115,7 +115,8 @@ impl Hub {
 
     /// Hands `command` to the loop; `on_reply` turns the loop's reply into the mirror update,
     /// the audit event and the answer, and runs in the pump whether or not this future is
-    /// still polled.
+    /// still polled. A refusal (expired, withdrawn, overtaken by a kill) is answered here and
+    /// never reaches `on_reply`.
     pub(super) async fn submit<T: Send + 'static>(
         &self,
         writer: OwnedMutexGuard<()>,
@@ -135,7 +136,11 @@ impl Hub {
         let (tx, rx) = oneshot::channel();
         let settle = move |hub: &Hub, how: Settled| {
             let answer = match how {
-                Settled::Reply(reply) => on_reply(hub, *reply),
+                // A refusal means the same for every command: not applied, nothing to mirror.
+                Settled::Reply(reply) => match reply.outcome {
+                    Outcome::Refused { reason, .. } => Err(refused(reason)),
+                    _ => on_reply(hub, *reply),
+                },
                 Settled::Withdrawn => Err(refused(Refusal::Withdrawn)),
                 Settled::LoopEnded => Err(unavailable(
                     "the flight loop ended while it handled the command; whether it was applied \
