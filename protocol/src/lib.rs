@@ -10,6 +10,7 @@ pub mod api;
 pub mod events;
 pub mod json;
 pub mod nullable;
+pub mod record;
 pub mod telemetry;
 pub mod ws;
 

@@ -77,8 +77,8 @@ impl Vehicle for SimulatedBee {
         self.plant.step(voltages_v, dt_s);
     }
 
-    fn true_position_m(&self) -> Option<Vec3> {
-        Some(self.plant.state().position_m)
+    fn truth(&self) -> Option<RigidBodyState> {
+        Some(*self.plant.state())
     }
 }
 

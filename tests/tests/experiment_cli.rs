@@ -274,13 +274,13 @@ fn fly_csv_agrees_with(run0: &Value, fly_out: &Path) {
             .expect("well-formed test output")
     };
     let (t, rx, ry, rz, x, y, z) = (
-        col("t_s"),
-        col("ref_x_m"),
-        col("ref_y_m"),
-        col("ref_z_m"),
-        col("x_m"),
-        col("y_m"),
-        col("z_m"),
+        col("time_s"),
+        col("reference_m_x"),
+        col("reference_m_y"),
+        col("reference_m_z"),
+        col("true_position_m_x"),
+        col("true_position_m_y"),
+        col("true_position_m_z"),
     );
     let (mut sum, mut n) = ([0.0f64; 3], 0usize);
     for line in lines {
@@ -297,9 +297,11 @@ fn fly_csv_agrees_with(run0: &Value, fly_out: &Path) {
     }
     let from_csv: Vec<f64> = sum.iter().map(|s| 100.0 * (s / n as f64).sqrt()).collect();
     let reported = triple(&run0["rms_cm"]);
+    // The CSV holds the telemetry record, whose positions are single precision (~1e-8 m at
+    // 10 cm); the metrics are computed in double precision from the same flight.
     for axis in 0..3 {
         assert!(
-            (from_csv[axis] - reported[axis]).abs() < 1e-9 * reported[axis].max(1e-6),
+            (from_csv[axis] - reported[axis]).abs() < 1e-4 * reported[axis].max(1e-6),
             "axis {axis}: CSV {} vs results.json {}",
             from_csv[axis],
             reported[axis]

@@ -12,7 +12,7 @@ use controller::flight::{
 use controller::math::Vec3;
 use controller::mocap::MocapFrame;
 use controller::trajectory::Trajectory;
-use controller::vehicle::WING_COUNT;
+use controller::vehicle::{RigidBodyState, WING_COUNT};
 use protocol::{EstimatorIssue, TelemetrySample};
 use server::flight_loop::{LoopChannels, LoopCommand, LoopCore};
 use sim::scenario::Scenario;
@@ -48,8 +48,8 @@ impl Vehicle for Recorded {
         self.inner.actuate(voltages_v, dt_s);
     }
 
-    fn true_position_m(&self) -> Option<Vec3> {
-        self.inner.true_position_m()
+    fn truth(&self) -> Option<RigidBodyState> {
+        self.inner.truth()
     }
 }
 
@@ -136,8 +136,12 @@ fn a_scripted_vehicle_fed_the_simulators_frames_is_flown_exactly_like_the_simula
     assert_eq!(with_sim.len(), with_script.len());
     for (a, b) in with_sim.iter().zip(&with_script) {
         assert!(a.true_position_m.is_some() && b.true_position_m.is_none());
+        assert!(a.true_attitude_wxyz.is_some() && b.true_rate_rad_s.is_none());
         let a = TelemetrySample {
             true_position_m: None,
+            true_velocity_m_s: None,
+            true_attitude_wxyz: None,
+            true_rate_rad_s: None,
             unix_time_ns: 0,
             ..*a
         };

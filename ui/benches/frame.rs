@@ -29,7 +29,7 @@ fn flight() -> Vec<TelemetrySample> {
     (0..120_000)
         .map(|_| sim.step())
         .step_by(4)
-        .map(|s| TelemetrySample::from_flight(&s.flight, 0, Some(&s.truth.position_m)))
+        .map(|s| TelemetrySample::from_flight(&s.flight, 0, Some(&s.truth)))
         .collect()
 }
 

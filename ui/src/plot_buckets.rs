@@ -15,55 +15,61 @@ use protocol::TelemetrySample;
 
 use crate::ring::Ring;
 
-/// What a channel holds: its first index in the channel array.
+/// The plot channels: every component of the telemetry record's plotted fields, in record
+/// order (`TelemetrySample::FIELDS`), in display units.
 pub mod channel {
-    /// Position x, y, z, cm.
-    pub const POSITION_CM: usize = 0;
-    /// Reference position x, y, z, cm.
-    pub const REFERENCE_CM: usize = 3;
-    /// Position error r_d − r, x, y, z, cm.
-    pub const ERROR_CM: usize = 6;
-    /// Adaptive force f_ad x, y, z, µN.
-    pub const ADAPTIVE_FORCE_UN: usize = 9;
-    /// Roll, pitch, yaw, deg.
-    pub const RPY_DEG: usize = 12;
-    /// Desired roll, pitch, yaw, deg.
-    pub const DESIRED_RPY_DEG: usize = 15;
-    /// Estimated body rate x, y, z, deg/s.
-    pub const RATE_DEG_S: usize = 18;
-    /// Desired body rate x, y, z, deg/s.
-    pub const DESIRED_RATE_DEG_S: usize = 21;
-    /// Thrust, µN.
-    pub const THRUST_UN: usize = 24;
-    /// Torque x, y, z, µN·m.
-    pub const TORQUE_UNM: usize = 25;
+    use protocol::TelemetrySample;
+    use protocol::record::Unit;
+    use protocol::telemetry::TelemetryField;
+
     /// Number of channels.
-    pub const COUNT: usize = 28;
+    pub const COUNT: usize = TelemetrySample::PLOT_CHANNELS;
+
+    /// The channel of component `part` of `field` (a compile error in a `const` when the field
+    /// is not plotted or has no such part).
+    #[must_use]
+    pub const fn of(field: TelemetryField, part: usize) -> usize {
+        TelemetrySample::plot_channel(field, part)
+    }
+
+    /// Each channel's unit, as the record declares it.
+    pub const UNITS: [Unit; COUNT] = {
+        let mut out = [Unit::None; COUNT];
+        let fields = TelemetrySample::FIELDS;
+        let (mut i, mut c) = (0, 0);
+        while i < fields.len() {
+            if fields[i].plotted {
+                let mut k = 0;
+                while k < fields[i].width {
+                    out[c] = fields[i].unit;
+                    c += 1;
+                    k += 1;
+                }
+            }
+            i += 1;
+        }
+        out
+    };
+
+    /// Each channel's factor from SI to its display unit.
+    pub(crate) const SCALES: [f32; COUNT] = {
+        let mut out = [1.0; COUNT];
+        let mut c = 0;
+        while c < COUNT {
+            out[c] = UNITS[c].display().0;
+            c += 1;
+        }
+        out
+    };
 }
 
 /// The plotted values of one sample, in display units (see [`channel`]).
 #[must_use]
 pub fn channels(s: &TelemetrySample) -> [f32; channel::COUNT] {
-    let mut c = [0.0_f32; channel::COUNT];
-    let q = s.desired_attitude_wxyz.map(f64::from);
-    let desired = controller::math::quat::euler_zyx(&nalgebra::UnitQuaternion::from_quaternion(
-        nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]),
-    ));
-    for i in 0..3 {
-        c[channel::POSITION_CM + i] = s.position_m[i] * 100.0;
-        c[channel::REFERENCE_CM + i] = s.reference_m[i] * 100.0;
-        c[channel::ERROR_CM + i] = (s.reference_m[i] - s.position_m[i]) * 100.0;
-        c[channel::ADAPTIVE_FORCE_UN + i] = s.adaptive_force_n[i] * 1e6;
-        c[channel::RPY_DEG + i] = s.attitude_rpy_rad[i].to_degrees();
-        #[expect(clippy::cast_possible_truncation, reason = "display precision")]
-        {
-            c[channel::DESIRED_RPY_DEG + i] = desired[i].to_degrees() as f32;
-        }
-        c[channel::RATE_DEG_S + i] = s.rate_rad_s[i].to_degrees();
-        c[channel::DESIRED_RATE_DEG_S + i] = s.desired_rate_rad_s[i].to_degrees();
-        c[channel::TORQUE_UNM + i] = s.torque_nm[i] * 1e6;
+    let mut c = s.plot_values();
+    for (x, scale) in c.iter_mut().zip(channel::SCALES) {
+        *x *= scale;
     }
-    c[channel::THRUST_UN] = s.thrust_n * 1e6;
     c
 }
 
@@ -238,10 +244,13 @@ impl ColumnCache {
 mod tests {
     use super::*;
     use protocol::FlightState;
+    use protocol::telemetry::TelemetryField;
+
+    const POSITION_X: usize = channel::of(TelemetryField::position_m, 0);
 
     fn sample(tick: u64, x_m: f32) -> TelemetrySample {
         let mut s = crate::testing::sample(tick, tick as f64 * 2e-3, FlightState::Flying, x_m, 0.0);
-        s.desired_attitude_wxyz = [0.996_194_7, 0.0, 0.0, 0.087_155_74];
+        s.desired_rpy_rad = [0.0, 0.0, 10_f32.to_radians()];
         s.thrust_n = 0.000_93;
         s
     }
@@ -257,16 +266,48 @@ mod tests {
     }
 
     #[test]
+    fn the_plot_channels_are_the_records_float_fields_in_order_and_units() {
+        let mut s = sample(3, 0.25);
+        // A distinct value in every float of the record, set through its JSON key.
+        let mut json = serde_json::to_value(s).unwrap();
+        let mut marker = 1.0_f32;
+        for f in TelemetrySample::FIELDS.iter().filter(|f| f.plotted) {
+            let values: Vec<f32> = (0..f.width).map(|k| marker + k as f32).collect();
+            marker += 10.0;
+            json[f.name] = if f.width == 1 {
+                serde_json::json!(values[0])
+            } else {
+                serde_json::json!(values)
+            };
+        }
+        s = serde_json::from_value(json.clone()).unwrap();
+        let c = channels(&s);
+        let mut expected = Vec::new();
+        for (field, k) in protocol::record::plot_channels(TelemetrySample::FIELDS) {
+            let v = &json[field.name];
+            let si = v.get(k).unwrap_or(v).as_f64().unwrap();
+            #[expect(clippy::cast_possible_truncation)]
+            expected.push((si as f32 * field.unit.display().0, field.unit));
+        }
+        assert_eq!(expected.len(), channel::COUNT);
+        for (i, (value, unit)) in expected.into_iter().enumerate() {
+            assert_eq!(channel::UNITS[i], unit, "channel {i}");
+            assert!(
+                (c[i] - value).abs() <= 1e-3 * value.abs(),
+                "channel {i}: {} vs {value}",
+                c[i]
+            );
+        }
+    }
+
+    #[test]
     fn channels_are_in_display_units() {
         let c = channels(&sample(0, 0.25));
-        assert!((c[channel::POSITION_CM] - 25.0).abs() < 1e-5);
-        assert!((c[channel::ERROR_CM] + 25.0).abs() < 1e-5);
-        assert!((c[channel::THRUST_UN] - 930.0).abs() < 1e-2);
-        assert!(
-            (c[channel::DESIRED_RPY_DEG + 2] - 10.0).abs() < 1e-3,
-            "a 10° yaw quaternion reads 10°: {}",
-            c[channel::DESIRED_RPY_DEG + 2]
-        );
+        assert!((c[POSITION_X] - 25.0).abs() < 1e-5);
+        assert!((c[channel::of(TelemetryField::position_error_m, 0)] + 25.0).abs() < 1e-5);
+        assert!((c[channel::of(TelemetryField::thrust_n, 0)] - 930.0).abs() < 1e-2);
+        let yaw = c[channel::of(TelemetryField::desired_rpy_rad, 2)];
+        assert!((yaw - 10.0).abs() < 1e-3, "a 10° yaw reads 10°: {yaw}");
     }
 
     #[test]
@@ -295,7 +336,7 @@ mod tests {
         }
         let mut cache = ColumnCache::new();
         cache.update(&r, 30.0, 450);
-        let line = cache.line(channel::POSITION_CM, 1.0, 31.0);
+        let line = cache.line(POSITION_X, 1.0, 31.0);
         let buckets = 30.0 / cache.width_s();
         assert!(
             line.len() as f64 <= 2.0 * (buckets + 3.0) + 1.0,
@@ -338,11 +379,15 @@ mod tests {
         assert_eq!(cache.rebuilds(), 1, "sliding never rebuilds");
         let mut fresh = ColumnCache::new();
         fresh.update(&r, 10.0, 400);
-        for c in [channel::POSITION_CM, channel::ERROR_CM, channel::THRUST_UN] {
+        for c in [
+            POSITION_X,
+            channel::of(TelemetryField::position_error_m, 0),
+            channel::of(TelemetryField::thrust_n, 0),
+        ] {
             assert_eq!(cache.line(c, 0.0, 20.0), fresh.line(c, 0.0, 20.0));
         }
         let oldest = r.iter().next().unwrap().time_s;
-        let first = cache.line(channel::POSITION_CM, 0.0, 20.0)[0][0];
+        let first = cache.line(POSITION_X, 0.0, 20.0)[0][0];
         assert!(
             first >= oldest - cache.width_s(),
             "{first} vs ring start {oldest}"
@@ -360,7 +405,7 @@ mod tests {
             r.push(sample(i, 0.5));
         }
         cache.update(&r, 10.0, 400);
-        let line = cache.line(channel::POSITION_CM, 0.0, 10.0);
+        let line = cache.line(POSITION_X, 0.0, 10.0);
         assert!(
             line.iter().all(|p| p[1] == 50.0),
             "only the new station's data"

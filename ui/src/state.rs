@@ -160,7 +160,7 @@ impl DashState {
         match decode_frame(bytes) {
             Ok(frame) => {
                 self.skipped += frame.skipped;
-                for s in frame.samples {
+                for s in &frame.samples {
                     self.push_sample(s);
                 }
             }
@@ -168,15 +168,15 @@ impl DashState {
         }
     }
 
-    fn push_sample(&mut self, s: TelemetrySample) {
+    fn push_sample(&mut self, s: &TelemetrySample) {
         let previous = self.latest().map(|p| p.state);
         if s.state == FlightState::TakingOff && previous != Some(FlightState::TakingOff) {
             self.rms = RunningRms::default();
         }
         if s.state == FlightState::Flying {
-            self.rms.add(&s);
+            self.rms.add(s);
         }
-        self.samples.push(s);
+        self.samples.push(*s);
     }
 
     /// A text message; `Err` for text that is not a server message.
@@ -214,7 +214,7 @@ impl DashState {
             }
             ServerMessage::Telemetry { skipped, samples } => {
                 self.skipped += skipped;
-                for s in samples {
+                for s in &samples {
                     self.push_sample(s);
                 }
             }

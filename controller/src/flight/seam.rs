@@ -4,9 +4,8 @@
 //! a drive link out) another, a scripted log a third; [`FlightLoop`] closes the loop over any of
 //! them, and the flight step cannot tell which it flies.
 
-use crate::math::Vec3;
 use crate::mocap::MocapFrame;
-use crate::vehicle::WING_COUNT;
+use crate::vehicle::{RigidBodyState, WING_COUNT};
 
 use super::{CommandError, FlightController, FlightSample, FlightState, StateCommand, TickInput};
 
@@ -20,9 +19,9 @@ pub trait Vehicle: std::fmt::Debug {
     /// the next tick.
     fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], dt_s: f64);
 
-    /// The vehicle's true position in 𝒩, m, when something knows it (a simulator); `None` for a
-    /// real vehicle.
-    fn true_position_m(&self) -> Option<Vec3> {
+    /// The vehicle's true state, when something knows it (a simulator); `None` for a real
+    /// vehicle.
+    fn truth(&self) -> Option<RigidBodyState> {
         None
     }
 }
@@ -36,8 +35,8 @@ impl<V: Vehicle + ?Sized> Vehicle for Box<V> {
         (**self).actuate(voltages_v, dt_s);
     }
 
-    fn true_position_m(&self) -> Option<Vec3> {
-        (**self).true_position_m()
+    fn truth(&self) -> Option<RigidBodyState> {
+        (**self).truth()
     }
 }
 

@@ -7,6 +7,7 @@
 //! stroke-averaged wrench is `u = [f_t, τ1, τ2, τ3]ᵀ = M L`.
 
 pub mod aero;
+mod rigid_body_state;
 mod validate;
 
 use nalgebra::{Matrix4, Vector4};
@@ -14,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::math::{Mat3, Vec3};
 
+pub use rigid_body_state::RigidBodyState;
 pub use validate::validate;
 
 /// Number of wings (and actuators) of the Bee++.

@@ -94,7 +94,7 @@ impl LoopCore {
             });
         }
         // Where the vehicle truly is at the tick (a simulator knows), before it moves.
-        let truth = self.flight.vehicle().true_position_m();
+        let truth = self.flight.vehicle().truth();
         let before = self.flight.flight().state();
         let s = self.flight.step();
         if s.state != before {

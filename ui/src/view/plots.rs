@@ -1,8 +1,11 @@
 //! The plots (egui_plot): linked time axes, a window of 5–60 s, pause and scroll back, min/max
-//! decimation per screen column. Units at this edge: cm, degrees, µN, µN·m, µs.
+//! decimation per screen column. Units at this edge: cm, degrees, µN, µN·m, µs; each plot shows
+//! record channels in the display unit of the record's declared unit.
 
 use egui_plot::{Legend, Line, Plot, PlotPoints};
 use protocol::api::LoopTiming;
+
+use protocol::telemetry::TelemetryField;
 
 use crate::plot_buckets::{ColumnCache, channel};
 use crate::ring::Ring;
@@ -54,53 +57,103 @@ impl Plots {
     }
 }
 
-/// The plots, each a title and its named channels (see [`channel`]).
+/// The plots, each a title and its named channels (see [`channel`]); the title's unit is the
+/// channels' display unit.
 const PLOTS: [(&str, &[(&str, usize)]); 12] = {
-    use channel::{
-        ADAPTIVE_FORCE_UN as FAD, DESIRED_RATE_DEG_S as RATE_D, DESIRED_RPY_DEG as RPY_D,
-        ERROR_CM as ERR, POSITION_CM as POS, RATE_DEG_S as RATE, REFERENCE_CM as REF,
-        RPY_DEG as RPY, THRUST_UN, TORQUE_UNM as TQ,
-    };
+    use TelemetryField as F;
+    const fn c(field: F, part: usize) -> usize {
+        channel::of(field, part)
+    }
     [
-        ("position x (cm)", &[("measured", POS), ("reference", REF)]),
         (
-            "position y (cm)",
-            &[("measured", POS + 1), ("reference", REF + 1)],
-        ),
-        (
-            "position z (cm)",
-            &[("measured", POS + 2), ("reference", REF + 2)],
-        ),
-        (
-            "position error r_d − r (cm)",
-            &[("x", ERR), ("y", ERR + 1), ("z", ERR + 2)],
-        ),
-        (
-            "adaptive force f_ad (µN)",
-            &[("x", FAD), ("y", FAD + 1), ("z", FAD + 2)],
-        ),
-        ("roll (deg)", &[("actual", RPY), ("desired", RPY_D)]),
-        (
-            "pitch (deg)",
-            &[("actual", RPY + 1), ("desired", RPY_D + 1)],
-        ),
-        ("yaw (deg)", &[("actual", RPY + 2), ("desired", RPY_D + 2)]),
-        (
-            "body rate, estimated and desired (deg/s)",
+            "position x",
             &[
-                ("roll", RATE),
-                ("roll desired", RATE_D),
-                ("pitch", RATE + 1),
-                ("pitch desired", RATE_D + 1),
-                ("yaw", RATE + 2),
-                ("yaw desired", RATE_D + 2),
+                ("measured", c(F::position_m, 0)),
+                ("reference", c(F::reference_m, 0)),
             ],
         ),
-        ("thrust (µN)", &[("thrust", THRUST_UN)]),
-        ("torque (µN·m)", &[("x", TQ), ("y", TQ + 1), ("z", TQ + 2)]),
+        (
+            "position y",
+            &[
+                ("measured", c(F::position_m, 1)),
+                ("reference", c(F::reference_m, 1)),
+            ],
+        ),
+        (
+            "position z",
+            &[
+                ("measured", c(F::position_m, 2)),
+                ("reference", c(F::reference_m, 2)),
+            ],
+        ),
+        (
+            "position error r_d − r",
+            &[
+                ("x", c(F::position_error_m, 0)),
+                ("y", c(F::position_error_m, 1)),
+                ("z", c(F::position_error_m, 2)),
+            ],
+        ),
+        (
+            "adaptive force f_ad",
+            &[
+                ("x", c(F::adaptive_force_n, 0)),
+                ("y", c(F::adaptive_force_n, 1)),
+                ("z", c(F::adaptive_force_n, 2)),
+            ],
+        ),
+        (
+            "roll",
+            &[
+                ("actual", c(F::attitude_rpy_rad, 0)),
+                ("desired", c(F::desired_rpy_rad, 0)),
+            ],
+        ),
+        (
+            "pitch",
+            &[
+                ("actual", c(F::attitude_rpy_rad, 1)),
+                ("desired", c(F::desired_rpy_rad, 1)),
+            ],
+        ),
+        (
+            "yaw",
+            &[
+                ("actual", c(F::attitude_rpy_rad, 2)),
+                ("desired", c(F::desired_rpy_rad, 2)),
+            ],
+        ),
+        (
+            "body rate, estimated and desired",
+            &[
+                ("roll", c(F::rate_rad_s, 0)),
+                ("roll desired", c(F::desired_rate_rad_s, 0)),
+                ("pitch", c(F::rate_rad_s, 1)),
+                ("pitch desired", c(F::desired_rate_rad_s, 1)),
+                ("yaw", c(F::rate_rad_s, 2)),
+                ("yaw desired", c(F::desired_rate_rad_s, 2)),
+            ],
+        ),
+        ("thrust", &[("thrust", c(F::thrust_n, 0))]),
+        (
+            "torque",
+            &[
+                ("x", c(F::torque_nm, 0)),
+                ("y", c(F::torque_nm, 1)),
+                ("z", c(F::torque_nm, 2)),
+            ],
+        ),
         ("loop timing", &[]),
     ]
 };
+
+/// The title of a plot of `series`, with the channels' display unit.
+fn titled(title: &str, series: &[(&str, usize)]) -> String {
+    match series.first() {
+        Some((_, c)) => format!("{title} ({})", channel::UNITS[*c].display().1),
+        None => title.to_owned(),
+    }
+}
 
 impl Plots {
     /// Controls and every plot.
@@ -159,7 +212,13 @@ impl Plots {
                     if series.is_empty() {
                         self.timing_plot(ui, (start, end));
                     } else {
-                        plot(ui, title, &self.columns, series, (start, end));
+                        plot(
+                            ui,
+                            &titled(title, series),
+                            &self.columns,
+                            series,
+                            (start, end),
+                        );
                     }
                 });
             }
@@ -222,4 +281,24 @@ fn plot(
                 );
             }
         });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_plot_shows_channels_of_one_unit_and_names_it() {
+        for (title, series) in PLOTS {
+            let units: Vec<_> = series.iter().map(|(_, c)| channel::UNITS[*c]).collect();
+            assert!(
+                units.windows(2).all(|w| w[0] == w[1]),
+                "{title} mixes units"
+            );
+        }
+        assert_eq!(titled(PLOTS[0].0, PLOTS[0].1), "position x (cm)");
+        assert_eq!(titled(PLOTS[4].0, PLOTS[4].1), "adaptive force f_ad (µN)");
+        assert_eq!(titled(PLOTS[5].0, PLOTS[5].1), "roll (deg)");
+        assert_eq!(titled(PLOTS[10].0, PLOTS[10].1), "torque (µN·m)");
+    }
 }
