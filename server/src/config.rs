@@ -458,7 +458,13 @@ mod tests {
         assert!(r.token_generated && r.token.len() == 32);
         assert!(r.pacing.paced);
         assert_eq!(r.mode, Mode::PAPER);
-        assert!((r.params.real("failsafe.mocap_stale_s") - 0.05).abs() < 1e-15);
+        assert!(
+            (r.params
+                .value(controller::params::key::failsafe::mocap_stale_s)
+                - 0.05)
+                .abs()
+                < 1e-15
+        );
     }
 
     #[test]

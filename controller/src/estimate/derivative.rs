@@ -32,11 +32,12 @@ use serde::{Deserialize, Serialize};
 use super::error::{Bound, ParamError, check};
 use crate::math::quat::{body_rate_from_derivative, same_hemisphere};
 use crate::math::{Quat, Vec3};
+use crate::params::{Param, key};
 
-/// Default λ for position → velocity, rad/s (SPEC §4.1).
-pub const DEFAULT_LAMBDA_POSITION_RAD_S: f64 = 125.0;
-/// Default λ for the attitude channels, rad/s (SPEC §4.1 range 60–150; [EST]).
-pub const DEFAULT_LAMBDA_ATTITUDE_RAD_S: f64 = 100.0;
+/// Default λ for position → velocity, rad/s: the parameter `lpf.position_lambda_rad_s`.
+pub const DEFAULT_LAMBDA_POSITION_RAD_S: f64 = <key::lpf::position_lambda_rad_s as Param>::DEFAULT;
+/// Default λ for the attitude channels, rad/s: the parameter `lpf.attitude_lambda_rad_s`.
+pub const DEFAULT_LAMBDA_ATTITUDE_RAD_S: f64 = <key::lpf::attitude_lambda_rad_s as Param>::DEFAULT;
 
 /// Discretisation of `D(s)`; see the module table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

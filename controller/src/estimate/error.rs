@@ -73,6 +73,19 @@ pub enum ParamError {
     },
 }
 
+impl ParamError {
+    /// The name of the field that failed, as spelled in its parameter struct.
+    #[must_use]
+    pub fn field(&self) -> &'static str {
+        match self {
+            Self::NotFinite { field, .. }
+            | Self::OutOfRange { field, .. }
+            | Self::NotSymmetric { field, .. }
+            | Self::NotPositiveDefinite { field } => field,
+        }
+    }
+}
+
 /// Checks that `value` is finite and satisfies every bound in `bounds`.
 ///
 /// # Errors

@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize, de::DeserializeOwned};
 
 use super::error::{Bound, ParamError, check};
 use crate::math::{Mat3, Vec3, is_finite3, skew};
+use crate::params::{Param, key};
 use crate::vehicle::VehicleParams;
 
 /// A 6×6 matrix over the error state `[δθ (rad); δω (rad/s)]`.
@@ -31,7 +32,9 @@ pub type Vec6 = SVector<f64, 6>;
 /// Default torque noise density σ_τ, N·m·√s: σ_α = 10 rad·s⁻¹·⁵ times J ≈ 2.2e-9 kg·m² (SPEC §4.2).
 pub const DEFAULT_SIGMA_TORQUE_NM_SQRT_S: f64 = 2.2e-8;
 /// Default angular-acceleration noise density of the desired-rate filter, rad·s⁻¹·⁵ (SPEC §4.3).
-pub const DEFAULT_SIGMA_ALPHA_DESIRED_RAD_S15: f64 = 60.0;
+/// The parameter `ekf_desired.sigma_alpha`.
+pub const DEFAULT_SIGMA_ALPHA_DESIRED_RAD_S15: f64 =
+    <key::ekf_desired::sigma_alpha as Param>::DEFAULT;
 
 /// Configuration of a process model; [`ProcessModel::prepare`] validates it.
 pub trait ProcessModel: Copy + Debug + PartialEq {

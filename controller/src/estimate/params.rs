@@ -6,23 +6,29 @@ use serde::{Deserialize, Serialize};
 use super::error::{Bound, ParamError, check};
 use super::model::{ConstantRate, Dynamic, Mat6, ProcessModel};
 use crate::math::Mat3;
+use crate::params::{Param, key};
 
-/// χ²₃(0.999), the default innovation gate (SPEC §4.2).
-pub const DEFAULT_GATE_CHI2: f64 = 16.27;
-/// Default mocap attitude noise σ_m per axis, rad (0.3°, SPEC §4.2).
-pub const DEFAULT_SIGMA_MEAS_RAD: f64 = 0.3 * std::f64::consts::PI / 180.0;
-/// Default "measurement" noise of the desired-attitude filter, rad (1°, SPEC §4.3).
-pub const DEFAULT_SIGMA_MEAS_DESIRED_RAD: f64 = std::f64::consts::PI / 180.0;
-/// Default attitude random walk σ_θw, rad/√s (numerical regularisation, SPEC §4.2).
-pub const DEFAULT_SIGMA_THETA_W_RAD_SQRT_S: f64 = 1e-4;
+/// χ²₃(0.999), the default innovation gate (SPEC §4.2): the parameter `ekf.gate_chi2`.
+pub const DEFAULT_GATE_CHI2: f64 = <key::ekf::gate_chi2 as Param>::DEFAULT;
+/// Default mocap attitude noise σ_m per axis, rad (0.3°, SPEC §4.2): `ekf.sigma_meas_rad`.
+pub const DEFAULT_SIGMA_MEAS_RAD: f64 = <key::ekf::sigma_meas_rad as Param>::DEFAULT;
+/// Default "measurement" noise of the desired-attitude filter, rad (1°, SPEC §4.3):
+/// `ekf_desired.sigma_meas_rad`.
+pub const DEFAULT_SIGMA_MEAS_DESIRED_RAD: f64 =
+    <key::ekf_desired::sigma_meas_rad as Param>::DEFAULT;
+/// Default attitude random walk σ_θw, rad/√s (numerical regularisation, SPEC §4.2):
+/// `ekf.sigma_theta_w`.
+pub const DEFAULT_SIGMA_THETA_W_RAD_SQRT_S: f64 = <key::ekf::sigma_theta_w as Param>::DEFAULT;
 /// Default initial attitude standard deviation, rad (2°, SPEC §4.2).
 pub const DEFAULT_INIT_SIGMA_ATTITUDE_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 /// Default initial rate standard deviation, rad/s (SPEC §4.2).
 pub const DEFAULT_INIT_SIGMA_RATE_RAD_S: f64 = 1.0;
 /// Default number of consecutive consistent samples before the filter reports `Running`.
 pub const DEFAULT_WARMUP_SAMPLES: u32 = 10;
-/// Default number of consecutive gate rejections (50 ms at 500 Hz) that re-seed the filter.
-pub const DEFAULT_REINIT_AFTER_REJECTIONS: u32 = 25;
+/// Default number of consecutive gate rejections that re-seed the filter:
+/// `ekf.reinit_after_rejections`.
+pub const DEFAULT_REINIT_AFTER_REJECTIONS: u32 =
+    <key::ekf::reinit_after_rejections as Param>::DEFAULT;
 
 /// How a measurement's age (capture-to-now latency, s) is compensated (SPEC §4.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -44,9 +50,10 @@ pub enum LatencyMode {
 pub struct Params<M> {
     /// The process model and its noise.
     pub model: M,
-    /// Measurement noise σ_m per axis of the body-frame attitude error, rad; in (0, 0.5].
+    /// Measurement noise σ_m per axis of the body-frame attitude error, rad; > 0 (an operator's
+    /// bounds are the parameter registry's).
     pub sigma_meas_rad: f64,
-    /// Attitude random-walk density σ_θw, rad/√s; in [0, 1].
+    /// Attitude random-walk density σ_θw, rad/√s; ≥ 0.
     pub sigma_theta_w_rad_sqrt_s: f64,
     /// Innovation gate on the NIS `yᵀS⁻¹y` (χ² with 3 degrees of freedom); > 0.
     pub gate_chi2: f64,
@@ -120,15 +127,17 @@ impl<M: ProcessModel> ValidParams<M> {
     /// A [`ParamError`] naming the first invalid field, its value and the bound.
     pub fn new(params: Params<M>) -> Result<Self, ParamError> {
         let p = &params;
+        // What the filter's mathematics needs; how far an operator may go is the parameter
+        // registry's bound (`ekf.sigma_meas_rad`, `ekf_desired.sigma_meas_rad`, …), kept there only.
         check(
             "sigma_meas_rad",
             p.sigma_meas_rad,
-            &[Bound::GreaterThan(0.0), Bound::AtMost(0.5)],
+            &[Bound::GreaterThan(0.0)],
         )?;
         check(
             "sigma_theta_w_rad_sqrt_s",
             p.sigma_theta_w_rad_sqrt_s,
-            &[Bound::AtLeast(0.0), Bound::AtMost(1.0)],
+            &[Bound::AtLeast(0.0)],
         )?;
         check("gate_chi2", p.gate_chi2, &[Bound::GreaterThan(0.0)])?;
         check(

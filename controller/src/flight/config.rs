@@ -12,13 +12,13 @@ use crate::control::mrac::{Modification, MracConfig, MracParams};
 use crate::control::position::{
     CertificationError, CertifiedPositionGains, LyapunovWeights, PositionGains, certify,
 };
-use crate::control::rbf::{RbfLayout, RbfParams};
+use crate::control::rbf::RbfParams;
 use crate::estimate::{
-    ConstantRate, DerivativeParams, Discretisation, Dynamic, LatencyMode, Params,
-    ValidDerivativeParams, ValidParams,
+    ConstantRate, DerivativeParams, Dynamic, LatencyMode, ParamError as EstimatorParamError,
+    Params, ValidDerivativeParams, ValidParams,
 };
 use crate::math::Vec3;
-use crate::params::{ParamError, ParamSet};
+use crate::params::{ModificationKind, Param, ParamError, ParamSet, key};
 use crate::trajectory::{BlendDuration, TrajectoryLimits};
 use crate::vehicle::VehicleParams;
 
@@ -178,34 +178,36 @@ pub struct FlightConfig {
 /// The paper's control period, s (2 kHz).
 pub const CONTROL_PERIOD_S: f64 = 5e-4;
 
+/// The keys an uncertifiable gain set is reported against.
 fn certification_keys(err: &CertificationError) -> &'static [&'static str] {
+    use key::{mrac, position};
+    const WEIGHTS: &[&str] = &[
+        mrac::q_integral::KEY,
+        mrac::q_position_xy::KEY,
+        mrac::q_position_z::KEY,
+        mrac::q_velocity_xy::KEY,
+        mrac::q_velocity_z::KEY,
+    ];
     match err {
-        CertificationError::NotHurwitz { axis: "z", .. } => {
-            &["position.kp_z", "position.ki_z", "position.kd_z"]
-        }
-        CertificationError::NotHurwitz { .. } => {
-            &["position.kp_xy", "position.ki_xy", "position.kd_xy"]
-        }
-        CertificationError::NotPositiveDefinite { .. } | CertificationError::Lyapunov(_) => &[
-            "mrac.q_integral",
-            "mrac.q_position_xy",
-            "mrac.q_position_z",
-            "mrac.q_velocity_xy",
-            "mrac.q_velocity_z",
+        CertificationError::NotHurwitz { axis: "z", .. } => &[
+            position::kp_z::KEY,
+            position::ki_z::KEY,
+            position::kd_z::KEY,
         ],
+        CertificationError::NotHurwitz { .. } => &[
+            position::kp_xy::KEY,
+            position::ki_xy::KEY,
+            position::kd_xy::KEY,
+        ],
+        CertificationError::NotPositiveDefinite { .. } | CertificationError::Lyapunov(_) => WEIGHTS,
         CertificationError::InvalidInput { what, .. } => match *what {
-            "K_p" => &["position.kp_xy", "position.kp_z"],
-            "K_i" => &["position.ki_xy", "position.ki_z"],
-            "K_d" => &["position.kd_xy", "position.kd_z"],
+            "K_p" => &[position::kp_xy::KEY, position::kp_z::KEY],
+            "K_i" => &[position::ki_xy::KEY, position::ki_z::KEY],
+            "K_d" => &[position::kd_xy::KEY, position::kd_z::KEY],
+            // Not parameters: the nominal vehicle's mass and the control period.
             "mass_kg" => &["vehicle.mass_kg"],
             "dt_s" => &["dt_s"],
-            _ => &[
-                "mrac.q_integral",
-                "mrac.q_position_xy",
-                "mrac.q_position_z",
-                "mrac.q_velocity_xy",
-                "mrac.q_velocity_z",
-            ],
+            _ => WEIGHTS,
         },
     }
 }
@@ -217,45 +219,71 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
-    fn real(&self, key: &str) -> f64 {
-        self.p.real(key)
+    fn value<P: Param>(&self, key: P) -> P::Value {
+        self.p.value(key)
     }
 
     /// An x/y/z vector from a shared `…_xy` key and a `…_z` key.
-    fn xyz(&self, xy: &str, z: &str) -> Vec3 {
-        Vec3::new(self.real(xy), self.real(xy), self.real(z))
+    fn xyz<XY, Z>(&self, xy: XY, z: Z) -> Vec3
+    where
+        XY: Param<Value = f64>,
+        Z: Param<Value = f64>,
+    {
+        let xy = self.value(xy);
+        Vec3::new(xy, xy, self.value(z))
     }
 
-    /// Keeps `result`'s value, or records its error against `key`.
-    fn keep<T, E: std::fmt::Display>(&mut self, key: &str, result: Result<T, E>) -> Option<T> {
-        match result {
-            Ok(v) => Some(v),
-            Err(e) => {
-                let value = self.real(key);
-                self.errors.push(ParamError::new(key, value, e.to_string()));
-                None
-            }
-        }
+    /// Records an error against the parameter `key`, quoting its value.
+    fn blame(&mut self, key: &str, reason: impl Into<String>) {
+        let value = self.p.get(key).map_or_else(String::new, |v| v.to_string());
+        self.errors.push(ParamError::new(key, value, reason));
+    }
+
+    /// Keeps `result`'s value, or records its error against `P`.
+    fn keep<T, E: std::fmt::Display, P: Param>(
+        &mut self,
+        _key: P,
+        result: Result<T, E>,
+    ) -> Option<T> {
+        result.map_err(|e| self.blame(P::KEY, e.to_string())).ok()
+    }
+
+    /// Keeps an estimator's validated parameters, or records the error against the parameter
+    /// its failing field comes from (`fields`: the library field and its key).
+    fn keep_estimator<T>(
+        &mut self,
+        result: Result<T, EstimatorParamError>,
+        fields: &[(&str, &'static str)],
+    ) -> Option<T> {
+        result
+            .map_err(|e| {
+                let field = e.field();
+                match fields.iter().find(|(f, _)| *f == field) {
+                    Some((_, key)) => self.blame(key, e.to_string()),
+                    // A field no parameter sets: the library's own default is at fault.
+                    None => self.blame(fields[0].1, format!("{e} (a built-in default)")),
+                }
+            })
+            .ok()
     }
 
     fn position(&mut self, vehicle: &VehicleParams, dt_s: f64) -> Option<CertifiedPositionGains> {
+        use key::{mrac, position};
         let gains = PositionGains {
-            kp_n_per_m: self.xyz("position.kp_xy", "position.kp_z"),
-            ki_n_per_m_s: self.xyz("position.ki_xy", "position.ki_z"),
-            kd_n_s_per_m: self.xyz("position.kd_xy", "position.kd_z"),
+            kp_n_per_m: self.xyz(position::kp_xy, position::kp_z),
+            ki_n_per_m_s: self.xyz(position::ki_xy, position::ki_z),
+            kd_n_s_per_m: self.xyz(position::kd_xy, position::kd_z),
         };
         let weights = LyapunovWeights {
-            q_integral: Vec3::repeat(self.real("mrac.q_integral")),
-            q_position: self.xyz("mrac.q_position_xy", "mrac.q_position_z"),
-            q_velocity: self.xyz("mrac.q_velocity_xy", "mrac.q_velocity_z"),
+            q_integral: Vec3::repeat(self.value(mrac::q_integral)),
+            q_position: self.xyz(mrac::q_position_xy, mrac::q_position_z),
+            q_velocity: self.xyz(mrac::q_velocity_xy, mrac::q_velocity_z),
         };
         match certify(&gains, vehicle.mass_kg, &weights, dt_s) {
             Ok(c) => Some(c),
             Err(e) => {
                 for key in certification_keys(&e) {
-                    // Keys outside the registry (the vehicle's mass, the period) have no value here.
-                    let value = crate::params::spec(key).map_or(f64::NAN, |_| self.real(key));
-                    self.errors.push(ParamError::new(key, value, e.to_string()));
+                    self.blame(key, e.to_string());
                 }
                 None
             }
@@ -263,81 +291,66 @@ impl Builder<'_> {
     }
 
     fn mrac(&mut self) -> MracConfig {
-        let p = self.p;
-        let modification = match p.choice("mrac.modification") {
-            1 => Modification::Sigma {
-                sigma: p.real("mrac.sigma"),
+        use key::mrac;
+        let modification = match self.value(mrac::modification) {
+            ModificationKind::None => Modification::None,
+            ModificationKind::Sigma => Modification::Sigma {
+                sigma: self.value(mrac::sigma),
             },
-            2 => Modification::EMod {
-                mu: p.real("mrac.emod_mu"),
+            ModificationKind::EMod => Modification::EMod {
+                mu: self.value(mrac::emod_mu),
             },
-            3 => Modification::Projection {
-                weight_max_n: p.real("mrac.projection_weight_max_n"),
-                tolerance: p.real("mrac.projection_tolerance"),
+            ModificationKind::Projection => Modification::Projection {
+                weight_max_n: self.value(mrac::projection_weight_max_n),
+                tolerance: self.value(mrac::projection_tolerance),
             },
-            _ => Modification::None,
         };
-        #[expect(
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss,
-            reason = "validated integers: count in [1, 64], seed in [0, 2³²)"
-        )]
-        let (count, seed) = (
-            p.real("mrac.rbf_count") as usize,
-            p.real("mrac.rbf_seed") as u64,
-        );
         let rbf = RbfParams {
-            count,
-            layout: if p.choice("mrac.rbf_layout") == 1 {
-                RbfLayout::Random
-            } else {
-                RbfLayout::Diagonal
-            },
-            center_min: p.real("mrac.rbf_center_min"),
-            center_max: p.real("mrac.rbf_center_max"),
-            sigma_min: p.real("mrac.rbf_sigma_min"),
-            sigma_max: p.real("mrac.rbf_sigma_max"),
-            seed,
+            count: self.value(mrac::rbf_count) as usize,
+            layout: self.value(mrac::rbf_layout),
+            center_min: self.value(mrac::rbf_center_min),
+            center_max: self.value(mrac::rbf_center_max),
+            sigma_min: self.value(mrac::rbf_sigma_min),
+            sigma_max: self.value(mrac::rbf_sigma_max),
+            seed: u64::from(self.value(mrac::rbf_seed)),
         };
         if rbf.center_min > rbf.center_max {
-            self.errors.push(ParamError::new(
-                "mrac.rbf_center_min",
-                rbf.center_min,
-                "must not exceed mrac.rbf_center_max",
-            ));
+            self.blame(
+                mrac::rbf_center_min::KEY,
+                format!("must not exceed {}", mrac::rbf_center_max::KEY),
+            );
         }
         if rbf.sigma_min > rbf.sigma_max {
-            self.errors.push(ParamError::new(
-                "mrac.rbf_sigma_min",
-                rbf.sigma_min,
-                "must not exceed mrac.rbf_sigma_max",
-            ));
+            self.blame(
+                mrac::rbf_sigma_min::KEY,
+                format!("must not exceed {}", mrac::rbf_sigma_max::KEY),
+            );
         }
         MracConfig::new(MracParams {
-            gamma: p.real("mrac.gamma"),
+            gamma: self.value(mrac::gamma),
             rbf,
             modification,
-            deadzone: self.xyz("mrac.deadzone_xy", "mrac.deadzone_z"),
-            force_limit_n: p.real("mrac.force_limit_n"),
-            freeze_on_saturation: p.flag("mrac.freeze_on_saturation"),
-            resync_on_mode_change: p.flag("mrac.resync_on_mode_change"),
-            engage_height_m: p.real("mrac.engage_height_m"),
-            engage_thrust_fraction: p.real("mrac.engage_thrust_fraction"),
-            engage_hold_s: p.real("mrac.engage_hold_s"),
-            landing_freeze_height_m: p.real("mrac.landing_freeze_height_m"),
+            deadzone: self.xyz(mrac::deadzone_xy, mrac::deadzone_z),
+            force_limit_n: self.value(mrac::force_limit_n),
+            freeze_on_saturation: self.value(mrac::freeze_on_saturation),
+            resync_on_mode_change: self.value(mrac::resync_on_mode_change),
+            engage_height_m: self.value(mrac::engage_height_m),
+            engage_thrust_fraction: self.value(mrac::engage_thrust_fraction),
+            engage_hold_s: self.value(mrac::engage_hold_s),
+            landing_freeze_height_m: self.value(mrac::landing_freeze_height_m),
         })
     }
 
     fn attitude(&self, vehicle: &VehicleParams) -> AttitudeParams {
-        let p = self.p;
+        use key::attitude;
         AttitudeParams {
-            kq_nm: self.xyz("attitude.kq_roll_pitch", "attitude.kq_yaw"),
-            kw_nm_s: self.xyz("attitude.kw_roll_pitch", "attitude.kw_yaw"),
-            ki_nm_per_s: self.xyz("attitude.ki_roll_pitch", "attitude.ki_yaw"),
-            tilt_max_rad: p.real("attitude.tilt_max_rad"),
-            thrust_min_fraction: p.real("attitude.thrust_min_fraction"),
-            sign_hysteresis: p.real("attitude.sign_hysteresis"),
-            gyroscopic_compensation: p.flag("attitude.gyroscopic_compensation"),
+            kq_nm: self.xyz(attitude::kq_roll_pitch, attitude::kq_yaw),
+            kw_nm_s: self.xyz(attitude::kw_roll_pitch, attitude::kw_yaw),
+            ki_nm_per_s: self.xyz(attitude::ki_roll_pitch, attitude::ki_yaw),
+            tilt_max_rad: self.value(attitude::tilt_max_rad),
+            thrust_min_fraction: self.value(attitude::thrust_min_fraction),
+            sign_hysteresis: self.value(attitude::sign_hysteresis),
+            gyroscopic_compensation: self.value(attitude::gyroscopic_compensation),
             ..AttitudeParams::for_vehicle(vehicle)
         }
     }
@@ -347,87 +360,86 @@ impl Builder<'_> {
         &mut self,
         vehicle: &VehicleParams,
     ) -> Option<(ValidParams<Dynamic>, ValidParams<Dynamic>)> {
-        let p = self.p;
-        let latency = match p.choice("ekf.latency_mode") {
-            0 => LatencyMode::None,
-            1 => LatencyMode::Extrapolate,
-            _ => LatencyMode::Replay,
-        };
+        use key::ekf;
         // The registry holds σ_α; the model takes σ_τ = σ_α·J with the mean roll/pitch inertia.
         let j = vehicle.inertia_diag_kg_m2;
         let torque_density = |sigma_alpha: f64| sigma_alpha * 0.5 * (j.x + j.y);
-        #[expect(
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss,
-            reason = "validated integer in [1, 1000]"
-        )]
-        let reinit_after_rejections = p.real("ekf.reinit_after_rejections") as u32;
         let air = Params {
-            model: Dynamic::from_vehicle(vehicle, torque_density(p.real("ekf.sigma_alpha"))),
-            sigma_meas_rad: p.real("ekf.sigma_meas_rad"),
-            sigma_theta_w_rad_sqrt_s: p.real("ekf.sigma_theta_w"),
-            gate_chi2: p.real("ekf.gate_chi2"),
-            latency,
-            reinit_after_rejections,
+            model: Dynamic::from_vehicle(vehicle, torque_density(self.value(ekf::sigma_alpha))),
+            sigma_meas_rad: self.value(ekf::sigma_meas_rad),
+            sigma_theta_w_rad_sqrt_s: self.value(ekf::sigma_theta_w),
+            gate_chi2: self.value(ekf::gate_chi2),
+            latency: self.value(ekf::latency_mode),
+            reinit_after_rejections: self.value(ekf::reinit_after_rejections),
             ..Params::<Dynamic>::default()
         };
         // On the ground the body barely moves, so latency needs no compensation; and with this
         // large σ_α, extrapolating q_m by ω̂·L (option b) would feed the rate estimate back into
         // its own measurement and make the filter unstable.
         let ground = Params {
-            model: Dynamic::from_vehicle(vehicle, torque_density(p.real("ekf.ground_sigma_alpha"))),
+            model: Dynamic::from_vehicle(
+                vehicle,
+                torque_density(self.value(ekf::ground_sigma_alpha)),
+            ),
             latency: LatencyMode::None,
             ..air
         };
-        let air = self.keep("ekf.sigma_alpha", air.validate());
-        let ground = self.keep("ekf.ground_sigma_alpha", ground.validate());
+        let shared = [
+            ("sigma_meas_rad", ekf::sigma_meas_rad::KEY),
+            ("sigma_theta_w_rad_sqrt_s", ekf::sigma_theta_w::KEY),
+            ("gate_chi2", ekf::gate_chi2::KEY),
+            ("reinit_after_rejections", ekf::reinit_after_rejections::KEY),
+        ];
+        let with_model = |key| {
+            let mut fields = vec![("sigma_torque_nm_sqrt_s", key)];
+            fields.extend(shared);
+            fields
+        };
+        let air = self.keep_estimator(air.validate(), &with_model(ekf::sigma_alpha::KEY));
+        let ground =
+            self.keep_estimator(ground.validate(), &with_model(ekf::ground_sigma_alpha::KEY));
         air.zip(ground)
     }
 
     fn desired_rate_filter(&mut self) -> Option<ValidParams<ConstantRate>> {
+        use key::ekf_desired;
         let params = Params {
             model: ConstantRate {
-                sigma_alpha_rad_s15: self.real("ekf_desired.sigma_alpha"),
+                sigma_alpha_rad_s15: self.value(ekf_desired::sigma_alpha),
             },
-            sigma_meas_rad: self.real("ekf_desired.sigma_meas_rad"),
+            sigma_meas_rad: self.value(ekf_desired::sigma_meas_rad),
             ..Params::<ConstantRate>::default()
         };
-        self.keep("ekf_desired.sigma_alpha", params.validate())
+        self.keep_estimator(
+            params.validate(),
+            &[
+                ("sigma_alpha_rad_s15", ekf_desired::sigma_alpha::KEY),
+                ("sigma_meas_rad", ekf_desired::sigma_meas_rad::KEY),
+            ],
+        )
     }
 
-    fn derivative(&mut self, key: &str) -> Option<ValidDerivativeParams> {
-        let discretisation = match self.p.choice("lpf.discretisation") {
-            1 => Discretisation::Tustin,
-            2 => Discretisation::Zoh,
-            _ => Discretisation::BackwardEuler,
-        };
+    fn derivative<P: Param<Value = f64>>(&mut self, lambda: P) -> Option<ValidDerivativeParams> {
         let params = DerivativeParams {
-            lambda_rad_s: self.real(key),
-            discretisation,
+            lambda_rad_s: self.value(lambda),
+            discretisation: self.value(key::lpf::discretisation),
         };
-        self.keep(key, params.validate())
+        self.keep(lambda, params.validate())
     }
 
     fn failsafe(&self) -> (FailsafeParams, TrajectoryLimits) {
-        let p = self.p;
-        let half_xy = p.real("failsafe.geofence_xy_m");
-        let z_max = p.real("failsafe.geofence_z_max_m");
-        let action = |key| {
-            if p.choice(key) == 1 {
-                FailsafeAction::Kill
-            } else {
-                FailsafeAction::Descend
-            }
-        };
+        use key::failsafe;
+        let half_xy = self.value(failsafe::geofence_xy_m);
+        let z_max = self.value(failsafe::geofence_z_max_m);
         let failsafe = FailsafeParams {
-            mocap_stale_s: p.real("failsafe.mocap_stale_s"),
-            tilt_limit_rad: p.real("failsafe.tilt_limit_rad"),
+            mocap_stale_s: self.value(failsafe::mocap_stale_s),
+            tilt_limit_rad: self.value(failsafe::tilt_limit_rad),
             geofence_min_m: Vec3::new(-half_xy, -half_xy, -0.05),
             geofence_max_m: Vec3::new(half_xy, half_xy, z_max),
-            action_mocap_stale: action("failsafe.action_mocap_stale"),
-            action_geofence: action("failsafe.action_geofence"),
-            action_tilt: action("failsafe.action_tilt"),
-            descent_rate_m_s: p.real("failsafe.descent_rate_m_s"),
+            action_mocap_stale: self.value(failsafe::action_mocap_stale),
+            action_geofence: self.value(failsafe::action_geofence),
+            action_tilt: self.value(failsafe::action_tilt),
+            descent_rate_m_s: self.value(failsafe::descent_rate_m_s),
         };
         // Trajectories keep 2 cm inside the failsafe box (and may sink 2 cm when landing).
         let limits = TrajectoryLimits {
@@ -484,14 +496,16 @@ impl FlightConfig {
                 "the control period must be positive",
             )]);
         }
-        let tilt_max = p.real("attitude.tilt_max_rad");
-        let tilt_limit = p.real("failsafe.tilt_limit_rad");
+        let tilt_max = p.value(key::attitude::tilt_max_rad);
+        let tilt_limit = p.value(key::failsafe::tilt_limit_rad);
         if tilt_max >= tilt_limit {
-            b.errors.push(ParamError::new(
-                "attitude.tilt_max_rad",
-                tilt_max,
-                format!("must stay below failsafe.tilt_limit_rad = {tilt_limit}, or the controller commands its own failsafe"),
-            ));
+            b.blame(
+                key::attitude::tilt_max_rad::KEY,
+                format!(
+                    "must stay below {} = {tilt_limit}, or the controller commands its own failsafe",
+                    key::failsafe::tilt_limit_rad::KEY
+                ),
+            );
         }
         let position = b.position(vehicle, dt_s);
         let mrac = b.mrac();
@@ -504,11 +518,11 @@ impl FlightConfig {
             .ok();
         let body_rate = b.body_rate_filters(vehicle);
         let ekf_desired = b.desired_rate_filter();
-        let velocity_filter = b.derivative("lpf.position_lambda_rad_s");
-        let rate_filter = b.derivative("lpf.attitude_lambda_rad_s");
-        let desired_rate_filter = b.derivative("lpf.desired_lambda_rad_s");
-        let transfer = BlendDuration::new(p.real("flight.transfer_duration_s"));
-        let transfer = b.keep("flight.transfer_duration_s", transfer);
+        let velocity_filter = b.derivative(key::lpf::position_lambda_rad_s);
+        let rate_filter = b.derivative(key::lpf::attitude_lambda_rad_s);
+        let desired_rate_filter = b.derivative(key::lpf::desired_lambda_rad_s);
+        let transfer = BlendDuration::new(p.value(key::flight::transfer_duration_s));
+        let transfer = b.keep(key::flight::transfer_duration_s, transfer);
         let (failsafe, trajectory_limits) = b.failsafe();
         let (
             Some(position),
@@ -538,23 +552,23 @@ impl FlightConfig {
             dt_s,
             vehicle: *vehicle,
             position,
-            anti_windup: p.flag("position.anti_windup"),
+            anti_windup: p.value(key::position::anti_windup),
             mrac,
-            reset_weights_between_flights: p.flag("mrac.reset_between_flights"),
+            reset_weights_between_flights: p.value(key::mrac::reset_between_flights),
             attitude,
             mixer,
             ekf,
             ekf_ground,
             ekf_desired,
-            assumed_latency_s: p.real("ekf.latency_s"),
-            ekf_actuator_lag_s: p.real("ekf.actuator_lag_s"),
-            ekf_drag_torque_input: p.flag("ekf.drag_torque_input"),
+            assumed_latency_s: p.value(key::ekf::latency_s),
+            ekf_actuator_lag_s: p.value(key::ekf::actuator_lag_s),
+            ekf_drag_torque_input: p.value(key::ekf::drag_torque_input),
             velocity_filter,
             rate_filter,
             desired_rate_filter,
             phases: PhaseParams {
-                takeoff_duration_s: p.real("flight.takeoff_duration_s"),
-                landing_duration_s: p.real("flight.landing_duration_s"),
+                takeoff_duration_s: p.value(key::flight::takeoff_duration_s),
+                landing_duration_s: p.value(key::flight::landing_duration_s),
                 transfer,
             },
             failsafe,
@@ -612,6 +626,31 @@ mod tests {
             .err()
             .unwrap();
         assert_eq!(errors[0].key, "attitude.tilt_max_rad");
+    }
+
+    #[test]
+    fn an_estimator_failure_is_reported_against_the_parameter_of_its_field() {
+        let p = ParamSet::defaults();
+        let mut b = Builder {
+            p: &p,
+            errors: Vec::new(),
+        };
+        let bad = Params {
+            gate_chi2: -1.0,
+            ..Params::<Dynamic>::default()
+        };
+        let fields = [
+            ("sigma_torque_nm_sqrt_s", key::ekf::sigma_alpha::KEY),
+            ("gate_chi2", key::ekf::gate_chi2::KEY),
+        ];
+        assert!(b.keep_estimator(bad.validate(), &fields).is_none());
+        assert_eq!(b.errors.len(), 1);
+        assert_eq!(b.errors[0].key, "ekf.gate_chi2");
+        assert!(
+            b.errors[0].reason.contains("gate_chi2"),
+            "{}",
+            b.errors[0].reason
+        );
     }
 
     #[test]

@@ -1,18 +1,22 @@
 //! The parameter registry and its validation (DESIGN §4).
 //!
-//! Every tunable number is declared once in [`registry::REGISTRY`] with key, unit, default,
-//! bounds, step, whether it may change in flight and a one-line doc. A [`ParamSet`] holds one
+//! Every tunable number is declared once in [`registry`] with key, unit, default, bounds, step,
+//! whether it may change in flight and a one-line doc; the schema ([`REGISTRY`]), the typed keys
+//! ([`key`], read with [`ParamSet::value`]) and the choice enums come from that one row
+//! ([`declare`]). A [`ParamSet`] holds one
 //! value per parameter; [`ParamSet::with_changes`] applies a batch of changes atomically — all
 //! valid or nothing changes — and reports every bad entry with its key, value and bound. Values
 //! outside the bounds are rejected, never clamped. The typed configuration of the flight step is
 //! then built from a set by [`crate::flight::FlightConfig::from_params`], which adds the
 //! cross-parameter checks (gain certification).
 
+pub mod declare;
 pub mod registry;
 
 use serde::{Deserialize, Serialize};
 
-pub use registry::REGISTRY;
+pub use declare::{Choice, Param, Stored};
+pub use registry::{ModificationKind, REGISTRY, TYPED_KEYS, key};
 
 /// The type of a parameter's value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -229,37 +233,29 @@ impl ParamSet {
             .map(|(s, v)| (s.key, s.decode(*v)))
     }
 
-    /// Stored value of a registered key. Panics only on a key missing from the registry, which
-    /// is a programming error caught by the registry tests.
-    pub(crate) fn raw(&self, key: &str) -> f64 {
-        match spec(key) {
-            Some((i, _)) => self.values[i],
-            None => panic!("parameter {key} is not registered"),
-        }
+    /// The value of a parameter, by its typed key ([`key`]).
+    ///
+    /// ```
+    /// use controller::params::{ParamSet, key};
+    /// let kp: f64 = ParamSet::defaults().value(key::position::kp_xy);
+    /// assert!((kp - 1.8e-2).abs() < 1e-15);
+    /// ```
+    ///
+    /// A misspelt key does not compile:
+    ///
+    /// ```compile_fail
+    /// use controller::params::{ParamSet, key};
+    /// let kp: f64 = ParamSet::defaults().value(key::position::kp_yx);
+    /// ```
+    #[must_use]
+    pub fn value<P: Param>(&self, _key: P) -> P::Value {
+        self.value_of::<P>()
     }
 
-    /// A real-valued parameter.
+    /// The value of the parameter `P`.
     #[must_use]
-    pub fn real(&self, key: &str) -> f64 {
-        self.raw(key)
-    }
-
-    /// A boolean parameter.
-    #[must_use]
-    pub fn flag(&self, key: &str) -> bool {
-        self.raw(key) != 0.0
-    }
-
-    /// The index of a choice parameter's value.
-    #[must_use]
-    pub fn choice(&self, key: &str) -> usize {
-        #[expect(
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss,
-            reason = "validated index"
-        )]
-        let i = self.raw(key) as usize;
-        i
+    pub fn value_of<P: Param>(&self) -> P::Value {
+        P::Value::from_stored(self.values[P::INDEX])
     }
 
     /// The set with `changes` applied, or every problem found; `self` is never modified.
@@ -342,6 +338,71 @@ mod tests {
             );
             assert!(s.encode(&s.decode(s.default)).is_ok(), "{}", s.key);
         }
+    }
+
+    #[test]
+    fn every_declared_parameter_is_in_the_schema_and_its_typed_key_agrees() {
+        assert_eq!(
+            TYPED_KEYS.len(),
+            REGISTRY.len(),
+            "one typed key per schema entry"
+        );
+        let defaults = ParamSet::defaults();
+        for (i, typed) in TYPED_KEYS.iter().enumerate() {
+            let (index, s) = spec(typed.key).expect("in the schema");
+            assert_eq!((typed.index, index), (i, i), "{}", typed.key);
+            assert!(
+                s.min <= s.max && s.step > 0.0,
+                "{} has bounds and a step",
+                s.key
+            );
+            assert_eq!(
+                (typed.default)().to_bits(),
+                s.default.to_bits(),
+                "{}: the typed default is the schema's",
+                s.key
+            );
+            assert_eq!((typed.read)(&defaults).to_bits(), s.default.to_bits());
+            // The largest value the schema admits reads back through the typed key.
+            let top = s.decode(s.max);
+            let set = defaults
+                .with(s.key, top.clone())
+                .unwrap_or_else(|e| panic!("{} = {top}: {e:?}", s.key));
+            assert_eq!((typed.read)(&set).to_bits(), s.max.to_bits(), "{}", s.key);
+            assert_eq!(set.get(s.key), Some(top));
+        }
+    }
+
+    #[test]
+    fn every_choice_of_every_choice_parameter_can_be_selected() {
+        let names = |key: &str| match spec(key).unwrap().1.kind {
+            ParamKind::Choice(names) => names,
+            _ => panic!("{key} is not a choice"),
+        };
+        assert_eq!(
+            names(key::lpf::discretisation::KEY),
+            ["backward_euler", "tustin", "zoh", "ramp_invariant"]
+        );
+        let set = ParamSet::defaults()
+            .with(
+                "lpf.discretisation",
+                ParamValue::Text("ramp_invariant".into()),
+            )
+            .unwrap();
+        assert_eq!(
+            set.value(key::lpf::discretisation),
+            crate::estimate::Discretisation::RampInvariant
+        );
+    }
+
+    #[test]
+    fn library_defaults_are_the_registry_defaults() {
+        use crate::estimate::{DEFAULT_REINIT_AFTER_REJECTIONS, DerivativeParams};
+        assert_eq!(DEFAULT_REINIT_AFTER_REJECTIONS, 5);
+        assert_eq!(
+            DerivativeParams::attitude_default().lambda_rad_s.to_bits(),
+            spec("lpf.attitude_lambda_rad_s").unwrap().1.default.to_bits()
+        );
     }
 
     #[test]
