@@ -29,10 +29,10 @@
 use nalgebra::{Quaternion, SVector};
 use serde::{Deserialize, Serialize};
 
-use super::error::{Bound, ParamError, check};
 use crate::math::quat::{body_rate_from_derivative, same_hemisphere};
 use crate::math::{Quat, Vec3};
 use crate::params::{Param, key};
+use crate::validate::{Bound, FieldError, check_bound};
 
 /// Default λ for position → velocity, rad/s: the parameter `lpf.position_lambda_rad_s`.
 pub const DEFAULT_LAMBDA_POSITION_RAD_S: f64 = <key::lpf::position_lambda_rad_s as Param>::DEFAULT;
@@ -100,13 +100,9 @@ impl DerivativeParams {
     /// Checks λ.
     ///
     /// # Errors
-    /// [`ParamError`] naming `lambda_rad_s` when it is not finite and positive.
-    pub fn validate(&self) -> Result<ValidDerivativeParams, ParamError> {
-        check(
-            "lambda_rad_s",
-            self.lambda_rad_s,
-            &[Bound::GreaterThan(0.0)],
-        )?;
+    /// [`FieldError`] naming `lambda_rad_s` when it is not finite and positive.
+    pub fn validate(&self) -> Result<ValidDerivativeParams, FieldError> {
+        check_bound("lambda_rad_s", self.lambda_rad_s, Bound::Above(0.0))?;
         Ok(ValidDerivativeParams(*self))
     }
 }
@@ -327,7 +323,7 @@ mod tests {
             };
             let msg = p.validate().unwrap_err().to_string();
             assert!(
-                msg.starts_with("lambda_rad_s = ") && msg.ends_with("> 0"),
+                msg.starts_with("`lambda_rad_s` = ") && msg.ends_with("> 0"),
                 "{msg}"
             );
         }
@@ -335,7 +331,7 @@ mod tests {
             lambda_rad_s: f64::NAN,
             ..DerivativeParams::position_default()
         };
-        assert!(matches!(p.validate(), Err(ParamError::NotFinite { .. })));
+        assert!(matches!(p.validate(), Err(FieldError::NonFinite { .. })));
     }
 
     #[test]

@@ -23,7 +23,6 @@
 //! [`VectorDerivative`], [`QuaternionRate`]) and step methods returning an outcome value.
 
 pub mod derivative;
-mod error;
 mod health;
 mod history;
 mod kalman;
@@ -35,7 +34,6 @@ pub use derivative::{
     DerivativeParams, Discretisation, QuaternionRate, SampleOutcome, ValidDerivativeParams,
     VectorDerivative,
 };
-pub use error::{Bound, ParamError};
 pub use health::{Health, PredictOutcome, Status, UpdateOutcome};
 pub use history::HISTORY_CAPACITY;
 pub use mekf::{BodyRateFilter, DesiredRateFilter, Mekf};

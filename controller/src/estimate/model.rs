@@ -19,9 +19,9 @@ use std::fmt::Debug;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 
-use super::error::{Bound, ParamError, check};
 use crate::math::{Mat3, Vec3, is_finite3, skew};
 use crate::params::{Param, key};
+use crate::validate::{Bound, FieldError, check_bound};
 use crate::vehicle::VehicleParams;
 
 /// A 6×6 matrix over the error state `[δθ (rad); δω (rad/s)]`.
@@ -46,8 +46,8 @@ pub trait ProcessModel: Copy + Debug + PartialEq {
     /// Validates the configuration and precomputes what the hot path needs.
     ///
     /// # Errors
-    /// A [`ParamError`] naming the first invalid field.
-    fn prepare(&self) -> Result<Self::Prepared, ParamError>;
+    /// A [`FieldError`] naming the first invalid field.
+    fn prepare(&self) -> Result<Self::Prepared, FieldError>;
 
     /// True when every number in `input` is finite.
     fn input_is_finite(input: &Self::Input) -> bool;
@@ -128,33 +128,37 @@ impl ProcessModel for Dynamic {
     type Input = Vec3;
     type Prepared = DynamicModel;
 
-    fn prepare(&self) -> Result<DynamicModel, ParamError> {
+    fn prepare(&self) -> Result<DynamicModel, FieldError> {
         const FIELD: &str = "inertia_kg_m2";
         let j = &self.inertia_kg_m2;
         if let Some(&value) = j.iter().find(|x| !x.is_finite()) {
-            return Err(ParamError::NotFinite {
-                field: FIELD,
+            return Err(FieldError::NonFinite {
+                field: FIELD.to_owned(),
                 value,
             });
         }
         let scale = j.amax();
         if scale == 0.0 {
-            return Err(ParamError::NotPositiveDefinite { field: FIELD });
+            return Err(FieldError::NotPositiveDefinite {
+                field: FIELD.to_owned(),
+            });
         }
         let asymmetry = (j - j.transpose()).amax() / scale;
         if asymmetry > 1e-9 {
-            return Err(ParamError::NotSymmetric {
-                field: FIELD,
+            return Err(FieldError::NotSymmetric {
+                field: FIELD.to_owned(),
                 asymmetry,
             });
         }
         let Some(chol) = j.cholesky() else {
-            return Err(ParamError::NotPositiveDefinite { field: FIELD });
+            return Err(FieldError::NotPositiveDefinite {
+                field: FIELD.to_owned(),
+            });
         };
-        check(
+        check_bound(
             "sigma_torque_nm_sqrt_s",
             self.sigma_torque_nm_sqrt_s,
-            &[Bound::GreaterThan(0.0)],
+            Bound::Above(0.0),
         )?;
         let inertia_inv = chol.inverse();
         let s2 = self.sigma_torque_nm_sqrt_s * self.sigma_torque_nm_sqrt_s;
@@ -215,11 +219,11 @@ impl ProcessModel for ConstantRate {
     type Input = ();
     type Prepared = ConstantRateModel;
 
-    fn prepare(&self) -> Result<ConstantRateModel, ParamError> {
-        check(
+    fn prepare(&self) -> Result<ConstantRateModel, FieldError> {
+        check_bound(
             "sigma_alpha_rad_s15",
             self.sigma_alpha_rad_s15,
-            &[Bound::GreaterThan(0.0)],
+            Bound::Above(0.0),
         )?;
         Ok(ConstantRateModel {
             rate_noise: Mat3::identity() * (self.sigma_alpha_rad_s15 * self.sigma_alpha_rad_s15),
@@ -294,8 +298,8 @@ mod tests {
         };
         assert_eq!(
             bad.prepare().unwrap_err(),
-            ParamError::NotPositiveDefinite {
-                field: "inertia_kg_m2"
+            FieldError::NotPositiveDefinite {
+                field: "inertia_kg_m2".to_owned()
             }
         );
     }
@@ -310,11 +314,7 @@ mod tests {
         };
         assert!(matches!(
             bad.prepare(),
-            Err(ParamError::NotSymmetric {
-                field: "inertia_kg_m2",
-                ..
-            })
-        ));
+            Err(FieldError::NotSymmetric { ref field, .. }) if field == "inertia_kg_m2"));
     }
 
     #[test]
@@ -333,11 +333,7 @@ mod tests {
         };
         assert!(matches!(
             bad.prepare(),
-            Err(ParamError::NotFinite {
-                field: "sigma_alpha_rad_s15",
-                ..
-            })
-        ));
+            Err(FieldError::NonFinite { ref field, .. }) if field == "sigma_alpha_rad_s15"));
     }
 
     #[test]

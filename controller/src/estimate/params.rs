@@ -3,10 +3,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::error::{Bound, ParamError, check};
 use super::model::{ConstantRate, Dynamic, Mat6, ProcessModel};
 use crate::math::Mat3;
 use crate::params::{Param, key};
+use crate::validate::{Bound, FieldError, check_bound};
 
 /// χ²₃(0.999), the default innovation gate (SPEC §4.2): the parameter `ekf.gate_chi2`.
 pub const DEFAULT_GATE_CHI2: f64 = <key::ekf::gate_chi2 as Param>::DEFAULT;
@@ -104,8 +104,8 @@ impl<M: ProcessModel> Params<M> {
     /// Checks every field and precomputes R, P₀ and the model constants.
     ///
     /// # Errors
-    /// A [`ParamError`] naming the first invalid field, its value and the bound.
-    pub fn validate(&self) -> Result<ValidParams<M>, ParamError> {
+    /// A [`FieldError`] naming the first invalid field, its value and the bound.
+    pub fn validate(&self) -> Result<ValidParams<M>, FieldError> {
         ValidParams::new(*self)
     }
 }
@@ -124,41 +124,37 @@ impl<M: ProcessModel> ValidParams<M> {
     /// Validates `params`.
     ///
     /// # Errors
-    /// A [`ParamError`] naming the first invalid field, its value and the bound.
-    pub fn new(params: Params<M>) -> Result<Self, ParamError> {
+    /// A [`FieldError`] naming the first invalid field, its value and the bound.
+    pub fn new(params: Params<M>) -> Result<Self, FieldError> {
         let p = &params;
         // What the filter's mathematics needs; how far an operator may go is the parameter
         // registry's bound (`ekf.sigma_meas_rad`, `ekf_desired.sigma_meas_rad`, …), kept there only.
-        check(
-            "sigma_meas_rad",
-            p.sigma_meas_rad,
-            &[Bound::GreaterThan(0.0)],
-        )?;
-        check(
+        check_bound("sigma_meas_rad", p.sigma_meas_rad, Bound::Above(0.0))?;
+        check_bound(
             "sigma_theta_w_rad_sqrt_s",
             p.sigma_theta_w_rad_sqrt_s,
-            &[Bound::AtLeast(0.0)],
+            Bound::AtLeast(0.0),
         )?;
-        check("gate_chi2", p.gate_chi2, &[Bound::GreaterThan(0.0)])?;
-        check(
+        check_bound("gate_chi2", p.gate_chi2, Bound::Above(0.0))?;
+        check_bound(
             "init_sigma_attitude_rad",
             p.init_sigma_attitude_rad,
-            &[Bound::GreaterThan(0.0), Bound::AtMost(std::f64::consts::PI)],
+            Bound::AboveUpTo(0.0, std::f64::consts::PI),
         )?;
-        check(
+        check_bound(
             "init_sigma_rate_rad_s",
             p.init_sigma_rate_rad_s,
-            &[Bound::GreaterThan(0.0)],
+            Bound::Above(0.0),
         )?;
-        check(
+        check_bound(
             "warmup_samples",
             f64::from(p.warmup_samples),
-            &[Bound::AtLeast(2.0)],
+            Bound::AtLeast(2.0),
         )?;
-        check(
+        check_bound(
             "reinit_after_rejections",
             f64::from(p.reinit_after_rejections),
-            &[Bound::AtLeast(1.0)],
+            Bound::AtLeast(1.0),
         )?;
         let model = p.model.prepare()?;
 
@@ -244,25 +240,21 @@ mod tests {
         };
         assert!(matches!(
             p.validate(),
-            Err(ParamError::OutOfRange { field: "sigma_meas_rad", value, .. }) if value == 0.0
+            Err(FieldError::OutOfRange { ref field, value, .. }) if field == "sigma_meas_rad" && value == 0.0
         ));
         let p = Params {
             warmup_samples: 0,
             ..Params::<Dynamic>::default()
         };
         let msg = p.validate().unwrap_err().to_string();
-        assert_eq!(msg, "warmup_samples = 0 is out of range: it must be >= 2");
+        assert_eq!(msg, "`warmup_samples` = 0 is out of range: must be >= 2");
         let p = Params {
             gate_chi2: f64::INFINITY,
             ..Params::<Dynamic>::default()
         };
         assert!(matches!(
             p.validate(),
-            Err(ParamError::NotFinite {
-                field: "gate_chi2",
-                ..
-            })
-        ));
+            Err(FieldError::NonFinite { ref field, .. }) if field == "gate_chi2"));
     }
 
     #[test]
@@ -276,11 +268,7 @@ mod tests {
         };
         assert!(matches!(
             p.validate(),
-            Err(ParamError::OutOfRange {
-                field: "sigma_torque_nm_sqrt_s",
-                ..
-            })
-        ));
+            Err(FieldError::OutOfRange { ref field, .. }) if field == "sigma_torque_nm_sqrt_s"));
     }
 
     #[test]

@@ -14,12 +14,13 @@ use crate::control::position::{
 };
 use crate::control::rbf::RbfParams;
 use crate::estimate::{
-    ConstantRate, DerivativeParams, Dynamic, LatencyMode, ParamError as EstimatorParamError,
-    Params, ValidDerivativeParams, ValidParams,
+    ConstantRate, DerivativeParams, Dynamic, LatencyMode, Params, ValidDerivativeParams,
+    ValidParams,
 };
 use crate::math::Vec3;
 use crate::params::{ModificationKind, Param, ParamError, ParamSet, key};
 use crate::trajectory::{BlendDuration, TrajectoryLimits};
+use crate::validate::FieldError;
 use crate::vehicle::VehicleParams;
 
 /// Which position law flies (paper: "MRAC" vs the non-adaptive "benchmark").
@@ -252,7 +253,7 @@ impl Builder<'_> {
     /// its failing field comes from (`fields`: the library field and its key).
     fn keep_estimator<T>(
         &mut self,
-        result: Result<T, EstimatorParamError>,
+        result: Result<T, FieldError>,
         fields: &[(&str, &'static str)],
     ) -> Option<T> {
         result

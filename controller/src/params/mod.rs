@@ -401,7 +401,11 @@ mod tests {
         assert_eq!(DEFAULT_REINIT_AFTER_REJECTIONS, 5);
         assert_eq!(
             DerivativeParams::attitude_default().lambda_rad_s.to_bits(),
-            spec("lpf.attitude_lambda_rad_s").unwrap().1.default.to_bits()
+            spec("lpf.attitude_lambda_rad_s")
+                .unwrap()
+                .1
+                .default
+                .to_bits()
         );
     }
 

@@ -138,10 +138,8 @@ impl Plant {
         let root = Rng::new(seed);
         let truth = TruthParams::draw(nominal, scenario, &root);
         let body_params = RigidBodyParams::new(truth.vehicle.mass_kg, truth.inertia_kg_m2)
-            .ok_or_else(|| FieldError::OutOfRange {
+            .ok_or_else(|| FieldError::NotPositiveDefinite {
                 field: "vehicle.inertia_diag_kg_m2".to_owned(),
-                value: truth.inertia_kg_m2.determinant(),
-                bound: "an invertible inertia".to_owned(),
             })?;
         let dyn_cfg = &scenario.actuator_dynamics;
         let dac_step_v = if dyn_cfg.enabled && dyn_cfg.dac_bits > 0 {
