@@ -4,6 +4,8 @@
 
 use std::collections::BTreeMap;
 
+use controller::math::Vec3;
+use controller::metrics::RmsAccumulator;
 use controller::vehicle::VehicleParams;
 use protocol::api::{ErrorBody, LoopHealth, Status};
 use protocol::telemetry::decode_frame;
@@ -35,29 +37,21 @@ pub enum Connection {
     Closed,
 }
 
-/// The running RMS of the position error while flying (since the last take-off).
+/// The running RMS of the position error while flying (since the last take-off): the flight
+/// metrics' own accumulator over the record's position error.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct RunningRms {
-    sum_sq_m2: [f64; 3],
-    n: u64,
-}
+pub struct RunningRms(RmsAccumulator);
 
 impl RunningRms {
     fn add(&mut self, s: &TelemetrySample) {
-        for i in 0..3 {
-            let e = f64::from(s.position_m[i] - s.reference_m[i]);
-            self.sum_sq_m2[i] += e * e;
-        }
-        self.n += 1;
+        let e = s.position_error_m.map(f64::from);
+        self.0.push(s.time_s, &Vec3::new(e[0], e[1], e[2]));
     }
 
     /// RMS per axis, m (0 before any sample).
     #[must_use]
     pub fn rms_m(&self) -> [f64; 3] {
-        if self.n == 0 {
-            return [0.0; 3];
-        }
-        self.sum_sq_m2.map(|s| (s / self.n as f64).sqrt())
+        self.0.rms().map_or([0.0; 3], |r| [r.x, r.y, r.z])
     }
 }
 

@@ -8,6 +8,7 @@
 //! * the sample standard deviation σ (N − 1) of each Z-Y-X Euler angle of one run, with roll and yaw
 //!   unwrapped so that a crossing of ±π does not inflate σ ([`EulerStdAccumulator`],
 //!   [`euler_std_rad`]), and the vibration metric ν = (Σᵢ σᵢ)/N over runs ([`vibration_nu_rad`]);
+//! * nearest-rank quantiles ([`quantile`], [`nearest_rank`]), without allocation;
 //! * the percentage reduction of SPEC §6.3 ([`percent_reduction`]) and conversions to cm and
 //!   degrees, for reports only ([`report_cm_from_m`], [`report_deg_from_rad`], …).
 //!
@@ -15,6 +16,7 @@
 //! the 500 Hz mocap frames), as the reference paper's do.
 
 mod attitude;
+mod quantile;
 mod rms;
 
 use serde::{Deserialize, Serialize};
@@ -26,6 +28,7 @@ pub use attitude::{
     AngleUnwrapper, EulerStdAccumulator, euler_std_rad, unwrap_angles_rad,
     vibration_nu_from_runs_rad, vibration_nu_rad,
 };
+pub use quantile::{nearest_rank, quantile};
 pub use rms::{RmsAccumulator, rms, rms_per_axis, rms_per_axis_in_window};
 
 /// Why a metric could not be computed.

@@ -21,19 +21,9 @@ fn nanos(d: Duration) -> u32 {
     u32::try_from(d.as_nanos()).unwrap_or(u32::MAX)
 }
 
-/// The value of rank `q`·(n−1) (nearest rank) in `v`, reordering `v`; µs.
+/// The nearest-rank quantile `q` of nanosecond samples, reordering `v`; µs (0 when empty).
 fn quantile_us(v: &mut [u32], q: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    #[expect(
-        clippy::cast_possible_truncation,
-        clippy::cast_sign_loss,
-        reason = "an index in range"
-    )]
-    let rank = ((v.len() - 1) as f64 * q).round() as usize;
-    let (_, x, _) = v.select_nth_unstable(rank);
-    f64::from(*x) * 1e-3
+    controller::metrics::nearest_rank(v, q, u32::cmp).map_or(0.0, |x| f64::from(x) * 1e-3)
 }
 
 impl TimingWindow {

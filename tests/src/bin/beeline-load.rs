@@ -71,22 +71,14 @@ fn now_ns() -> u64 {
         .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
-/// Percentiles of `v` (sorted in place), in the unit of `v`.
+/// Nearest-rank percentiles of `v` (reordered in place), in the unit of `v`.
 fn percentiles(v: &mut [f64]) -> serde_json::Value {
-    if v.is_empty() {
-        return json!(null);
+    let n = v.len();
+    let mut at = |q: f64| controller::metrics::quantile(v, q);
+    match (at(0.5), at(0.99), at(1.0)) {
+        (Some(p50), Some(p99), Some(max)) => json!({"n": n, "p50": p50, "p99": p99, "max": max}),
+        _ => json!(null),
     }
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        #[expect(
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss,
-            reason = "an index"
-        )]
-        let i = ((v.len() - 1) as f64 * q).round() as usize;
-        v[i]
-    };
-    json!({"n": v.len(), "p50": at(0.5), "p99": at(0.99), "max": at(1.0)})
 }
 
 /// The machine's own scheduling noise: a thread that only reads the clock in a loop for `d`,

@@ -39,17 +39,7 @@ pub fn now_ms() -> f64 {
 }
 
 fn p95(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    #[expect(
-        clippy::cast_possible_truncation,
-        clippy::cast_sign_loss,
-        reason = "an index"
-    )]
-    let i = ((v.len() - 1) as f64 * 0.95).round() as usize;
-    v[i]
+    controller::metrics::quantile(&mut v, 0.95).unwrap_or(0.0)
 }
 
 impl Perf {
