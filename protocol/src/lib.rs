@@ -23,4 +23,4 @@ pub use telemetry::{TelemetryDecodeError, TelemetrySample};
 pub use ws::{ClientMessage, ClientRequest, ServerMessage, TelemetryFormat};
 
 /// Version of the Beeline wire protocol; bumped on any incompatible change.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
