@@ -66,6 +66,8 @@ pub enum Bound {
     Above(f64),
     /// `x ≥ lo`.
     AtLeast(f64),
+    /// `x < hi`.
+    Below(f64),
 }
 
 impl Bound {
@@ -77,6 +79,7 @@ impl Bound {
             Self::AboveUpTo(lo, hi) => value > lo && value <= hi,
             Self::Above(lo) => value > lo,
             Self::AtLeast(lo) => value >= lo,
+            Self::Below(hi) => value < hi,
         }
     }
 }
@@ -88,6 +91,7 @@ impl std::fmt::Display for Bound {
             Self::AboveUpTo(lo, hi) => write!(f, "in ({lo}, {hi}]"),
             Self::Above(lo) => write!(f, "> {lo}"),
             Self::AtLeast(lo) => write!(f, ">= {lo}"),
+            Self::Below(hi) => write!(f, "< {hi}"),
         }
     }
 }
@@ -108,17 +112,27 @@ pub fn check_positive(path: &str, value: f64, hi: f64) -> Result<(), FieldError>
     check_bound(path, value, Bound::AboveUpTo(0.0, hi))
 }
 
+/// Checks that one scalar is finite.
+///
+/// # Errors
+/// [`FieldError::NonFinite`] naming `path`.
+pub fn check_finite(path: &str, value: f64) -> Result<(), FieldError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(FieldError::NonFinite {
+            field: path.to_owned(),
+            value,
+        })
+    }
+}
+
 /// Checks one scalar against `bound`.
 ///
 /// # Errors
 /// [`FieldError`] naming `path`.
 pub fn check_bound(path: &str, value: f64, bound: Bound) -> Result<(), FieldError> {
-    if !value.is_finite() {
-        return Err(FieldError::NonFinite {
-            field: path.to_owned(),
-            value,
-        });
-    }
+    check_finite(path, value)?;
     if bound.admits(value) {
         Ok(())
     } else {
@@ -170,5 +184,6 @@ mod tests {
         assert!(Bound::Closed(0.0, 0.5).admits(0.0));
         assert!(!Bound::Above(0.0).admits(0.0) && Bound::AtLeast(0.0).admits(0.0));
         assert!(!Bound::AtLeast(2.0).admits(f64::NAN));
+        assert!(Bound::Below(1.0).admits(0.5) && !Bound::Below(1.0).admits(1.0));
     }
 }

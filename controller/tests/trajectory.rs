@@ -6,6 +6,7 @@ use controller::trajectory::{
     BlendDuration, Setpoint, Trajectory, TrajectoryError, TrajectoryLimits, TrajectoryPlayer,
     Waypoint,
 };
+use controller::validate::{Bound, FieldError};
 use proptest::prelude::*;
 
 fn v(x: f64, y: f64, z: f64) -> Vec3 {
@@ -372,11 +373,11 @@ fn validation_rejects_bad_waypoints_non_finite_numbers_and_bad_limits() {
         .expect_err("repeated time");
     assert_eq!(
         err,
-        TrajectoryError::TooSmall {
+        TrajectoryError::Field(FieldError::OutOfRange {
             field: "waypoints.points[2].time_s".into(),
             value: 2.5,
-            bound: 2.5
-        }
+            bound: Bound::Above(2.5)
+        })
     );
     let nan = circle(v(0.0, f64::NAN, 0.1), 0.1, 1.0, 0.0, 0.0);
     assert_eq!(

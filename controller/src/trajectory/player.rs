@@ -31,7 +31,7 @@ impl BlendDuration {
     /// A blend of `seconds` s.
     ///
     /// # Errors
-    /// [`TrajectoryError::NonFinite`] or [`TrajectoryError::Negative`] for field `blend_s`.
+    /// [`TrajectoryError::Field`] naming `blend_s` when it is not finite or negative.
     pub fn new(seconds: f64) -> Result<Self, TrajectoryError> {
         non_negative("blend_s", seconds)?;
         Ok(Self(seconds))

@@ -9,6 +9,7 @@ use thiserror::Error;
 use super::quintic::{MIN_JERK_PEAK_ACCELERATION, MIN_JERK_PEAK_RATE};
 use super::{Setpoint, Trajectory, Waypoint};
 use crate::math::Vec3;
+use crate::validate::{Bound, FieldError, check_bound, check_finite};
 
 /// Number of intervals over which a transfer's path, speed and acceleration are checked.
 pub const TRANSFER_CHECK_SAMPLES: u32 = 4096;
@@ -46,42 +47,10 @@ impl Default for TrajectoryLimits {
 /// Why a trajectory (or a limit, or a blend duration) was rejected; `field` is its JSON path.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum TrajectoryError {
-    /// A number is NaN or infinite.
-    #[error("{field} = {value} is not finite")]
-    NonFinite {
-        /// The offending field.
-        field: String,
-        /// Its value.
-        value: f64,
-    },
-    /// A number that must be ≥ 0 is negative.
-    #[error("{field} = {value} must be at least 0")]
-    Negative {
-        /// The offending field.
-        field: String,
-        /// Its value.
-        value: f64,
-    },
-    /// A number must be strictly greater than a bound (a duration > 0, an increasing time, …).
-    #[error("{field} = {value} must be greater than {bound}")]
-    TooSmall {
-        /// The offending field.
-        field: String,
-        /// Its value.
-        value: f64,
-        /// The exclusive lower bound.
-        bound: f64,
-    },
-    /// A number must be strictly less than a bound (a landing's final height, …).
-    #[error("{field} = {value} must be less than {bound}")]
-    TooLarge {
-        /// The offending field.
-        field: String,
-        /// Its value.
-        value: f64,
-        /// The exclusive upper bound.
-        bound: f64,
-    },
+    /// A number is not finite or outside its range (a duration > 0, an increasing time, a
+    /// landing's final height below its start, …).
+    #[error(transparent)]
+    Field(#[from] FieldError),
     /// A list that must not be empty is empty.
     #[error("{field} is empty")]
     Empty {
@@ -129,11 +98,8 @@ impl TrajectoryError {
     #[must_use]
     pub fn field(&self) -> &str {
         match self {
-            Self::NonFinite { field, .. }
-            | Self::Negative { field, .. }
-            | Self::TooSmall { field, .. }
-            | Self::TooLarge { field, .. }
-            | Self::Empty { field }
+            Self::Field(e) => e.field(),
+            Self::Empty { field }
             | Self::OutsideGeofence { field, .. }
             | Self::SpeedAboveLimit { field, .. }
             | Self::AccelerationAboveLimit { field, .. } => field,
@@ -144,14 +110,7 @@ impl TrajectoryError {
 type Result<T = ()> = std::result::Result<T, TrajectoryError>;
 
 pub(super) fn finite(field: &str, value: f64) -> Result {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(TrajectoryError::NonFinite {
-            field: field.to_owned(),
-            value,
-        })
-    }
+    Ok(check_finite(field, value)?)
 }
 
 fn finite3(field: &str, v: &Vec3) -> Result {
@@ -170,27 +129,11 @@ fn finite_setpoint(field: &str, s: &Setpoint) -> Result {
 }
 
 pub(super) fn non_negative(field: &str, value: f64) -> Result {
-    finite(field, value)?;
-    if value < 0.0 {
-        return Err(TrajectoryError::Negative {
-            field: field.to_owned(),
-            value,
-        });
-    }
-    Ok(())
+    Ok(check_bound(field, value, Bound::AtLeast(0.0))?)
 }
 
 fn greater(field: &str, value: f64, bound: f64) -> Result {
-    finite(field, value)?;
-    if value > bound {
-        Ok(())
-    } else {
-        Err(TrajectoryError::TooSmall {
-            field: field.to_owned(),
-            value,
-            bound,
-        })
-    }
+    Ok(check_bound(field, value, Bound::Above(bound))?)
 }
 
 impl TrajectoryLimits {
@@ -438,13 +381,7 @@ fn validate_landing(
     finite("landing.to_ground_m", to_ground_m)?;
     greater("landing.duration_s", duration_s, 0.0)?;
     limits.contains_point("landing.from_m", from_m)?;
-    if to_ground_m >= from_m.z {
-        return Err(TrajectoryError::TooLarge {
-            field: "landing.to_ground_m".to_owned(),
-            value: to_ground_m,
-            bound: from_m.z,
-        });
-    }
+    check_bound("landing.to_ground_m", to_ground_m, Bound::Below(from_m.z))?;
     let end_m = Vec3::new(from_m.x, from_m.y, to_ground_m);
     limits.contains_point("landing.to_ground_m", &end_m)?;
     limits.segment("landing.duration_s", from_m.z - to_ground_m, duration_s)
