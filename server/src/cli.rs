@@ -286,9 +286,10 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     });
     create_dir(&args.out)?;
     let bar = flights_progress();
-    let outcomes = experiment::run(&exp, jobs, &|done, total| {
+    // Flights finish on several threads, so their counts may arrive out of order: count them.
+    let outcomes = experiment::run(&exp, jobs, &|_done, total| {
         bar.set_length(total as u64);
-        bar.set_position(done as u64);
+        bar.inc(1);
     });
     bar.finish_and_clear();
     let flights_s = started.elapsed().as_secs_f64();

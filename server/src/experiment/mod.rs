@@ -13,8 +13,8 @@ pub mod figures;
 pub mod report;
 pub mod results;
 
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{OnceLock, mpsc};
 
 use controller::flight::{FlightConfig, Mode};
 use controller::math::Vec3;
@@ -301,8 +301,8 @@ pub struct Outcomes {
     pub failures: Vec<RunFailure>,
 }
 
-/// Flies every run of `experiment` on `jobs` threads, calling `progress(done, total)` after each
-/// flight.
+/// Flies every run of `experiment` on `jobs` threads (a rayon pool), calling `progress(done,
+/// total)` after each flight, from the thread that flew it (so two calls may arrive out of order).
 #[must_use]
 pub fn run(
     experiment: &Experiment,
@@ -343,41 +343,45 @@ pub fn run(
             })
             .clone()
     };
-    let next = AtomicUsize::new(0);
-    let (tx, rx) = mpsc::channel();
-    let mut slots: Vec<Option<Result<RunOutcome, String>>> = Vec::new();
-    slots.resize_with(total, || None);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, total.max(1)) {
-            let tx = tx.clone();
-            let (work, order, next, trim_of) = (&work, &order, &next, &trim_of);
-            scope.spawn(move || {
-                while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
-                    let job = &work[i];
-                    let outcome = trim_of(i).and_then(|trim| {
-                        measure(
-                            experiment,
-                            job.protocol,
-                            job.run,
-                            job.mode,
-                            job.seed,
-                            trim,
-                            job.run == 0,
-                        )
-                        .map_err(|e| e.source.to_string())
-                    });
-                    if tx.send((i, outcome)).is_err() {
-                        break;
-                    }
-                }
-            });
-        }
-        drop(tx);
-        for (done, (i, outcome)) in rx.iter().enumerate() {
-            progress(done + 1, total);
-            slots[i] = Some(outcome);
-        }
-    });
+    let done = AtomicUsize::new(0);
+    let fly = |i: usize| {
+        let job = &work[i];
+        let outcome = trim_of(i).and_then(|trim| {
+            measure(
+                experiment,
+                job.protocol,
+                job.run,
+                job.mode,
+                job.seed,
+                trim,
+                job.run == 0,
+            )
+            .map_err(|e| e.source.to_string())
+        });
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+        (i, outcome)
+    };
+    // One task per flight, started in `order` (FIFO) as threads come free.
+    let slots: Vec<OnceLock<Result<RunOutcome, String>>> =
+        work.iter().map(|_| OnceLock::new()).collect();
+    let keep = |i: usize| {
+        let (i, outcome) = fly(i);
+        // Each slot is set once, by the only task that flies its job.
+        let _ = slots[i].set(outcome);
+    };
+    match rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.clamp(1, total.max(1)))
+        .build()
+    {
+        Ok(pool) => pool.scope_fifo(|scope| {
+            for &i in &order {
+                scope.spawn_fifo(move |_| keep(i));
+            }
+        }),
+        // No threads to be had: fly them one after the other.
+        Err(_) => order.iter().for_each(|&i| keep(i)),
+    }
+    let slots = slots.into_iter().map(OnceLock::into_inner);
     let mut outcomes = Outcomes::default();
     for (job, slot) in work.iter().zip(slots) {
         match slot {
