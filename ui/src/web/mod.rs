@@ -3,7 +3,6 @@
 mod app;
 mod link;
 mod perf;
-mod space;
 mod viewer3d;
 mod viewer_gpu;
 

@@ -12,10 +12,9 @@ use eframe::egui;
 use eframe::egui_wgpu;
 use protocol::{TelemetrySample, Trajectory};
 
-use super::space::{
-    Mat4, add3, cross, dot, look_at, mul, normalize, perspective, project, rotate, scale3, sub3,
-};
-use super::viewer_gpu::{Frame, Vertex};
+use nalgebra::{Matrix4, Point3, Quaternion, UnitQuaternion, Vector3, Vector4};
+
+use super::viewer_gpu::{Frame, Mat4, Vertex};
 use crate::ring::Ring;
 
 /// Trail length, s.
@@ -47,15 +46,19 @@ impl Default for Camera {
 }
 
 impl Camera {
-    fn eye(&self) -> [f32; 3] {
+    fn eye(&self) -> V3 {
         let (cp, sp) = (self.pitch.cos(), self.pitch.sin());
-        let dir = [cp * self.yaw.cos(), cp * self.yaw.sin(), sp];
-        add3(self.target, scale3(dir, self.distance_m))
+        let dir = V3::new(cp * self.yaw.cos(), cp * self.yaw.sin(), sp);
+        V3::from(self.target) + dir * self.distance_m
     }
 
     fn view_proj(&self, aspect: f32) -> Mat4 {
-        let view = look_at(self.eye(), self.target, [0.0, 0.0, 1.0]);
-        mul(&perspective(0.8, aspect, 0.01, 20.0), &view)
+        let view = Matrix4::look_at_rh(
+            &Point3::from(self.eye()),
+            &Point3::from(self.target),
+            &V3::z(),
+        );
+        perspective(0.8, aspect, 0.01, 20.0) * view
     }
 }
 
@@ -71,9 +74,9 @@ pub struct Viewer {
 struct Lines(Vec<Vertex>);
 
 impl Lines {
-    fn seg(&mut self, a: [f32; 3], b: [f32; 3], c: [f32; 4]) {
-        self.0.push(Vertex { p: a, c });
-        self.0.push(Vertex { p: b, c });
+    fn seg(&mut self, a: impl Into<[f32; 3]>, b: impl Into<[f32; 3]>, c: [f32; 4]) {
+        self.0.push(Vertex { p: a.into(), c });
+        self.0.push(Vertex { p: b.into(), c });
     }
 }
 
@@ -213,9 +216,10 @@ impl Viewer {
             c.pitch = (c.pitch + d.y * 0.01).clamp(-1.5, 1.5);
         } else if response.dragged() {
             let d = response.drag_delta();
-            let right = [-c.yaw.sin(), c.yaw.cos(), 0.0];
+            let right = V3::new(-c.yaw.sin(), c.yaw.cos(), 0.0);
             let k = c.distance_m * 0.002;
-            c.target = add3(c.target, add3(scale3(right, -d.x * k), [0.0, 0.0, d.y * k]));
+            let moved = V3::from(c.target) - right * (d.x * k) + V3::z() * (d.y * k);
+            c.target = moved.into();
             c.follow = false;
         }
         if response.hovered() {
@@ -232,7 +236,7 @@ impl Viewer {
 
 fn labels(painter: &egui::Painter, rect: egui::Rect, view_proj: &Mat4) {
     let to_screen = |p: [f32; 3]| {
-        project(view_proj, p).map(|n| {
+        project(view_proj, V3::from(p)).map(|n| {
             egui::pos2(
                 rect.left() + (n[0] + 1.0) * 0.5 * rect.width(),
                 rect.top() + (1.0 - n[1]) * 0.5 * rect.height(),
@@ -308,11 +312,11 @@ fn arena(l: &mut Lines, (lo, hi): ([f32; 3], [f32; 3])) {
 }
 
 /// The robot: a four-sided body along b3 and four wings, sorted back to front.
-fn robot(tris: &mut Vec<Vertex>, s: &TelemetrySample, scale: f32, eye: &[f32; 3]) {
+fn robot(tris: &mut Vec<Vertex>, s: &TelemetrySample, scale: f32, eye: &V3) {
     let q = s.attitude_wxyz;
     let h = BODY_M * scale;
     let w = 0.25 * h;
-    let at = |v: [f32; 3]| add3(s.position_m, rotate(q, v));
+    let at = |v: [f32; 3]| <[f32; 3]>::from(V3::from(s.position_m) + rotate(q, V3::from(v)));
     let top = at([0.0, 0.0, 0.5 * h]);
     let bottom = at([0.0, 0.0, -0.5 * h]);
     let ring = [[w, 0.0, 0.0], [0.0, w, 0.0], [-w, 0.0, 0.0], [0.0, -w, 0.0]].map(at);
@@ -345,8 +349,8 @@ fn robot(tris: &mut Vec<Vertex>, s: &TelemetrySample, scale: f32, eye: &[f32; 3]
         faces.push(([root, tip_a, tip_b], [0.75, 0.88, 1.0, 0.55]));
     }
     let depth = |f: &([[f32; 3]; 3], [f32; 4])| {
-        let c = scale3(add3(add3(f.0[0], f.0[1]), f.0[2]), 1.0 / 3.0);
-        dot(sub3(c, *eye), sub3(c, *eye))
+        let c = (V3::from(f.0[0]) + V3::from(f.0[1]) + V3::from(f.0[2])) / 3.0;
+        (c - eye).norm_squared()
     };
     faces.sort_by(|a, b| depth(b).total_cmp(&depth(a)));
     for (corners, c) in faces {
@@ -359,35 +363,59 @@ fn robot(tris: &mut Vec<Vertex>, s: &TelemetrySample, scale: f32, eye: &[f32; 3]
 /// Thrust along b3 (5 cm per weight) and f_ad in 𝒩 (5 cm per 10 % of the weight).
 fn arrows(l: &mut Lines, s: &TelemetrySample, weight_n: f32) {
     let weight = weight_n.max(1e-9);
-    let b3 = rotate(s.attitude_wxyz, [0.0, 0.0, 1.0]);
-    let thrust = scale3(b3, 0.05 * s.thrust_n / weight);
-    arrow(l, s.position_m, thrust, [1.0, 0.55, 0.1, 1.0]);
-    let fad = scale3(s.adaptive_force_n, 0.5 / weight);
-    arrow(l, s.position_m, fad, [0.85, 0.3, 1.0, 1.0]);
+    let b3 = rotate(s.attitude_wxyz, V3::z());
+    let from = V3::from(s.position_m);
+    arrow(
+        l,
+        from,
+        b3 * (0.05 * s.thrust_n / weight),
+        [1.0, 0.55, 0.1, 1.0],
+    );
+    let fad = V3::from(s.adaptive_force_n) * (0.5 / weight);
+    arrow(l, from, fad, [0.85, 0.3, 1.0, 1.0]);
 }
 
-fn arrow(l: &mut Lines, from: [f32; 3], v: [f32; 3], c: [f32; 4]) {
-    let len = dot(v, v).sqrt();
+fn arrow(l: &mut Lines, from: V3, v: V3, c: [f32; 4]) {
+    let len = v.norm();
     if len < 1e-5 {
         return;
     }
-    let to = add3(from, v);
+    let to = from + v;
     l.seg(from, to, c);
-    let dir = normalize(v);
-    let side = normalize(cross(
-        dir,
-        if dir[2].abs() < 0.9 {
-            [0.0, 0.0, 1.0]
-        } else {
-            [1.0, 0.0, 0.0]
-        },
-    ));
+    let dir = v / len;
+    let side = dir
+        .cross(&if dir.z.abs() < 0.9 { V3::z() } else { V3::x() })
+        .normalize();
     let head = 0.25 * len.min(0.04);
     for sgn in [-1.0, 1.0] {
-        l.seg(
-            to,
-            add3(to, add3(scale3(dir, -head), scale3(side, sgn * 0.5 * head))),
-            c,
-        );
+        l.seg(to, to - dir * head + side * (sgn * 0.5 * head), c);
     }
+}
+
+/// A vector in the viewer's single precision.
+type V3 = Vector3<f32>;
+
+/// Right-handed perspective with wgpu's 0..1 depth range (nalgebra's own maps depth to −1..1).
+fn perspective(fov_y: f32, aspect: f32, near: f32, far: f32) -> Mat4 {
+    let f = 1.0 / (fov_y / 2.0).tan();
+    let depth = far / (near - far);
+    #[rustfmt::skip]
+    let m = Matrix4::new(
+        f / aspect, 0.0, 0.0, 0.0,
+        0.0, f, 0.0, 0.0,
+        0.0, 0.0, depth, near * depth,
+        0.0, 0.0, -1.0, 0.0,
+    );
+    m
+}
+
+/// Normalised device coordinates of `p`; `None` behind the camera.
+fn project(m: &Mat4, p: V3) -> Option<V3> {
+    let o = m * Vector4::new(p.x, p.y, p.z, 1.0);
+    (o.w > 1e-6).then(|| o.xyz() / o.w)
+}
+
+/// Rotates `v` by the unit quaternion `q` (w, x, y, z).
+fn rotate(q: [f32; 4], v: V3) -> V3 {
+    UnitQuaternion::new_unchecked(Quaternion::new(q[0], q[1], q[2], q[3])) * v
 }

@@ -7,7 +7,8 @@ use std::sync::Arc;
 use eframe::egui;
 use eframe::egui_wgpu::{self, wgpu};
 
-use super::space::Mat4;
+/// A column-major 4×4 matrix (the view-projection uniform).
+pub type Mat4 = nalgebra::Matrix4<f32>;
 
 /// One vertex: position in 𝒩 (m) and RGBA colour.
 #[repr(C)]
@@ -161,7 +162,11 @@ impl egui_wgpu::CallbackTrait for Frame {
                 gpu.capacity = self.vertices.len().next_power_of_two();
                 gpu.vertices = vertex_buffer(device, gpu.capacity);
             }
-            queue.write_buffer(&gpu.uniforms, 0, bytemuck::cast_slice(&self.view_proj));
+            queue.write_buffer(
+                &gpu.uniforms,
+                0,
+                bytemuck::cast_slice(self.view_proj.as_slice()),
+            );
             if !self.vertices.is_empty() {
                 queue.write_buffer(&gpu.vertices, 0, bytemuck::cast_slice(&self.vertices));
             }
