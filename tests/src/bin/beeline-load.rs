@@ -17,52 +17,31 @@ use futures_util::{SinkExt, StreamExt};
 use protocol::api::LoopTiming;
 use protocol::telemetry::decode_frame;
 use serde_json::json;
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::sync::Mutex;
 use tokio_tungstenite::tungstenite::Message;
 
+/// The load test's settings.
+#[derive(Debug, clap::Parser)]
+#[command(
+    name = "beeline-load",
+    about = "Load test of a running `beeline serve`."
+)]
 struct Args {
+    /// The station's address.
+    #[arg(long, default_value = "127.0.0.1:8080")]
     addr: String,
+    /// The operator token the station printed.
+    #[arg(long)]
     token: String,
+    /// Seconds of flight under load.
+    #[arg(long, default_value_t = 60.0)]
     seconds: f64,
+    /// WebSocket clients at 100 Hz (one more takes 2 kHz).
+    #[arg(long = "clients", default_value_t = 16)]
     slow_clients: usize,
+    /// Seconds of the scheduling-noise probe before the load.
+    #[arg(long, default_value_t = 5.0)]
     probe_seconds: f64,
-}
-
-fn parse_args() -> Result<Args, String> {
-    let mut a = Args {
-        addr: "127.0.0.1:8080".to_owned(),
-        token: String::new(),
-        seconds: 60.0,
-        slow_clients: 16,
-        probe_seconds: 5.0,
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(flag) = it.next() {
-        let mut value = || it.next().ok_or(format!("{flag} needs a value"));
-        match flag.as_str() {
-            "--addr" => a.addr = value()?,
-            "--token" => a.token = value()?,
-            "--seconds" => a.seconds = value()?.parse().map_err(|e| format!("--seconds: {e}"))?,
-            "--clients" => {
-                a.slow_clients = value()?.parse().map_err(|e| format!("--clients: {e}"))?;
-            }
-            "--probe-seconds" => {
-                a.probe_seconds = value()?
-                    .parse()
-                    .map_err(|e| format!("--probe-seconds: {e}"))?;
-            }
-            other => {
-                return Err(format!(
-                    "unknown flag {other}; use --addr --token --seconds --clients --probe-seconds"
-                ));
-            }
-        }
-    }
-    if a.token.is_empty() {
-        return Err("--token is required (the operator token the station printed)".to_owned());
-    }
-    Ok(a)
 }
 
 fn now_ns() -> u64 {
@@ -158,47 +137,36 @@ async fn call(ws: &mut Ws, request: serde_json::Value) -> serde_json::Value {
     }
 }
 
-/// One keep-alive HTTP/1.1 GET; returns the body.
-async fn get(stream: &mut tokio::net::TcpStream, addr: &str, path: &str) -> Option<String> {
-    let req = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n");
-    stream.write_all(req.as_bytes()).await.ok()?;
-    let mut buf = Vec::new();
-    let mut chunk = [0_u8; 8192];
-    loop {
-        let n = stream.read(&mut chunk).await.ok()?;
-        if n == 0 {
-            return None;
-        }
-        buf.extend_from_slice(&chunk[..n]);
-        let text = String::from_utf8_lossy(&buf);
-        if let Some(head_end) = text.find("\r\n\r\n") {
-            let len: usize = text[..head_end]
-                .lines()
-                .find_map(|l| {
-                    l.to_ascii_lowercase()
-                        .strip_prefix("content-length:")
-                        .map(|v| v.trim().parse().unwrap_or(0))
-                })
-                .unwrap_or(0);
-            if buf.len() >= head_end + 4 + len {
-                return Some(
-                    String::from_utf8_lossy(&buf[head_end + 4..head_end + 4 + len]).into_owned(),
-                );
-            }
-        }
-    }
+/// An HTTP/1.1 keep-alive connection to the station (hyper's client).
+type Http = hyper::client::conn::http1::SendRequest<http_body_util::Empty<hyper::body::Bytes>>;
+
+/// Opens the connection; its driver runs as a task.
+async fn http_connect(addr: &str) -> Option<Http> {
+    let stream = tokio::net::TcpStream::connect(addr).await.ok()?;
+    let (sender, connection) =
+        hyper::client::conn::http1::handshake(hyper_util::rt::TokioIo::new(stream))
+            .await
+            .ok()?;
+    tokio::spawn(connection);
+    Some(sender)
+}
+
+/// One GET on the connection; returns the body.
+async fn get(http: &mut Http, addr: &str, path: &str) -> Option<String> {
+    use http_body_util::BodyExt as _;
+    let request = hyper::Request::get(path)
+        .header(hyper::header::HOST, addr)
+        .body(http_body_util::Empty::new())
+        .ok()?;
+    let response = http.send_request(request).await.ok()?;
+    let body = response.into_body().collect().await.ok()?.to_bytes();
+    String::from_utf8(body.to_vec()).ok()
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 #[expect(clippy::too_many_lines, reason = "one load scenario, told in order")]
 async fn main() {
-    let args = match parse_args() {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("beeline-load: {e}");
-            std::process::exit(2);
-        }
-    };
+    let args = <Args as clap::Parser>::parse();
     let probe = probe_scheduling_gaps(Duration::from_secs_f64(args.probe_seconds));
     let stop = Arc::new(AtomicBool::new(false));
     let mut watchers = Vec::new();
@@ -215,16 +183,14 @@ async fn main() {
     let poller = {
         let (stop, timings, addr) = (Arc::clone(&stop), Arc::clone(&timings), args.addr.clone());
         tokio::spawn(async move {
-            let mut stream = tokio::net::TcpStream::connect(&addr)
-                .await
-                .expect("HTTP connects");
+            let mut http = http_connect(&addr).await.expect("HTTP connects");
             let mut tick = tokio::time::interval(Duration::from_millis(20));
             let mut latencies = Vec::new();
             let mut last_ticks = (0, 0.0);
             while !stop.load(Ordering::Relaxed) {
                 tick.tick().await;
                 let t0 = Instant::now();
-                let Some(body) = get(&mut stream, &addr, "/api/status").await else {
+                let Some(body) = get(&mut http, &addr, "/api/status").await else {
                     break;
                 };
                 latencies.push(t0.elapsed().as_secs_f64() * 1e3);
