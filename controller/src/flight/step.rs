@@ -16,21 +16,22 @@ use crate::control::rbf::{RBF_CAPACITY, RbfFeatures};
 use crate::estimate::{
     BodyRateFilter, DesiredRateFilter, QuaternionRate, UpdateOutcome, VectorDerivative,
 };
-use crate::math::quat::same_hemisphere;
-use crate::math::{Quat, Vec3, is_finite3};
+use crate::math::Vec3;
 use crate::mocap::MocapFrame;
 use crate::trajectory::{BlendDuration, Setpoint, Trajectory, TrajectoryPlayer};
 use crate::vehicle::WING_COUNT;
-use crate::vehicle::aero::drag;
 
 use super::config::{FailsafeAction, FlightConfig, Mode, PositionController, RateEstimator};
 use super::sample::{FlightSample, SaturationFlags};
 use super::supervisor::{FailsafeReason, FlightState, StateCommand, TransitionError, next_state};
 
 mod commands;
+mod estimation;
+mod laws;
+mod phases;
 mod safety;
 
-use safety::setpoint_z_below;
+use estimation::Estimate;
 
 /// While landing, a measured height below this with the reference already below it means the
 /// legs have touched down, m (the CoM is at 0 when standing).
@@ -212,160 +213,49 @@ impl FlightController {
         self.player.sample(time_s)
     }
 
-    /// Runs one control tick.
-    #[expect(
-        clippy::too_many_lines,
-        reason = "the tick reads top to bottom in DESIGN §3 order"
-    )]
+    /// Runs one control tick: estimate (stages 1–2), supervise (3–4), then, while powered, the
+    /// position law (5), the desired attitude (6), and the attitude law and mixer (7).
     pub fn step(&mut self, input: &TickInput) -> FlightSample {
         let t = input.time_s;
-        let dt = self.config.dt_s;
-
-        // 1–2. Mocap and both estimators.
-        let new_frame = self.ingest(input.mocap);
-        let cfg = &self.config;
-        // The MEKF's torque input: τ_cmd through the nominal actuator lag (SPEC §1.1 τ_act), so
-        // that the filter does not believe in torque the wings have not produced yet — and zero
-        // until lift-off, while the legs' ground reaction (which the model lacks) cancels it.
-        let lag = cfg.ekf_actuator_lag_s;
-        self.realised_torque_nm = if !self.airborne {
-            Vec3::zeros()
-        } else if lag > 0.0 {
-            self.realised_torque_nm
-                + (self.last_torque_nm - self.realised_torque_nm) * (1.0 - (-dt / lag).exp())
-        } else {
-            self.last_torque_nm
-        };
-        let ekf_params = if self.airborne {
-            &cfg.ekf
-        } else {
-            &cfg.ekf_ground
-        };
-        let drag_torque_nm = if cfg.ekf_drag_torque_input && self.airborne && self.ekf.is_running()
-        {
-            // The pendulum coupling of SPEC §1.2 from the nominal drag model in still air: the
-            // torque the body feels from its own motion, which τ_cmd alone does not explain.
-            let v = &cfg.vehicle;
-            drag(
-                v.drag_coeff_n_s_per_m,
-                &v.drag_point_m,
-                &self.ekf.attitude().to_rotation_matrix().into_inner(),
-                &self.velocity_lpf.output(),
-                &Vec3::zeros(),
-                &self.ekf.rate_rad_s(),
-            )
-            .torque_body_nm
-        } else {
-            Vec3::zeros()
-        };
-        let _ = self
-            .ekf
-            .predict(ekf_params, &(self.realised_torque_nm + drag_torque_nm), dt);
-        let mut ekf_rejected = false;
-        if let Some(f) = new_frame {
-            let age = (t - f.arrival_time_s).max(0.0) + cfg.assumed_latency_s;
-            let ekf_params = if self.airborne {
-                &cfg.ekf
-            } else {
-                &cfg.ekf_ground
-            };
-            ekf_rejected = matches!(
-                self.ekf.update(ekf_params, &f.attitude, age),
-                UpdateOutcome::RejectedByGate { .. }
-            );
-            let _ = self
-                .rate_lpf
-                .push(&cfg.rate_filter, &f.attitude, f.capture_time_s);
-            let _ = self
-                .velocity_lpf
-                .push(&cfg.velocity_filter, &f.position_m, f.capture_time_s);
-        }
-        let frame = self.last_frame;
-        let position = frame.map_or(Vec3::zeros(), |f| f.position_m);
-        let velocity = self.velocity_lpf.output();
-        let measured_q = frame.map_or(Quat::identity(), |f| {
-            same_hemisphere(&f.attitude, &self.attitude.last_desired)
-        });
-        // Without mocap (blind descent) the held D(s) output would be a constant false rate: the
-        // MEKF's prediction flies then whatever the mode, or, lacking it, no rate feedback.
-        let blind_now = self.state == FlightState::Failsafe && self.failsafe_blind;
-        let use_ekf =
-            (self.mode.estimator == RateEstimator::Ekf || blind_now) && self.ekf.is_running();
-        let (q_hat, w_hat) = if use_ekf {
-            (self.ekf.attitude(), self.ekf.rate_rad_s())
-        } else if blind_now {
-            (measured_q, Vec3::zeros())
-        } else {
-            (measured_q, self.rate_lpf.rate_rad_s())
-        };
-
-        // 3. Failsafe checks while powered.
-        let touching_down = self.state == FlightState::Landing && position.z < TOUCHDOWN_HEIGHT_M;
-        if self.state.is_powered() && self.failsafe.is_none() && !touching_down {
-            let fs = &cfg.failsafe;
-            let reason = if self.mocap_age_s(t) > fs.mocap_stale_s {
-                Some(FailsafeReason::MocapStale)
-            } else if (0..3)
-                .any(|i| position[i] < fs.geofence_min_m[i] || position[i] > fs.geofence_max_m[i])
-            {
-                Some(FailsafeReason::Geofence)
-            } else if (q_hat * Vec3::z()).z < fs.tilt_limit_rad.cos() {
-                Some(FailsafeReason::Tilt)
-            } else if !(is_finite3(&position) && is_finite3(&velocity) && is_finite3(&w_hat)) {
-                Some(FailsafeReason::NonFinite)
-            } else {
-                None
-            };
-            if let Some(reason) = reason {
-                self.enter_failsafe(reason, t, &position);
-            }
-        } else if self.state == FlightState::Failsafe {
-            // A position-controlled descent still needs the mocap and finite numbers: losing
-            // either turns it into the blind descent, or a kill.
-            let finite = is_finite3(&position) && is_finite3(&velocity) && is_finite3(&w_hat);
-            if !finite {
-                self.failsafe = Some(FailsafeReason::NonFinite);
-                self.state = FlightState::Killed;
-            } else if !self.failsafe_blind && self.mocap_age_s(t) > cfg.failsafe.mocap_stale_s {
-                self.failsafe = Some(FailsafeReason::MocapStale);
-                self.failsafe_blind = true;
-                self.failsafe_started_s = t;
-            }
-        }
-        if matches!(self.state, FlightState::Killed | FlightState::Landed) {
-            // Back on the ground (or falling): the estimators use their ground models again.
-            self.airborne = false;
-        }
-        let cfg = &self.config;
-
-        // 4. Automatic phase changes.
-        if self.state == FlightState::TakingOff && self.player.is_finished(t) {
-            self.state = FlightState::Flying;
-            if let Some(mission) = self.mission.take() {
-                // The take-off trajectory it replaces holds no heap memory.
-                drop(self.player.switch_to(t, mission, cfg.phases.transfer));
-            }
-            if cfg.mrac.params.resync_on_mode_change && self.mrac.engaged {
-                self.mrac.request_resync();
-            }
-        } else if self.state == FlightState::Landing
-            && (self.player.is_finished(t)
-                || (position.z < TOUCHDOWN_HEIGHT_M
-                    && setpoint_z_below(&self.player, t, TOUCHDOWN_HEIGHT_M)))
-        {
-            // Touchdown: the legs carry the weight, so the motors stop (and a tilt on the ground
-            // is not a flight failsafe).
-            self.state = FlightState::Landed;
-        }
-        let descent_over = self.state == FlightState::Failsafe
-            && if self.failsafe_blind {
-                t - self.failsafe_started_s >= BLIND_DESCENT_DURATION_S
-            } else {
-                self.player.is_finished(t)
-            };
-
+        let est = self.estimate(input);
+        self.check_failsafes(t, &est);
+        let descent_over = self.advance_phases(t, &est.position_m);
         let setpoint = self.player.sample(t);
-        let mut sample = FlightSample {
+        let mut sample = self.record(input, &est, setpoint);
+        if !self.state.is_powered() || descent_over {
+            // Nothing flies, so there is nothing to keep bumpless: the next flight starts afresh.
+            self.pending_gain_rebase = None;
+            self.pending_mrac_toggle = None;
+            sample.mrac_weight_norms_n = self.mrac.weight_norms();
+            self.last_torque_nm = Vec3::zeros();
+            return sample;
+        }
+        let force = self.position_law(&est, &setpoint);
+        let desired = self.desired_attitude(t, &est, &force, setpoint.yaw_rad);
+        let Some(actuation) = self.attitude_and_mix(&est, &desired) else {
+            sample.state = FlightState::Killed;
+            return sample;
+        };
+        sample.desired_attitude = desired.attitude;
+        sample.desired_rate_rad_s = desired.rate_rad_s;
+        sample.desired_force_n = desired.force_n;
+        sample.adaptive_force_n = force.adaptive_force_n;
+        sample.mrac_error = self.mrac.last_error;
+        sample.mrac_weight_norms_n = self.mrac.weight_norms();
+        sample.mrac_engaged = self.mrac.engaged;
+        sample.position_integral_m_s = self.position.integral_m_s;
+        sample.thrust_n = actuation.thrust_n;
+        sample.torque_nm = actuation.torque_nm;
+        sample.voltages_v = actuation.voltages_v;
+        sample.saturation = actuation.saturation;
+        sample
+    }
+
+    /// The sample of a tick before the laws run: what was measured and estimated, and nothing
+    /// commanded yet.
+    fn record(&self, input: &TickInput, est: &Estimate, setpoint: Setpoint) -> FlightSample {
+        let t = input.time_s;
+        FlightSample {
             tick: input.tick,
             time_s: t,
             state: self.state,
@@ -374,12 +264,12 @@ impl FlightController {
             setpoint,
             trajectory_time_s: t - self.player.start_time_s(),
             blending: self.player.is_blending(t),
-            new_frame: new_frame.is_some(),
+            new_frame: est.new_frame,
             mocap_age_s: self.mocap_age_s(t),
-            position_m: position,
-            velocity_m_s: velocity,
-            attitude: q_hat,
-            rate_rad_s: w_hat,
+            position_m: est.position_m,
+            velocity_m_s: est.velocity_m_s,
+            attitude: est.attitude,
+            rate_rad_s: est.rate_rad_s,
             desired_attitude: self.attitude.last_desired,
             desired_rate_rad_s: Vec3::zeros(),
             ekf_rate_rad_s: self.ekf.rate_rad_s(),
@@ -395,179 +285,9 @@ impl FlightController {
             voltages_v: [0.0; WING_COUNT],
             saturation: SaturationFlags::default(),
             ekf_running: self.ekf.is_running(),
-            ekf_rejected,
+            ekf_rejected: est.ekf_rejected,
             ekf_health: *self.ekf.health(),
-        };
-        if !self.state.is_powered() || descent_over {
-            // Nothing flies, so there is nothing to keep bumpless: the next flight starts afresh.
-            self.pending_gain_rebase = None;
-            self.pending_mrac_toggle = None;
-            sample.mrac_weight_norms_n = self.mrac.weight_norms();
-            self.last_torque_nm = Vec3::zeros();
-            return sample;
         }
-        let cfg = &self.config;
-
-        // 5. Position law with the MRAC.
-        let reference = reference_of(&setpoint);
-        // x = [r; ṙ] only changes when a frame arrives: evaluate the 40 Gaussians at 500 Hz.
-        if new_frame.is_some() || !self.features_ready {
-            cfg.mrac
-                .network
-                .evaluate(&rbf_input(&position, &velocity), &mut self.features);
-            self.features_ready = true;
-        }
-        let mrac_on = self.mode.controller == PositionController::Mrac;
-        // Ŵᵀφ is evaluated in every mode (and kept in `last_force_n`), so that a switch to the
-        // MRAC can absorb it into ξ bumplessly; the benchmark applies none of it.
-        let f_ad_model = self.mrac.force(&cfg.mrac, &self.features);
-        let f_ad = if mrac_on { f_ad_model } else { Vec3::zeros() };
-        // Bumpless changes (DESIGN §4): re-base ξ so that this tick's f_d is what the old gains
-        // or the old controller would have commanded.
-        if let Some(old) = self.pending_gain_rebase.take() {
-            let (r_e, v_e) = reference.errors(&position, &velocity);
-            self.position
-                .rebase_for_new_gains(&old, &cfg.position.gains, &r_e, &v_e);
-        }
-        if let Some(now_mrac) = self.pending_mrac_toggle.take() {
-            let delta = if now_mrac { f_ad_model } else { -f_ad_model };
-            self.position.integral_m_s += delta.component_div(&cfg.position.gains.ki_n_per_m_s);
-        }
-        let frozen = cfg.anti_windup && self.last_saturated;
-        let out = self.position.step(
-            &cfg.position,
-            &reference,
-            &position,
-            &velocity,
-            &f_ad,
-            self.airborne && !frozen,
-            dt,
-        );
-        let weight = cfg.vehicle.weight_n();
-        let thrust_estimate = out.desired_force_n.dot(&(q_hat * Vec3::z()));
-        let mp = &cfg.mrac.params;
-        if !self.mrac.engaged
-            && self.mrac.detect_liftoff(
-                &cfg.mrac,
-                position.z,
-                thrust_estimate,
-                weight,
-                &out.error_state,
-                dt,
-            )
-        {
-            self.airborne = true;
-        }
-        {
-            // The reference model runs in every mode (SPEC §3.3 rule 4); only the MRAC adapts,
-            // and never near the ground (contact forces are not a disturbance to learn).
-            let landing_low =
-                self.state == FlightState::Landing && position.z < mp.landing_freeze_height_m;
-            let near_ground = position.z < mp.engage_height_m;
-            let saturated = mp.freeze_on_saturation && self.last_saturated;
-            let allow = mrac_on
-                && self.airborne
-                && !landing_low
-                && !near_ground
-                && !saturated
-                && self.state != FlightState::Failsafe;
-            self.mrac.adapt(
-                &cfg.mrac,
-                &cfg.position,
-                &self.features,
-                &out.error_state,
-                allow,
-                dt,
-            );
-        }
-
-        // 6. Desired attitude and its rate.
-        let (blind, f_d) = if self.state == FlightState::Failsafe && self.failsafe_blind {
-            let left = 1.0 - (t - self.failsafe_started_s) / BLIND_DESCENT_DURATION_S;
-            (
-                true,
-                Vec3::new(
-                    0.0,
-                    0.0,
-                    BLIND_DESCENT_THRUST_FRACTION * weight * left.max(0.0),
-                ),
-            )
-        } else {
-            (false, out.desired_force_n)
-        };
-        let desired = desired_attitude(
-            &cfg.attitude,
-            &f_d,
-            setpoint.yaw_rad,
-            &self.attitude.last_desired,
-        );
-        if new_frame.is_some() {
-            // The constant-rate model keeps ω̂_d constant between its 500-Hz updates, so one
-            // prediction per frame over the whole interval is the same as four at 2 kHz.
-            match self.desired_filter_time_s.map(|t0| t - t0) {
-                Some(gap_s) if gap_s > 0.0 && gap_s <= DESIRED_FILTER_MAX_GAP_S => {
-                    let _ = self.ekf_desired.predict(&cfg.ekf_desired, &(), gap_s);
-                }
-                Some(_) => self.ekf_desired.reset(),
-                None => {}
-            }
-            let _ = self
-                .ekf_desired
-                .update(&cfg.ekf_desired, &desired.attitude, 0.0);
-            self.desired_filter_time_s = Some(t);
-            let _ = self
-                .desired_lpf
-                .push(&cfg.desired_rate_filter, &desired.attitude, t);
-        }
-        let w_d = if blind {
-            Vec3::zeros()
-        } else if use_ekf && self.ekf_desired.is_running() {
-            self.ekf_desired.rate_rad_s()
-        } else {
-            self.desired_lpf.rate_rad_s()
-        };
-
-        // 7. Attitude law and mixer.
-        let att = self.attitude.step(
-            &cfg.attitude,
-            &f_d,
-            &q_hat,
-            &w_hat,
-            &desired.attitude,
-            &w_d,
-            self.airborne,
-            dt,
-        );
-        let mixed = mix(&cfg.mixer, att.thrust_n, &att.torque_nm);
-        let saturation = SaturationFlags {
-            thrust: att.thrust_saturated,
-            torque: att.torque_saturated,
-            tilt: desired.tilt_limited,
-            mixer: mixed.saturation.active(),
-        };
-        self.last_saturated = saturation.any();
-        if mixed.voltages_v.iter().any(|v| !v.is_finite()) {
-            self.state = FlightState::Killed;
-            self.last_torque_nm = Vec3::zeros();
-            sample.state = FlightState::Killed;
-            return sample;
-        }
-        // The MEKF is driven by the torque the mixer could actually realise.
-        self.last_torque_nm = mixed.torque_nm;
-
-        sample.desired_attitude = desired.attitude;
-        sample.desired_rate_rad_s = w_d;
-        sample.desired_force_n = f_d;
-        sample.adaptive_force_n = f_ad;
-        sample.mrac_error = self.mrac.last_error;
-        sample.mrac_weight_norms_n = self.mrac.weight_norms();
-        sample.mrac_engaged = self.mrac.engaged;
-        sample.position_integral_m_s = self.position.integral_m_s;
-        sample.thrust_n = att.thrust_n;
-        sample.torque_nm = att.torque_nm;
-        sample.voltages_v = mixed.voltages_v;
-        sample.saturation = saturation;
-        sample
     }
 }
 

@@ -1,12 +1,59 @@
-//! The flight step's protection: the mocap intake with its outlier gate, and what a failsafe
-//! does when it fires (DESIGN §3).
+//! The flight step's protection: the mocap intake with its outlier gate, the failsafe checks
+//! (stage 3) and what a failsafe does when it fires (DESIGN §3).
 
 use super::{
-    BlendDuration, FailsafeAction, FailsafeReason, FlightController, FlightState,
-    MAX_BODY_RATE_RAD_S, MocapFrame, OUTLIER_ANGLE_MARGIN_RAD, Trajectory, TrajectoryPlayer, Vec3,
+    BlendDuration, Estimate, FailsafeAction, FailsafeReason, FlightController, FlightState,
+    MAX_BODY_RATE_RAD_S, MocapFrame, OUTLIER_ANGLE_MARGIN_RAD, TOUCHDOWN_HEIGHT_M, Trajectory,
+    TrajectoryPlayer, Vec3,
 };
+use crate::math::is_finite3;
 
 impl FlightController {
+    /// Stage 3: while powered, a stale mocap, the geofence, the tilt limit or a non-finite
+    /// estimate fires the failsafe; during a failsafe descent, losing the mocap makes it blind
+    /// and a non-finite estimate kills.
+    pub(super) fn check_failsafes(&mut self, t: f64, est: &Estimate) {
+        let (position, velocity, w_hat) = (&est.position_m, &est.velocity_m_s, &est.rate_rad_s);
+        let finite = is_finite3(position) && is_finite3(velocity) && is_finite3(w_hat);
+        let touching_down = self.state == FlightState::Landing && position.z < TOUCHDOWN_HEIGHT_M;
+        if self.state.is_powered() && self.failsafe.is_none() && !touching_down {
+            let fs = &self.config.failsafe;
+            let reason = if self.mocap_age_s(t) > fs.mocap_stale_s {
+                Some(FailsafeReason::MocapStale)
+            } else if (0..3)
+                .any(|i| position[i] < fs.geofence_min_m[i] || position[i] > fs.geofence_max_m[i])
+            {
+                Some(FailsafeReason::Geofence)
+            } else if (est.attitude * Vec3::z()).z < fs.tilt_limit_rad.cos() {
+                Some(FailsafeReason::Tilt)
+            } else if !finite {
+                Some(FailsafeReason::NonFinite)
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                self.enter_failsafe(reason, t, position);
+            }
+        } else if self.state == FlightState::Failsafe {
+            // A position-controlled descent still needs the mocap and finite numbers: losing
+            // either turns it into the blind descent, or a kill.
+            if !finite {
+                self.failsafe = Some(FailsafeReason::NonFinite);
+                self.state = FlightState::Killed;
+            } else if !self.failsafe_blind
+                && self.mocap_age_s(t) > self.config.failsafe.mocap_stale_s
+            {
+                self.failsafe = Some(FailsafeReason::MocapStale);
+                self.failsafe_blind = true;
+                self.failsafe_started_s = t;
+            }
+        }
+        if matches!(self.state, FlightState::Killed | FlightState::Landed) {
+            // Back on the ground (or falling): the estimators use their ground models again.
+            self.airborne = false;
+        }
+    }
+
     pub(super) fn ingest(&mut self, frame: Option<MocapFrame>) -> Option<MocapFrame> {
         let frame = frame.filter(MocapFrame::is_well_formed)?;
         if let Some(last) = self.last_frame {
