@@ -25,8 +25,8 @@ use protocol::{Event, EventKind, TelemetrySample};
 use sim::trim::{HoverTrim, trimmed};
 use tokio::sync::broadcast;
 
-use crate::flight_loop::{LoopChannels, LoopCommand, LoopLife, Outcome};
-use requests::{Pending, mismatched};
+use crate::flight_loop::{LoopChannels, LoopLife};
+use requests::{ConfigSwap, Pending};
 
 pub use pump::run_pump;
 pub use requests::COMMAND_TTL;
@@ -344,36 +344,32 @@ impl Hub {
         }
         let writer = self.writer().await?;
         let who = who.to_owned();
-        self.submit(
-            writer,
-            LoopCommand::State(command),
-            move |hub, reply| match reply.outcome {
-                Outcome::State { from, result } => match result {
-                    Ok(to) => {
-                        if to != from {
-                            hub.emit(
-                                reply.tick,
-                                reply.time_s,
-                                &who,
-                                EventKind::StateChanged { from, to },
-                            );
-                        }
-                        Ok(FlightCommandReply { state: to })
+        self.submit(writer, command, move |hub, reply| {
+            let (from, result) = reply.answer;
+            match result {
+                Ok(to) => {
+                    if to != from {
+                        hub.emit(
+                            reply.tick,
+                            reply.time_s,
+                            &who,
+                            EventKind::StateChanged { from, to },
+                        );
                     }
-                    Err(e) => {
-                        let code = match e {
-                            CommandError::Transition(_) => ErrorCode::InvalidTransition,
-                            CommandError::NotReady(_) => ErrorCode::NotReady,
-                        };
-                        Err(ErrorBody {
-                            state: Some(from),
-                            ..ErrorBody::new(code, e.to_string())
-                        })
-                    }
-                },
-                _ => Err(mismatched()),
-            },
-        )
+                    Ok(FlightCommandReply { state: to })
+                }
+                Err(e) => {
+                    let code = match e {
+                        CommandError::Transition(_) => ErrorCode::InvalidTransition,
+                        CommandError::NotReady(_) => ErrorCode::NotReady,
+                    };
+                    Err(ErrorBody {
+                        state: Some(from),
+                        ..ErrorBody::new(code, e.to_string())
+                    })
+                }
+            }
+        })
         .await
     }
 
@@ -416,15 +412,15 @@ impl Hub {
         let ground_only = applied
             .iter()
             .any(|c| controller::params::spec(&c.key).is_some_and(|(_, s)| !s.in_flight));
-        let command = LoopCommand::Config {
+        let command = ConfigSwap {
             config: config.clone(),
             ground_only,
         };
         let who = who.to_owned();
         // Boxed: the configuration travels inline in the command and the closure (~15 kB).
         Box::pin(self.submit(writer, command, move |hub, reply| {
-            match reply.outcome {
-                Outcome::Config(Ok(old)) => {
+            match reply.answer {
+                Ok(old) => {
                     drop(old);
                     {
                         let mut s = lock(&hub.settings);
@@ -439,14 +435,13 @@ impl Hub {
                     );
                     Ok(answer)
                 }
-                Outcome::Config(Err(_refused)) => Err(invalid(
+                Err(_refused) => Err(invalid(
                     "the vehicle took off meanwhile; ground-only parameters were not changed",
                     applied
                         .iter()
                         .map(|c| ParamError::new(&c.key, &c.new, "cannot be changed in flight"))
                         .collect(),
                 )),
-                _ => Err(mismatched()),
             }
         }))
         .await
@@ -471,24 +466,19 @@ impl Hub {
             )
         })?;
         let who = who.to_owned();
-        let command = LoopCommand::Trajectory(trajectory.clone());
-        self.submit(writer, command, move |hub, reply| match reply.outcome {
-            Outcome::Trajectory(replaced) => {
-                drop(replaced);
-                let old =
-                    std::mem::replace(&mut lock(&hub.settings).trajectory, trajectory.clone());
-                hub.emit(
-                    reply.tick,
-                    reply.time_s,
-                    &who,
-                    EventKind::TrajectoryChanged {
-                        old,
-                        new: trajectory.clone(),
-                    },
-                );
-                Ok(trajectory)
-            }
-            _ => Err(mismatched()),
+        self.submit(writer, trajectory.clone(), move |hub, reply| {
+            drop(reply.answer);
+            let old = std::mem::replace(&mut lock(&hub.settings).trajectory, trajectory.clone());
+            hub.emit(
+                reply.tick,
+                reply.time_s,
+                &who,
+                EventKind::TrajectoryChanged {
+                    old,
+                    new: trajectory.clone(),
+                },
+            );
+            Ok(trajectory)
         })
         .await
     }
@@ -500,25 +490,19 @@ impl Hub {
     pub async fn set_mode(&self, mode: Mode, who: &str) -> Result<Mode, ErrorBody> {
         let writer = self.writer().await?;
         let who = who.to_owned();
-        self.submit(
-            writer,
-            LoopCommand::Mode(mode),
-            move |hub, reply| match reply.outcome {
-                Outcome::Mode(old) => {
-                    lock(&hub.settings).mode = mode;
-                    if old != mode {
-                        hub.emit(
-                            reply.tick,
-                            reply.time_s,
-                            &who,
-                            EventKind::ModeChanged { old, new: mode },
-                        );
-                    }
-                    Ok(mode)
-                }
-                _ => Err(mismatched()),
-            },
-        )
+        self.submit(writer, mode, move |hub, reply| {
+            let old = reply.answer;
+            lock(&hub.settings).mode = mode;
+            if old != mode {
+                hub.emit(
+                    reply.tick,
+                    reply.time_s,
+                    &who,
+                    EventKind::ModeChanged { old, new: mode },
+                );
+            }
+            Ok(mode)
+        })
         .await
     }
 
@@ -533,22 +517,19 @@ impl Hub {
     ) -> Result<MocapBlock, ErrorBody> {
         let writer = self.writer().await?;
         let who = who.to_owned();
-        let command = LoopCommand::MocapBlocked(block.blocked);
-        self.submit(writer, command, move |hub, reply| match reply.outcome {
-            Outcome::MocapBlocked(blocked) => {
-                let changed =
-                    std::mem::replace(&mut lock(&hub.settings).mocap_blocked, blocked) != blocked;
-                if changed {
-                    hub.emit(
-                        reply.tick,
-                        reply.time_s,
-                        &who,
-                        EventKind::MocapBlocked { blocked },
-                    );
-                }
-                Ok(MocapBlock { blocked })
+        self.submit(writer, block, move |hub, reply| {
+            let blocked = reply.answer;
+            let changed =
+                std::mem::replace(&mut lock(&hub.settings).mocap_blocked, blocked) != blocked;
+            if changed {
+                hub.emit(
+                    reply.tick,
+                    reply.time_s,
+                    &who,
+                    EventKind::MocapBlocked { blocked },
+                );
             }
-            _ => Err(mismatched()),
+            Ok(MocapBlock { blocked })
         })
         .await
     }

@@ -15,12 +15,115 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use controller::flight::FlightState;
-use protocol::api::{ErrorBody, ErrorCode, FlightCommandReply};
+use controller::flight::{CommandError, FlightConfig, FlightState, Mode, StateCommand};
+use controller::trajectory::Trajectory;
+use protocol::api::{ErrorBody, ErrorCode, FlightCommandReply, MocapBlock};
 use tokio::sync::{OwnedMutexGuard, oneshot};
 
 use super::{Hub, lock};
 use crate::flight_loop::{Envelope, LoopCommand, LoopReply, Outcome, Refusal};
+
+/// A command tied to the outcome that answers it, so that a reply answering another command is
+/// caught once, in [`Hub::submit`], and each operation reads its own answer's type.
+pub(super) trait Request: Send + 'static {
+    /// What the loop's reply to it carries.
+    type Answer;
+    /// The command the loop takes.
+    fn into_command(self) -> LoopCommand;
+    /// The answer in `outcome`; `None` when `outcome` answers another kind of command.
+    fn answer(outcome: Outcome) -> Option<Self::Answer>;
+}
+
+impl Request for StateCommand {
+    /// The state before, and the state after or why it was refused.
+    type Answer = (FlightState, Result<FlightState, CommandError>);
+    fn into_command(self) -> LoopCommand {
+        LoopCommand::State(self)
+    }
+    fn answer(outcome: Outcome) -> Option<Self::Answer> {
+        match outcome {
+            Outcome::State { from, result } => Some((from, result)),
+            _ => None,
+        }
+    }
+}
+
+/// A certified configuration to swap in.
+pub(super) struct ConfigSwap {
+    /// The configuration.
+    pub config: FlightConfig,
+    /// It changes parameters that may not change in flight.
+    pub ground_only: bool,
+}
+
+impl Request for ConfigSwap {
+    /// `Ok(the replaced configuration)`, or `Err(the refused one)`.
+    type Answer = Result<FlightConfig, FlightConfig>;
+    fn into_command(self) -> LoopCommand {
+        LoopCommand::Config {
+            config: self.config,
+            ground_only: self.ground_only,
+        }
+    }
+    fn answer(outcome: Outcome) -> Option<Self::Answer> {
+        match outcome {
+            Outcome::Config(result) => Some(result),
+            _ => None,
+        }
+    }
+}
+
+impl Request for Trajectory {
+    /// The mission trajectory replaced, if the controller handed one back.
+    type Answer = Option<Trajectory>;
+    fn into_command(self) -> LoopCommand {
+        LoopCommand::Trajectory(self)
+    }
+    fn answer(outcome: Outcome) -> Option<Self::Answer> {
+        match outcome {
+            Outcome::Trajectory(replaced) => Some(replaced),
+            _ => None,
+        }
+    }
+}
+
+impl Request for Mode {
+    /// The mode before.
+    type Answer = Mode;
+    fn into_command(self) -> LoopCommand {
+        LoopCommand::Mode(self)
+    }
+    fn answer(outcome: Outcome) -> Option<Self::Answer> {
+        match outcome {
+            Outcome::Mode(old) => Some(old),
+            _ => None,
+        }
+    }
+}
+
+impl Request for MocapBlock {
+    /// The block flag now in force.
+    type Answer = bool;
+    fn into_command(self) -> LoopCommand {
+        LoopCommand::MocapBlocked(self.blocked)
+    }
+    fn answer(outcome: Outcome) -> Option<Self::Answer> {
+        match outcome {
+            Outcome::MocapBlocked(blocked) => Some(blocked),
+            _ => None,
+        }
+    }
+}
+
+/// A command the loop applied: where, and its answer.
+pub(super) struct Applied<A> {
+    /// The tick at whose start it was applied.
+    pub tick: u64,
+    /// Flight-clock time of that tick, s.
+    pub time_s: f64,
+    /// What applying it did.
+    pub answer: A,
+}
 
 /// How long a command may wait for the loop before it expires (the loop refuses it after) and
 /// the hub withdraws it.
@@ -98,7 +201,7 @@ fn refused(reason: Refusal) -> ErrorBody {
 }
 
 /// The error for a reply that does not answer the command it settles (a bug, never expected).
-pub(super) fn mismatched() -> ErrorBody {
+fn mismatched() -> ErrorBody {
     ErrorBody::new(
         ErrorCode::Internal,
         "the flight loop's reply does not match the command",
@@ -113,16 +216,17 @@ impl Hub {
             .map_err(|_| unavailable("another change is still waiting for the flight loop"))
     }
 
-    /// Hands `command` to the loop; `on_reply` turns the loop's reply into the mirror update,
-    /// the audit event and the answer, and runs in the pump whether or not this future is
-    /// still polled. A refusal (expired, withdrawn, overtaken by a kill) is answered here and
-    /// never reaches `on_reply`.
-    pub(super) async fn submit<T: Send + 'static>(
+    /// Hands `request` to the loop; `on_reply` turns its answer into the mirror update, the
+    /// audit event and the requester's answer, and runs in the pump whether or not this future
+    /// is still polled. A refusal (expired, withdrawn, overtaken by a kill) and a reply that
+    /// does not answer the request are answered here and never reach `on_reply`.
+    pub(super) async fn submit<R: Request, T: Send + 'static>(
         &self,
         writer: OwnedMutexGuard<()>,
-        command: LoopCommand,
-        on_reply: impl FnOnce(&Hub, LoopReply) -> Result<T, ErrorBody> + Send + 'static,
+        request: R,
+        on_reply: impl FnOnce(&Hub, Applied<R::Answer>) -> Result<T, ErrorBody> + Send + 'static,
     ) -> Result<T, ErrorBody> {
+        let command = request.into_command();
         let health = self.loop_health();
         if !health.is_alive() {
             return Err(unavailable(format!(
@@ -137,10 +241,28 @@ impl Hub {
         let settle = move |hub: &Hub, how: Settled| {
             let answer = match how {
                 // A refusal means the same for every command: not applied, nothing to mirror.
-                Settled::Reply(reply) => match reply.outcome {
-                    Outcome::Refused { reason, .. } => Err(refused(reason)),
-                    _ => on_reply(hub, *reply),
-                },
+                Settled::Reply(reply) => {
+                    let LoopReply {
+                        tick,
+                        time_s,
+                        outcome,
+                        ..
+                    } = *reply;
+                    match outcome {
+                        Outcome::Refused { reason, .. } => Err(refused(reason)),
+                        outcome => match R::answer(outcome) {
+                            Some(answer) => on_reply(
+                                hub,
+                                Applied {
+                                    tick,
+                                    time_s,
+                                    answer,
+                                },
+                            ),
+                            None => Err(mismatched()),
+                        },
+                    }
+                }
                 Settled::Withdrawn => Err(refused(Refusal::Withdrawn)),
                 Settled::LoopEnded => Err(unavailable(
                     "the flight loop ended while it handled the command; whether it was applied \
@@ -263,5 +385,38 @@ impl Hub {
         if let Some((p, how)) = pending {
             p.settle(self, how);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_request_reads_only_the_outcome_of_its_own_kind() {
+        assert_eq!(
+            <Mode as Request>::answer(Outcome::Mode(Mode::PAPER)),
+            Some(Mode::PAPER)
+        );
+        assert_eq!(<Mode as Request>::answer(Outcome::MocapBlocked(true)), None);
+        assert_eq!(
+            <MocapBlock as Request>::answer(Outcome::MocapBlocked(true)),
+            Some(true)
+        );
+        assert_eq!(
+            <MocapBlock as Request>::answer(Outcome::Mode(Mode::PAPER)),
+            None
+        );
+        assert!(<Trajectory as Request>::answer(Outcome::Trajectory(None)).is_some());
+        assert!(<StateCommand as Request>::answer(Outcome::Trajectory(None)).is_none());
+        assert!(<ConfigSwap as Request>::answer(Outcome::Mode(Mode::PAPER)).is_none());
+        let state = Outcome::State {
+            from: FlightState::Armed,
+            result: Ok(FlightState::TakingOff),
+        };
+        assert_eq!(
+            <StateCommand as Request>::answer(state),
+            Some((FlightState::Armed, Ok(FlightState::TakingOff)))
+        );
     }
 }
