@@ -223,8 +223,11 @@ async fn state_changes_and_failsafes_reach_a_client_whose_telemetry_is_skipped()
             reason: FailsafeReason::MocapStale,
             state: FlightState::Failsafe
         }));
-    // Every event, numbered without a gap, and the same ones the operator's client got.
+    // Every event, numbered without a gap, and the same ones the operator's client got (it
+    // reads on, so that it has the events emitted while `slow` caught up: the blind descent's
+    // end, the estimator's reports).
     assert!(slow.events.windows(2).all(|w| w[1].seq == w[0].seq + 1));
+    op.pump_for(Duration::from_millis(500)).await;
     let seqs = |c: &WsClient| c.events.iter().map(|e| e.seq).collect::<Vec<_>>();
     let op_seqs = seqs(&op);
     assert!(seqs(&slow).iter().all(|s| op_seqs.contains(s)));
