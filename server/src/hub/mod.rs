@@ -1,32 +1,32 @@
 //! The hub between the flight loop and the clients (DESIGN §1): it validates and certifies
-//! what clients ask for, hands it to the loop through the lock-free queue, mirrors and audits
-//! what the loop applied (`requests`), and fans telemetry and events out to every client.
+//! what clients ask for (`operations`), hands it to the loop through the lock-free queue as a
+//! typed request, mirrors and audits what the loop applied (`requests`), shows the status and
+//! the mirror without asking the loop (`view`), and fans telemetry and events out to every
+//! client (`pump`).
 //!
 //! REST and WebSocket call the same operations here, so they share validation and semantics.
 //! Writes are serialised (one at a time, each settled by the loop's reply or withdrawn at its
 //! deadline); reads never wait for the loop; kill never waits for anything.
 
+mod operations;
 mod pump;
 mod requests;
+mod view;
 
-use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
-use controller::flight::{CommandError, FlightConfig, FlightState, Mode, StateCommand};
-use controller::params::{ParamError, ParamSet, ParamValue};
+use controller::flight::{FlightConfig, Mode};
+use controller::params::{ParamError, ParamSet};
 use controller::trajectory::Trajectory;
 use controller::vehicle::VehicleParams;
-use protocol::api::{
-    ErrorBody, ErrorCode, FlightCommandReply, Geofence, LOOP_STALL_S, LoopHealth, LoopTiming,
-    MocapBlock, ParamSchemaEntry, ParamsApplied, Status,
-};
+use protocol::api::{ErrorBody, ErrorCode, LoopTiming};
 use protocol::{Event, EventKind, TelemetrySample};
 use sim::trim::{HoverTrim, trimmed};
 use tokio::sync::broadcast;
 
-use crate::flight_loop::{LoopChannels, LoopLife};
-use requests::{ConfigSwap, Pending};
+use crate::flight_loop::LoopChannels;
+use requests::Pending;
 
 pub use pump::run_pump;
 pub use requests::COMMAND_TTL;
@@ -201,112 +201,6 @@ impl Hub {
         (n, ClientGuard(Arc::clone(self)))
     }
 
-    /// The status document.
-    #[must_use]
-    pub fn status(&self) -> Status {
-        let latest = lock(&self.latest).clone();
-        let settings = lock(&self.settings);
-        let s = latest.sample;
-        let f64s = |v: [f32; 3]| v.map(f64::from);
-        Status {
-            state: s.map_or(FlightState::Disarmed, |s| s.state),
-            failsafe: s.and_then(|s| s.failsafe),
-            mode: settings.mode,
-            tick: s.map_or(0, |s| s.tick),
-            time_s: s.map_or(0.0, |s| s.time_s),
-            flight_time_s: match (s, latest.takeoff_time_s) {
-                (Some(s), Some(t0)) => s.time_s - t0,
-                _ => 0.0,
-            },
-            position_m: s.map_or([0.0; 3], |s| f64s(s.position_m)),
-            reference_m: s.map_or([0.0; 3], |s| f64s(s.reference_m)),
-            attitude_rpy_rad: s.map_or([0.0; 3], |s| f64s(s.attitude_rpy_rad)),
-            trajectory: settings.trajectory.kind().to_owned(),
-            mocap_blocked: settings.mocap_blocked,
-            timing: latest.timing,
-            clients: self.clients.load(Ordering::Relaxed),
-            vehicle: self.info.vehicle.clone(),
-            scenario: self.info.scenario.clone(),
-            sample_age_s: s.map(|s| unix_ns().saturating_sub(s.unix_time_ns) as f64 * 1e-9),
-            flight_loop: self.loop_health(),
-            geofence: Geofence {
-                min_m: settings.config.failsafe.geofence_min_m.into(),
-                max_m: settings.config.failsafe.geofence_max_m.into(),
-            },
-        }
-    }
-
-    /// Whether the loop ticks, read from the loop's own heartbeat and thread state.
-    #[must_use]
-    pub fn loop_health(&self) -> LoopHealth {
-        match self.channels.life() {
-            LoopLife::Stopped => LoopHealth::Stopped,
-            LoopLife::Panicked => LoopHealth::Panicked,
-            LoopLife::Running => {
-                // A loop paced slower than real time ticks less often.
-                let stall_s = LOOP_STALL_S.max(4.0 * self.channels.wall_period_s());
-                if self.loop_silence_s() > stall_s {
-                    LoopHealth::Stalled
-                } else {
-                    LoopHealth::Running
-                }
-            }
-        }
-    }
-
-    /// Time since the loop's newest tick started (since the channels were made, before the
-    /// first tick), s.
-    fn loop_silence_s(&self) -> f64 {
-        let now = self.channels.mono_ns();
-        now.saturating_sub(self.channels.heartbeat_ns().unwrap_or(0)) as f64 * 1e-9
-    }
-
-    /// Current parameter values by key.
-    #[must_use]
-    pub fn params(&self) -> BTreeMap<String, ParamValue> {
-        lock(&self.settings)
-            .params
-            .iter()
-            .map(|(k, v)| (k.to_owned(), v))
-            .collect()
-    }
-
-    /// The parameter schema.
-    #[must_use]
-    pub fn schema(&self) -> Vec<ParamSchemaEntry> {
-        ParamSchemaEntry::all()
-    }
-
-    /// The mission trajectory.
-    #[must_use]
-    pub fn trajectory(&self) -> Trajectory {
-        lock(&self.settings).trajectory.clone()
-    }
-
-    /// The nominal vehicle the flight step flies with.
-    #[must_use]
-    pub fn vehicle(&self) -> VehicleParams {
-        self.info.nominal_vehicle
-    }
-
-    /// The mode in use.
-    #[must_use]
-    pub fn mode(&self) -> Mode {
-        lock(&self.settings).mode
-    }
-
-    /// Whether the simulated mocap is blocked.
-    #[must_use]
-    pub fn mocap_blocked(&self) -> bool {
-        lock(&self.settings).mocap_blocked
-    }
-
-    fn flight_state(&self) -> FlightState {
-        lock(&self.latest)
-            .sample
-            .map_or(FlightState::Disarmed, |s| s.state)
-    }
-
     /// Records and broadcasts an event.
     fn emit(&self, tick: u64, time_s: f64, who: &str, kind: EventKind) {
         let event = {
@@ -327,211 +221,6 @@ impl Hub {
         };
         // Logged after the lock: a slow log never holds anyone up (and it drops when full).
         tracing::info!(target: "beeline::events", seq = event.seq, who, "{:?}", event.kind);
-    }
-
-    /// A flight command (`kill` takes its own path and never waits behind other commands).
-    ///
-    /// # Errors
-    /// 409 for an invalid transition, a vehicle that is not ready, or a command a kill
-    /// overtook; 503 when the loop did not take it in time (it was not applied) or has ended.
-    pub async fn flight_command(
-        &self,
-        command: StateCommand,
-        who: &str,
-    ) -> Result<FlightCommandReply, ErrorBody> {
-        if command == StateCommand::Kill {
-            return self.kill(who).await;
-        }
-        let writer = self.writer().await?;
-        let who = who.to_owned();
-        self.submit(writer, command, move |hub, reply| {
-            let (from, result) = reply.answer;
-            match result {
-                Ok(to) => {
-                    if to != from {
-                        hub.emit(
-                            reply.tick,
-                            reply.time_s,
-                            &who,
-                            EventKind::StateChanged { from, to },
-                        );
-                    }
-                    Ok(FlightCommandReply { state: to })
-                }
-                Err(e) => {
-                    let code = match e {
-                        CommandError::Transition(_) => ErrorCode::InvalidTransition,
-                        CommandError::NotReady(_) => ErrorCode::NotReady,
-                    };
-                    Err(ErrorBody {
-                        state: Some(from),
-                        ..ErrorBody::new(code, e.to_string())
-                    })
-                }
-            }
-        })
-        .await
-    }
-
-    /// Applies a batch of parameter changes atomically, certifying the position gains.
-    ///
-    /// # Errors
-    /// 422 with one detail per bad entry (unknown key, wrong type, out of bounds, ground-only in
-    /// flight, uncertifiable gains); nothing changes then. 503 as [`Self::flight_command`].
-    pub async fn patch_params(
-        &self,
-        changes: BTreeMap<String, ParamValue>,
-        who: &str,
-    ) -> Result<ParamsApplied, ErrorBody> {
-        let writer = self.writer().await?;
-        let list: Vec<(String, ParamValue)> = changes.into_iter().collect();
-        let in_flight = self.flight_state().is_in_flight();
-        let (current, dt_s) = {
-            let s = lock(&self.settings);
-            (s.params.clone(), s.config.dt_s)
-        };
-        let (next, applied) = current
-            .with_changes(&list, in_flight)
-            .map_err(|d| invalid("parameters refused; nothing was changed", d))?;
-        let config = self.info.flight_config(&next, dt_s).map_err(|d| {
-            invalid(
-                "the new parameter set does not certify; nothing was changed",
-                d,
-            )
-        })?;
-        let answer = ParamsApplied {
-            applied: list
-                .iter()
-                .filter_map(|(k, _)| next.get(k).map(|v| (k.clone(), v)))
-                .collect(),
-            changes: applied.clone(),
-        };
-        if applied.is_empty() {
-            return Ok(answer);
-        }
-        let ground_only = applied
-            .iter()
-            .any(|c| controller::params::spec(&c.key).is_some_and(|(_, s)| !s.in_flight));
-        let command = ConfigSwap {
-            config: config.clone(),
-            ground_only,
-        };
-        let who = who.to_owned();
-        // Boxed: the configuration travels inline in the command and the closure (~15 kB).
-        Box::pin(self.submit(writer, command, move |hub, reply| {
-            match reply.answer {
-                Ok(old) => {
-                    drop(old);
-                    {
-                        let mut s = lock(&hub.settings);
-                        s.params = next;
-                        s.config = config;
-                    }
-                    hub.emit(
-                        reply.tick,
-                        reply.time_s,
-                        &who,
-                        EventKind::ParamsChanged { changes: applied },
-                    );
-                    Ok(answer)
-                }
-                Err(_refused) => Err(invalid(
-                    "the vehicle took off meanwhile; ground-only parameters were not changed",
-                    applied
-                        .iter()
-                        .map(|c| ParamError::new(&c.key, &c.new, "cannot be changed in flight"))
-                        .collect(),
-                )),
-            }
-        }))
-        .await
-    }
-
-    /// Replaces the mission trajectory after validating it against the geofence and the
-    /// vehicle's limits; mid-flight it blends in smoothly.
-    ///
-    /// # Errors
-    /// 422 naming the offending field; 503 as [`Self::flight_command`].
-    pub async fn set_trajectory(
-        &self,
-        trajectory: Trajectory,
-        who: &str,
-    ) -> Result<Trajectory, ErrorBody> {
-        let writer = self.writer().await?;
-        let limits = lock(&self.settings).config.trajectory_limits;
-        trajectory.validate(&limits).map_err(|e| {
-            invalid(
-                "trajectory refused; nothing was changed",
-                vec![ParamError::new(e.field(), trajectory.kind(), e.to_string())],
-            )
-        })?;
-        let who = who.to_owned();
-        self.submit(writer, trajectory.clone(), move |hub, reply| {
-            drop(reply.answer);
-            let old = std::mem::replace(&mut lock(&hub.settings).trajectory, trajectory.clone());
-            hub.emit(
-                reply.tick,
-                reply.time_s,
-                &who,
-                EventKind::TrajectoryChanged {
-                    old,
-                    new: trajectory.clone(),
-                },
-            );
-            Ok(trajectory)
-        })
-        .await
-    }
-
-    /// Switches controller and estimator, bumplessly.
-    ///
-    /// # Errors
-    /// 503 as [`Self::flight_command`].
-    pub async fn set_mode(&self, mode: Mode, who: &str) -> Result<Mode, ErrorBody> {
-        let writer = self.writer().await?;
-        let who = who.to_owned();
-        self.submit(writer, mode, move |hub, reply| {
-            let old = reply.answer;
-            lock(&hub.settings).mode = mode;
-            if old != mode {
-                hub.emit(
-                    reply.tick,
-                    reply.time_s,
-                    &who,
-                    EventKind::ModeChanged { old, new: mode },
-                );
-            }
-            Ok(mode)
-        })
-        .await
-    }
-
-    /// Blocks or restores the simulated mocap (a dropout drill).
-    ///
-    /// # Errors
-    /// 503 as [`Self::flight_command`].
-    pub async fn set_mocap_blocked(
-        &self,
-        block: MocapBlock,
-        who: &str,
-    ) -> Result<MocapBlock, ErrorBody> {
-        let writer = self.writer().await?;
-        let who = who.to_owned();
-        self.submit(writer, block, move |hub, reply| {
-            let blocked = reply.answer;
-            let changed =
-                std::mem::replace(&mut lock(&hub.settings).mocap_blocked, blocked) != blocked;
-            if changed {
-                hub.emit(
-                    reply.tick,
-                    reply.time_s,
-                    &who,
-                    EventKind::MocapBlocked { blocked },
-                );
-            }
-            Ok(MocapBlock { blocked })
-        })
-        .await
     }
 }
 
