@@ -3,8 +3,8 @@
 
 use controller::control::mrac::{Modification, MracConfig, MracParams, MracState, rbf_input};
 use controller::control::position::{
-    LqrWeights, LyapunovWeights, PositionGains, PositionReference, PositionState, certify,
-    design_axis_lqr,
+    LqrWeights, LyapunovWeights, PositionGains, PositionInput, PositionReference, PositionState,
+    certify, design_axis_lqr,
 };
 use controller::control::rbf::RBF_CAPACITY;
 use controller::math::lyapunov::{norm_inf, residual};
@@ -158,7 +158,14 @@ fn fly_point_mass(
         t += DT_S;
         config.network.evaluate(&rbf_input(&r, &v), &mut phi);
         let f_ad = mrac.force(&config, &phi);
-        let out = pos.step(&gains, &reference, &r, &v, &f_ad, true, DT_S);
+        let input = PositionInput {
+            reference,
+            position_m: r,
+            velocity_m_s: v,
+            adaptive_force_n: f_ad,
+            integrate: true,
+        };
+        let out = pos.step(&gains, &input, DT_S);
         if !engaged {
             mrac.engaged = true;
             mrac.resync(&out.error_state);
@@ -209,7 +216,14 @@ fn mrac_reduces_vertical_error_under_a_step_disturbance() {
     let (mut r, mut v) = (reference.position_m, Vec3::zeros());
     let mut pos = PositionState::default();
     for _ in 0..4000 {
-        let out = pos.step(&gains, &reference, &r, &v, &Vec3::zeros(), true, DT_S);
+        let input = PositionInput {
+            reference,
+            position_m: r,
+            velocity_m_s: v,
+            adaptive_force_n: Vec3::zeros(),
+            integrate: true,
+        };
+        let out = pos.step(&gains, &input, DT_S);
         v += ((out.desired_force_n + d) / MASS_KG - Vec3::new(0.0, 0.0, GRAVITY_M_S2)) * DT_S;
         r += v * DT_S;
     }

@@ -91,6 +91,23 @@ pub struct DesiredAttitude {
     pub tilt_limited: bool,
 }
 
+/// What the attitude law sees in one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeInput {
+    /// The force to realise, 𝒩, N.
+    pub desired_force_n: Vec3,
+    /// Attitude estimate q_NB.
+    pub attitude: Quat,
+    /// Body-rate estimate, rad/s.
+    pub rate_rad_s: Vec3,
+    /// Desired attitude q_d.
+    pub desired_attitude: Quat,
+    /// Desired body rate ω_d, rad/s.
+    pub desired_rate_rad_s: Vec3,
+    /// Advance the optional attitude integral this tick (airborne).
+    pub integrate: bool,
+}
+
 /// The commanded wrench and its saturation flags.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AttitudeOutput {
@@ -148,21 +165,21 @@ pub fn desired_attitude(
 impl AttitudeState {
     /// Thrust `f_t = f_dᵀ R(q̂) n3` clamped to [0, T_max] and the torque law of SPEC §2.3.
     /// `rate_rad_s` is ω̂ (body), `desired_rate_rad_s` is ω_d (desired body frame).
-    #[expect(
-        clippy::too_many_arguments,
-        reason = "the law's inputs, each named by SPEC §2.3"
-    )]
     pub fn step(
         &mut self,
         params: &AttitudeParams,
-        desired_force_n: &Vec3,
-        attitude: &Quat,
-        rate_rad_s: &Vec3,
-        desired_attitude: &Quat,
-        desired_rate_rad_s: &Vec3,
-        integrate: bool,
+        input: &AttitudeInput,
         dt_s: f64,
     ) -> AttitudeOutput {
+        let AttitudeInput {
+            desired_force_n,
+            attitude,
+            rate_rad_s,
+            desired_attitude,
+            desired_rate_rad_s,
+            integrate,
+        } = input;
+        let integrate = *integrate;
         let b3 = attitude * Vec3::z();
         let thrust_raw = desired_force_n.dot(&b3);
         let thrust_n = thrust_raw.clamp(0.0, params.thrust_max_n);
@@ -259,12 +276,14 @@ mod tests {
         let q = exp_map(&Vec3::new(0.1, 0.0, 0.0));
         let out = s.step(
             &p,
-            &Vec3::new(0.0, 0.0, p.weight_n),
-            &q,
-            &Vec3::zeros(),
-            &Quat::identity(),
-            &Vec3::zeros(),
-            false,
+            &AttitudeInput {
+                desired_force_n: Vec3::new(0.0, 0.0, p.weight_n),
+                attitude: q,
+                rate_rad_s: Vec3::zeros(),
+                desired_attitude: Quat::identity(),
+                desired_rate_rad_s: Vec3::zeros(),
+                integrate: false,
+            },
             5e-4,
         );
         assert!(out.torque_nm.x < 0.0);
@@ -281,12 +300,14 @@ mod tests {
             let mut s = AttitudeState::default();
             s.step(
                 &p,
-                &f,
-                qq,
-                &w,
-                &Quat::identity(),
-                &Vec3::zeros(),
-                false,
+                &AttitudeInput {
+                    desired_force_n: f,
+                    attitude: *qq,
+                    rate_rad_s: w,
+                    desired_attitude: Quat::identity(),
+                    desired_rate_rad_s: Vec3::zeros(),
+                    integrate: false,
+                },
                 5e-4,
             )
         };

@@ -356,20 +356,39 @@ impl PositionReference {
     }
 }
 
+/// What eq. 4 sees in one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionInput {
+    /// The reference r_d, ṙ_d, r̈_d.
+    pub reference: PositionReference,
+    /// Measured position r, 𝒩, m.
+    pub position_m: Vec3,
+    /// Estimated velocity ṙ, 𝒩, m/s.
+    pub velocity_m_s: Vec3,
+    /// Adaptive force f_ad, 𝒩, N (0 with the benchmark).
+    pub adaptive_force_n: Vec3,
+    /// Advance ξ this tick (conditional integration: the caller freezes it on the ground or in
+    /// saturation).
+    pub integrate: bool,
+}
+
 impl PositionState {
-    /// Evaluates eq. 4 with the current integral, then advances ξ by `dt_s` when `integrate`
-    /// is true (conditional integration: the caller freezes it on the ground or in saturation).
-    #[expect(clippy::too_many_arguments, reason = "eq. 4's inputs, each named")]
+    /// Evaluates eq. 4 with the current integral, then advances ξ by `dt_s` when
+    /// `input.integrate` is true.
     pub fn step(
         &mut self,
         gains: &CertifiedPositionGains,
-        reference: &PositionReference,
-        position_m: &Vec3,
-        velocity_m_s: &Vec3,
-        adaptive_force_n: &Vec3,
-        integrate: bool,
+        input: &PositionInput,
         dt_s: f64,
     ) -> PositionOutput {
+        let PositionInput {
+            reference,
+            position_m,
+            velocity_m_s,
+            adaptive_force_n,
+            integrate,
+        } = input;
+        let integrate = *integrate;
         let (r_e, v_e) = reference.errors(position_m, velocity_m_s);
         let k = &gains.gains;
         let feedback = k.kp_n_per_m.component_mul(&r_e)
@@ -459,12 +478,17 @@ mod tests {
         let mut s = PositionState {
             integral_m_s: Vec3::new(0.003, -0.01, 0.002),
         };
-        let before = s
-            .clone()
-            .step(&c_old, &sp, &r, &v, &Vec3::zeros(), false, 5e-4);
+        let input = PositionInput {
+            reference: sp,
+            position_m: r,
+            velocity_m_s: v,
+            adaptive_force_n: Vec3::zeros(),
+            integrate: false,
+        };
+        let before = s.clone().step(&c_old, &input, 5e-4);
         let (re, ve) = sp.errors(&r, &v);
         s.rebase_for_new_gains(&c_old.gains, &c_new.gains, &re, &ve);
-        let after = s.step(&c_new, &sp, &r, &v, &Vec3::zeros(), false, 5e-4);
+        let after = s.step(&c_new, &input, 5e-4);
         assert!((before.desired_force_n - after.desired_force_n).norm() < 1e-15);
     }
 }

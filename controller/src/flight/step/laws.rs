@@ -6,6 +6,8 @@ use super::{
     FlightController, FlightState, PositionController, SaturationFlags, Setpoint, WING_COUNT,
     desired_attitude, mix, rbf_input, reference_of,
 };
+use crate::control::attitude::AttitudeInput;
+use crate::control::position::PositionInput;
 use crate::math::{Quat, Vec3};
 
 /// What the position law asks for (stage 5).
@@ -77,11 +79,13 @@ impl FlightController {
         let frozen = cfg.anti_windup && self.last_saturated;
         let out = self.position.step(
             &cfg.position,
-            &reference,
-            position,
-            velocity,
-            &f_ad,
-            self.airborne && !frozen,
+            &PositionInput {
+                reference,
+                position_m: *position,
+                velocity_m_s: *velocity,
+                adaptive_force_n: f_ad,
+                integrate: self.airborne && !frozen,
+            },
             dt,
         );
         let weight = cfg.vehicle.weight_n();
@@ -193,12 +197,14 @@ impl FlightController {
         let cfg = &self.config;
         let att = self.attitude.step(
             &cfg.attitude,
-            &desired.force_n,
-            &est.attitude,
-            &est.rate_rad_s,
-            &desired.attitude,
-            &desired.rate_rad_s,
-            self.airborne,
+            &AttitudeInput {
+                desired_force_n: desired.force_n,
+                attitude: est.attitude,
+                rate_rad_s: est.rate_rad_s,
+                desired_attitude: desired.attitude,
+                desired_rate_rad_s: desired.rate_rad_s,
+                integrate: self.airborne,
+            },
             cfg.dt_s,
         );
         let mixed = mix(&cfg.mixer, att.thrust_n, &att.torque_nm);
