@@ -359,15 +359,14 @@ pub fn run(
             .map_err(|e| e.source.to_string())
         });
         progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-        (i, outcome)
+        outcome
     };
     // One task per flight, started in `order` (FIFO) as threads come free.
     let slots: Vec<OnceLock<Result<RunOutcome, String>>> =
         work.iter().map(|_| OnceLock::new()).collect();
+    // Each slot is set once, by the only task that flies its job.
     let keep = |i: usize| {
-        let (i, outcome) = fly(i);
-        // Each slot is set once, by the only task that flies its job.
-        let _ = slots[i].set(outcome);
+        let _ = slots[i].set(fly(i));
     };
     match rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.clamp(1, total.max(1)))
