@@ -14,10 +14,10 @@ use controller::metrics::{report_cm3_from_m, report_deg3_from_rad};
 use sim::simulation::{FlightPlan, fly};
 use sim::trim::{calibrate_hover, trimmed};
 
-use crate::experiment::{self, Experiment, window_metrics};
 use crate::flight_csv::CsvWriter;
 use crate::flight_setup;
 pub use crate::flight_setup::TrimArg;
+use experiment::{Experiment, window_metrics};
 
 /// Beeline: ground station and flight control for insect-scale flapping-wing robots.
 #[derive(Debug, Parser)]
@@ -299,7 +299,8 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     experiment::figures::write_all(&figures, &exp, &outcomes, &results)
         .map_err(|e| anyhow::anyhow!("drawing the figures: {e}"))?;
     results.wall_time_s = started.elapsed().as_secs_f64();
-    let report = experiment::report::render(&exp, &results, &experiment::trims(&outcomes));
+    let report = experiment::report::render(&exp, &results, &experiment::trims(&outcomes))
+        .map_err(|e| anyhow::anyhow!("rendering report.md: {e}"))?;
     fs::write(args.out.join("report.md"), report)?;
     fs::write(
         args.out.join("results.json"),

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use controller::flight::{CONTROL_PERIOD_S, FlightConfig, Mode, PositionController, RateEstimator};
+use controller::flight::{CONTROL_PERIOD_S, FlightConfig};
 use controller::math::Vec3;
 use controller::params::{ParamError, ParamSet, ParamValue};
 use controller::trajectory::{Trajectory, TrajectoryError, TrajectoryLimits};
@@ -225,23 +225,6 @@ impl TrimArg {
         }
     }
 }
-
-/// The four configurations of the paper's study, in report order.
-pub const PAPER_MODES: [Mode; 4] = [
-    Mode::PAPER,
-    Mode {
-        controller: PositionController::Benchmark,
-        estimator: RateEstimator::Lpf,
-    },
-    Mode {
-        controller: PositionController::Benchmark,
-        estimator: RateEstimator::Ekf,
-    },
-    Mode {
-        controller: PositionController::Mrac,
-        estimator: RateEstimator::Lpf,
-    },
-];
 
 #[cfg(test)]
 mod tests {

@@ -1,4 +1,4 @@
-//! The reference paper's study, reproduced headless on the simulated Bee++ (issue 3, SPEC §6):
+//! The reference paper's study, reproduced headless on the simulated Bee++ (SPEC §6):
 //! back-to-back hover and circle runs for each controller/estimator configuration, run `i` of
 //! every configuration with the same seed (a paired comparison), spread over the CPU cores.
 //! Each seed's vehicle is first trimmed by a hover calibration ([`sim::trim`]), once for
@@ -8,6 +8,11 @@
 //! — the 20-s hover or the 30-s circle after take-off and the transfer blend, without take-off
 //! and landing — and the vibration metric ν, the per-run sample standard deviation of each true
 //! Euler angle over the same window, averaged over the runs.
+//!
+//! Pure computation and drawing: [`run`] flies the study, [`results::tabulate`] makes
+//! `results.json` (with the paper's numbers from `assets/paper_results.toml` beside Beeline's),
+//! [`figures::write_all`] draws the figures and [`report::render`] fills the report's template.
+//! `beeline experiment paper` (the `server` crate's CLI) parses the arguments and writes the files.
 
 pub mod figures;
 pub mod report;
@@ -16,7 +21,7 @@ pub mod results;
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use controller::flight::{FlightConfig, Mode};
+use controller::flight::{FlightConfig, Mode, PositionController, RateEstimator};
 use controller::math::Vec3;
 use controller::math::quat::euler_zyx;
 use controller::metrics::{EulerStdAccumulator, RmsAccumulator, TimeWindow};
@@ -24,6 +29,23 @@ use controller::trajectory::Trajectory;
 use sim::scenario::Scenario;
 use sim::simulation::{FlightError, FlightPlan, PhaseTimes, fly};
 use sim::trim::{HoverTrim, TrimPlan, calibrate_hover, trimmed};
+
+/// The four configurations of the paper's study, in report order.
+pub const PAPER_MODES: [Mode; 4] = [
+    Mode::PAPER,
+    Mode {
+        controller: PositionController::Benchmark,
+        estimator: RateEstimator::Lpf,
+    },
+    Mode {
+        controller: PositionController::Benchmark,
+        estimator: RateEstimator::Ekf,
+    },
+    Mode {
+        controller: PositionController::Mrac,
+        estimator: RateEstimator::Lpf,
+    },
+];
 
 /// One protocol: a mission flown `runs` times per configuration.
 #[derive(Debug, Clone, PartialEq)]
@@ -90,7 +112,7 @@ impl Experiment {
                     seed_offset: 1000,
                 },
             ],
-            modes: crate::flight_setup::PAPER_MODES.to_vec(),
+            modes: PAPER_MODES.to_vec(),
             config: FlightConfig::paper(),
             param_overrides: Vec::new(),
             trace_decimation: 20,

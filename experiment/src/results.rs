@@ -7,7 +7,7 @@ use controller::math::Vec3;
 use controller::metrics::{mean_and_esd_per_axis, report_cm3_from_m, report_deg3_from_rad};
 use serde::{Deserialize, Serialize};
 
-use super::{Experiment, Outcomes};
+use crate::{Experiment, Outcomes};
 
 /// One run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -96,7 +96,7 @@ pub fn tabulate(experiment: &Experiment, outcomes: &Outcomes, wall_time_s: f64) 
                     reason: f.reason.clone(),
                 })
                 .collect();
-            let mut runs: Vec<&super::RunOutcome> = outcomes
+            let mut runs: Vec<&crate::RunOutcome> = outcomes
                 .runs
                 .iter()
                 .filter(|o| o.protocol == p && o.mode == *mode)
@@ -155,50 +155,92 @@ pub fn tabulate(experiment: &Experiment, outcomes: &Outcomes, wall_time_s: f64) 
     }
 }
 
-fn row(mean: [f64; 3], esd: Option<[f64; 3]>, nu: Option<[f64; 3]>) -> ConfigResult {
-    ConfigResult {
-        runs: Vec::new(),
-        rms_cm: MeanEsd { mean, esd },
-        nu_deg: nu,
-        failures: Vec::new(),
-    }
+/// One configuration's row in `assets/paper_results.toml`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PaperRow {
+    rms_cm: [f64; 3],
+    esd_cm: Option<[f64; 3]>,
+    nu_deg: Option<[f64; 3]>,
 }
 
-/// The reference paper's numbers (SPEC §6.3) in the same shape. `benchmark+lpf` is the earlier
-/// published scheme (Bena 2023): its hover RMS is back-computed from the paper's percentage
-/// claims, and its ν is the one the paper quotes for D(s) rates; the paper's MEKF ν is given for
-/// `mrac+ekf`. The paper gives no ν for its same-prototype benchmark and no circle row for the
-/// earlier scheme; those stay null or absent.
+/// `assets/paper_results.toml`, compiled in.
+const PAPER_RESULTS_TOML: &str = include_str!("../../assets/paper_results.toml");
+
+/// The reference paper's numbers (SPEC §6.3) in the same shape, from `assets/paper_results.toml`
+/// (whose comments say where each row comes from). The paper gives no ν for its same-prototype
+/// benchmark and no circle row for the earlier scheme; those stay null or absent.
+///
+/// # Panics
+/// Never for the file shipped: it is compiled in, and a test reads it.
 #[must_use]
 pub fn paper_numbers() -> ProtocolTable {
-    let mut hover = BTreeMap::new();
-    hover.insert(
-        "mrac+ekf".to_owned(),
-        row(
-            [2.32, 0.87, 0.13],
-            Some([0.60, 0.39, 0.03]),
-            Some([1.46, 1.69, 6.80]),
-        ),
-    );
-    hover.insert(
-        "benchmark+ekf".to_owned(),
-        row([2.74, 1.54, 0.20], Some([0.63, 0.26, 0.02]), None),
-    );
-    hover.insert(
-        "benchmark+lpf".to_owned(),
-        row([2.90, 2.29, 1.08], None, Some([5.77, 3.82, 8.77])),
-    );
-    let mut circle = BTreeMap::new();
-    circle.insert(
-        "mrac+ekf".to_owned(),
-        row([3.36, 1.32, 0.25], Some([0.07, 0.17, 0.04]), None),
-    );
-    circle.insert(
-        "benchmark+ekf".to_owned(),
-        row([3.54, 2.09, 0.35], Some([0.26, 0.19, 0.07]), None),
-    );
-    let mut table = ProtocolTable::new();
-    table.insert("hover".to_owned(), hover);
-    table.insert("circle".to_owned(), circle);
+    let table: BTreeMap<String, BTreeMap<String, PaperRow>> = toml::from_str(PAPER_RESULTS_TOML)
+        .expect("assets/paper_results.toml is compiled in and its reading is tested");
     table
+        .into_iter()
+        .map(|(protocol, rows)| {
+            let rows = rows
+                .into_iter()
+                .map(|(key, row)| {
+                    let result = ConfigResult {
+                        runs: Vec::new(),
+                        rms_cm: MeanEsd {
+                            mean: row.rms_cm,
+                            esd: row.esd_cm,
+                        },
+                        nu_deg: row.nu_deg,
+                        failures: Vec::new(),
+                    };
+                    (key, result)
+                })
+                .collect();
+            (protocol, rows)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[expect(
+        clippy::float_cmp,
+        reason = "the file's decimals must read back as exactly the published numbers"
+    )]
+    fn paper_numbers_are_spec_6_3_rows() {
+        let paper = paper_numbers();
+        let keys: Vec<(&str, Vec<&str>)> = paper
+            .iter()
+            .map(|(p, rows)| (p.as_str(), rows.keys().map(String::as_str).collect()))
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                ("circle", vec!["benchmark+ekf", "mrac+ekf"]),
+                ("hover", vec!["benchmark+ekf", "benchmark+lpf", "mrac+ekf"]),
+            ]
+        );
+        let mrac = &paper["hover"]["mrac+ekf"];
+        assert_eq!(mrac.rms_cm.mean, [2.32, 0.87, 0.13]);
+        assert_eq!(mrac.rms_cm.esd, Some([0.60, 0.39, 0.03]));
+        assert_eq!(mrac.nu_deg, Some([1.46, 1.69, 6.80]));
+        assert_eq!(paper["hover"]["benchmark+ekf"].nu_deg, None);
+        assert_eq!(paper["hover"]["benchmark+lpf"].rms_cm.esd, None);
+        assert_eq!(
+            paper["circle"]["benchmark+ekf"].rms_cm.mean,
+            [3.54, 2.09, 0.35]
+        );
+    }
+
+    #[test]
+    fn a_paper_row_with_an_unknown_key_is_refused() {
+        let bad = "[hover.\"mrac+ekf\"]\nrms_cm = [1.0, 1.0, 1.0]\nrms = 2.0\n";
+        let parsed: Result<BTreeMap<String, BTreeMap<String, PaperRow>>, _> = toml::from_str(bad);
+        let error = parsed
+            .expect_err("`rms` is not a field of a row")
+            .to_string();
+        assert!(error.contains("unknown field `rms`"), "{error}");
+    }
 }

@@ -14,8 +14,8 @@ use std::sync::Once;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::results::Results;
-use super::{Experiment, Outcomes, RunOutcome, TracePoint};
+use crate::results::Results;
+use crate::{Experiment, Outcomes, RunOutcome, TracePoint};
 
 /// Font family name the figures use.
 const FONT: &str = "sans-serif";

@@ -1,0 +1,395 @@
+//! `report.md`: the paper's tables with Beeline's simulated numbers beside the paper's, the
+//! reductions in percent, ν per axis, and a discussion generated from the numbers themselves.
+//!
+//! The prose and the layout are a template (`templates/report.md.j2`, minijinja); this module
+//! computes what goes into it, formatted, and the paper's side comes from the same table as
+//! `results.json`'s (`assets/paper_results.toml`).
+
+use std::collections::BTreeMap;
+
+use controller::vehicle::VehicleParams;
+use serde::Serialize;
+use sim::trim::HoverTrim;
+
+use crate::Experiment;
+use crate::results::{ConfigResult, Results};
+
+/// The report's template.
+const TEMPLATE: &str = include_str!("../templates/report.md.j2");
+const AXES: [&str; 3] = ["n1", "n2", "n3"];
+/// The configurations compared by the MRAC's reduction of the RMS error (same rate estimator).
+const REDUCTIONS: [(&str, &str); 2] =
+    [("mrac+ekf", "benchmark+ekf"), ("mrac+lpf", "benchmark+lpf")];
+/// The calibration target: the benchmark's RMS within this factor of the paper's on every axis.
+const CALIBRATION_RATIO: std::ops::RangeInclusive<f64> = 0.7..=1.3;
+
+/// One configuration's results by key.
+type Table = BTreeMap<String, ConfigResult>;
+
+fn cell(r: &ConfigResult, axis: usize) -> String {
+    match r.rms_cm.esd {
+        Some(esd) => format!("{:.2} ± {:.2}", r.rms_cm.mean[axis], esd[axis]),
+        None => format!("{:.2}", r.rms_cm.mean[axis]),
+    }
+}
+
+fn reduction(benchmark: f64, candidate: f64) -> f64 {
+    100.0 * (benchmark - candidate) / benchmark
+}
+
+/// Per-axis reduction of `candidate` against `benchmark`, %.
+fn reductions(benchmark: [f64; 3], candidate: [f64; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|a| reduction(benchmark[a], candidate[a]))
+}
+
+/// One table row: the configuration (or comparison), whose numbers, the cells.
+#[derive(Serialize)]
+struct Row {
+    key: String,
+    source: &'static str,
+    cells: Vec<String>,
+}
+
+#[derive(Serialize)]
+struct TrimRow {
+    seed: u64,
+    ratios: Vec<String>,
+}
+
+#[derive(Serialize)]
+struct TrimSection {
+    hover_s: String,
+    average_s: String,
+    rows: Vec<TrimRow>,
+}
+
+#[derive(Serialize)]
+struct Failure<'a> {
+    key: &'a str,
+    seed: u64,
+    reason: &'a str,
+}
+
+#[derive(Serialize)]
+struct ProtocolSection<'a> {
+    name: &'a str,
+    rms: Vec<Row>,
+    failures: Vec<Failure<'a>>,
+    reductions: Vec<Row>,
+    nu: Vec<Row>,
+}
+
+#[derive(Serialize)]
+struct Calibration {
+    ratios: String,
+    /// The axes outside the target, joined (empty: none).
+    outside: String,
+}
+
+#[derive(Serialize)]
+struct MracEffect {
+    beeline: String,
+    /// The paper's changes of the error, "−15/−44/−35".
+    paper_errors: String,
+    /// The same as improvements, "+15/+44/+35".
+    paper: String,
+}
+
+#[derive(Serialize)]
+struct EkfEffect {
+    beeline: String,
+    paper: String,
+}
+
+#[derive(Serialize)]
+struct Failed {
+    count: usize,
+    hover_v: String,
+    max_v: String,
+    lag_ms: String,
+}
+
+#[derive(Serialize)]
+struct Stiffness {
+    sim_pitch: String,
+    sim_roll: String,
+    paper_pitch: String,
+    paper_roll: String,
+    times_pitch: String,
+    times_roll: String,
+    scaled_nu: String,
+    paper_nu: String,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    scenario: &'a str,
+    seed: u64,
+    wall_time_s: String,
+    mission_time_s: String,
+    overrides: String,
+    transfer_s: String,
+    windows: String,
+    trim: Option<TrimSection>,
+    protocols: Vec<ProtocolSection<'a>>,
+    calibration: Option<Calibration>,
+    mrac: Option<MracEffect>,
+    ekf: Option<EkfEffect>,
+    failed: Option<Failed>,
+    stiffness: Option<Stiffness>,
+}
+
+/// Renders the report; `trims` are the hover trims the seeds' vehicles flew with, by seed.
+///
+/// # Errors
+/// When the template cannot be rendered (a bug in the template: a test renders every branch).
+pub fn render(
+    experiment: &Experiment,
+    results: &Results,
+    trims: &[(u64, HoverTrim)],
+) -> Result<String, minijinja::Error> {
+    let hover = results.protocols.get("hover");
+    let paper_hover = results.paper.get("hover");
+    let report = Report {
+        scenario: &results.scenario,
+        seed: results.seed,
+        wall_time_s: format!("{:.2}", results.wall_time_s),
+        mission_time_s: format!("{:.0}", experiment.mission_time_s()),
+        overrides: experiment
+            .param_overrides
+            .iter()
+            .map(|o| format!("`{o}`"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        transfer_s: format!("{:.1}", experiment.config.phases.transfer.seconds()),
+        windows: experiment
+            .protocols
+            .iter()
+            .map(|p| format!("{} s of {} ({} runs)", p.mission_s, p.name, p.runs))
+            .collect::<Vec<_>>()
+            .join(" and "),
+        trim: trim_section(experiment, trims),
+        protocols: experiment
+            .protocols
+            .iter()
+            .filter_map(|p| {
+                let sim = results.protocols.get(p.name)?;
+                Some(protocol_section(
+                    experiment,
+                    p.name,
+                    sim,
+                    results.paper.get(p.name),
+                ))
+            })
+            .collect(),
+        calibration: hover.and_then(|h| calibration(h, paper_hover?)),
+        mrac: hover.and_then(|h| mrac_effect(h, paper_hover?)),
+        ekf: hover.and_then(|h| ekf_effect(h, paper_hover?)),
+        failed: failed(results, &experiment.config.vehicle),
+        stiffness: hover.and_then(|h| stiffness(h, paper_hover?)),
+    };
+    let mut env = minijinja::Environment::new();
+    // A name the template uses and the context lacks is an error, not an empty string.
+    env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
+    env.set_syntax(
+        minijinja::syntax::SyntaxConfig::builder()
+            .trim_blocks(true)
+            .lstrip_blocks(true)
+            .keep_trailing_newline(true)
+            .build()?,
+    );
+    env.render_str(TEMPLATE, minijinja::value::Serde(report))
+}
+
+/// How the vehicles were trimmed, and what each seed's trim found (`None`: untrimmed).
+fn trim_section(experiment: &Experiment, trims: &[(u64, HoverTrim)]) -> Option<TrimSection> {
+    let plan = experiment.trim.as_ref()?;
+    Some(TrimSection {
+        hover_s: format!("{:.1}", plan.hover_s),
+        average_s: format!("{:.1}", plan.average_s),
+        rows: trims
+            .iter()
+            .map(|(seed, trim)| TrimRow {
+                seed: *seed,
+                ratios: trim
+                    .gain_ratio(&experiment.config.mixer.lift_gain_n_per_v2)
+                    .iter()
+                    .map(|r| format!("{r:.3}"))
+                    .collect(),
+            })
+            .collect(),
+    })
+}
+
+/// One protocol's tables: RMS mean ± ESD, failures, reductions, ν.
+fn protocol_section<'a>(
+    experiment: &Experiment,
+    name: &'a str,
+    sim: &'a Table,
+    paper: Option<&'a Table>,
+) -> ProtocolSection<'a> {
+    let sources = [("Beeline", Some(sim)), ("paper", paper)];
+    let mut rms = Vec::new();
+    let mut nu = Vec::new();
+    for mode in &experiment.modes {
+        let key = mode.key();
+        for (source, table) in sources {
+            if let Some(r) = table.and_then(|t| t.get(key)) {
+                rms.push(Row {
+                    key: key.to_owned(),
+                    source,
+                    cells: (0..3).map(|a| cell(r, a)).collect(),
+                });
+            }
+        }
+        for (source, table) in sources {
+            if let Some(angles) = table.and_then(|t| t.get(key)).and_then(|r| r.nu_deg) {
+                nu.push(Row {
+                    key: key.to_owned(),
+                    source,
+                    cells: angles.iter().map(|a| format!("{a:.2}")).collect(),
+                });
+            }
+        }
+    }
+    let failures = experiment
+        .modes
+        .iter()
+        .filter_map(|mode| Some((mode.key(), sim.get(mode.key())?)))
+        .flat_map(|(key, r)| {
+            r.failures.iter().map(move |f| Failure {
+                key,
+                seed: f.seed,
+                reason: &f.reason,
+            })
+        })
+        .collect();
+    let mut rows = Vec::new();
+    for (mrac, bench) in REDUCTIONS {
+        for (source, table) in sources {
+            if let Some((m, b)) = table.and_then(|t| t.get(mrac).zip(t.get(bench))) {
+                rows.push(Row {
+                    key: format!("{mrac} vs {bench}"),
+                    source,
+                    cells: reductions(b.rms_cm.mean, m.rms_cm.mean)
+                        .iter()
+                        .map(|r| format!("{r:+.1}"))
+                        .collect(),
+                });
+            }
+        }
+    }
+    ProtocolSection {
+        name,
+        rms,
+        failures,
+        reductions: rows,
+        nu,
+    }
+}
+
+/// The same-prototype benchmark's hover RMS against the paper's.
+fn calibration(hover: &Table, paper: &Table) -> Option<Calibration> {
+    let (b, pb) = (hover.get("benchmark+ekf")?, paper.get("benchmark+ekf")?);
+    let ratios = [0, 1, 2].map(|a| b.rms_cm.mean[a] / pb.rms_cm.mean[a]);
+    Some(Calibration {
+        ratios: (0..3)
+            .map(|a| format!("{} {:.2}×", AXES[a], ratios[a]))
+            .collect::<Vec<_>>()
+            .join(", "),
+        outside: (0..3)
+            .filter(|&a| !CALIBRATION_RATIO.contains(&ratios[a]))
+            .map(|a| AXES[a])
+            .collect::<Vec<_>>()
+            .join(", "),
+    })
+}
+
+/// The MRAC's change of the hover RMS against the benchmark with the same EKF rates.
+fn mrac_effect(hover: &Table, paper: &Table) -> Option<MracEffect> {
+    let [m, b] = ["mrac+ekf", "benchmark+ekf"].map(|k| hover.get(k));
+    let beeline = reductions(b?.rms_cm.mean, m?.rms_cm.mean);
+    let [pm, pb] = ["mrac+ekf", "benchmark+ekf"].map(|k| paper.get(k));
+    let published = reductions(pb?.rms_cm.mean, pm?.rms_cm.mean);
+    let joined = |sign: &str| {
+        published
+            .iter()
+            .map(|r| format!("{sign}{r:.0}"))
+            .collect::<Vec<_>>()
+            .join("/")
+    };
+    Some(MracEffect {
+        beeline: (0..3)
+            .map(|a| format!("{} {:+.0} %", AXES[a], beeline[a]))
+            .collect::<Vec<_>>()
+            .join(", "),
+        paper_errors: joined("−"),
+        paper: joined("+"),
+    })
+}
+
+/// The MEKF's lowering of ν against D(s) rates; the paper's is across papers (its MRAC+EKF
+/// against the earlier scheme).
+fn ekf_effect(hover: &Table, paper: &Table) -> Option<EkfEffect> {
+    let ne = hover.get("benchmark+ekf")?.nu_deg?;
+    let nl = hover.get("benchmark+lpf")?.nu_deg?;
+    let published = reductions(
+        paper.get("benchmark+lpf")?.nu_deg?,
+        paper.get("mrac+ekf")?.nu_deg?,
+    );
+    Some(EkfEffect {
+        beeline: reductions(nl, ne)
+            .iter()
+            .map(|r| format!("{r:.0} %"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        paper: published
+            .iter()
+            .map(|r| format!("{r:.0}"))
+            .collect::<Vec<_>>()
+            .join("/"),
+    })
+}
+
+/// Attitude spread per centimetre of position error (pitch ν over n1 RMS, roll ν over n2 RMS)
+/// of the MRAC+EKF hover: a ratio set by the loop, not by the size of the disturbances.
+fn spread_per_cm(r: &ConfigResult) -> Option<[f64; 2]> {
+    let nu = r.nu_deg?;
+    let rms = r.rms_cm.mean;
+    let ratio = [nu[1] / rms[0], nu[0] / rms[1]];
+    ratio.iter().all(|x| x.is_finite()).then_some(ratio)
+}
+
+/// Why the simulated and published errors differ in size.
+fn stiffness(hover: &Table, paper: &Table) -> Option<Stiffness> {
+    let published = paper.get("mrac+ekf")?;
+    let sim = spread_per_cm(hover.get("mrac+ekf")?)?;
+    let spread = spread_per_cm(published)?;
+    let nu = published.nu_deg?;
+    Some(Stiffness {
+        sim_pitch: format!("{:.1}", sim[0]),
+        sim_roll: format!("{:.1}", sim[1]),
+        paper_pitch: format!("{:.2}", spread[0]),
+        paper_roll: format!("{:.2}", spread[1]),
+        times_pitch: format!("{:.0}", sim[0] / spread[0]),
+        times_roll: format!("{:.0}", sim[1] / spread[1]),
+        scaled_nu: format!("{:.0}", sim[0] * published.rms_cm.mean[0]),
+        paper_nu: format!("{:.1}–{:.1}", nu[0].min(nu[1]), nu[0].max(nu[1])),
+    })
+}
+
+/// Flights that ended in a failsafe (`None` when none did).
+fn failed(results: &Results, vehicle: &VehicleParams) -> Option<Failed> {
+    let count: usize = results
+        .protocols
+        .values()
+        .flat_map(BTreeMap::values)
+        .map(|c| c.failures.len())
+        .sum();
+    (count > 0).then(|| Failed {
+        count,
+        hover_v: format!("{:.0}", sim::plant::nominal_hover_voltage_v(vehicle)),
+        max_v: format!("{:.0}", vehicle.voltage_max_v),
+        lag_ms: format!("{:.0}", vehicle.actuator_time_constant_s * 1e3),
+    })
+}

@@ -1,0 +1,165 @@
+//! `report.md` from hand-made results: every section of the template renders, the paper's side
+//! of each comparison is computed from `assets/paper_results.toml`, and the optional sections
+//! appear exactly when their facts do.
+
+use std::collections::BTreeMap;
+
+use experiment::Experiment;
+use experiment::report::render;
+use experiment::results::{
+    ConfigResult, FailureEntry, MeanEsd, ProtocolTable, Results, paper_numbers,
+};
+use sim::scenario::Scenario;
+
+fn config(rms: [f64; 3], nu: [f64; 3], failures: Vec<FailureEntry>) -> ConfigResult {
+    ConfigResult {
+        runs: Vec::new(),
+        rms_cm: MeanEsd {
+            mean: rms,
+            esd: Some([0.1, 0.1, 0.01]),
+        },
+        nu_deg: Some(nu),
+        failures,
+    }
+}
+
+/// A hover table with the four configurations; `benchmark+lpf` lost one flight.
+fn results() -> Results {
+    let mut hover = BTreeMap::new();
+    hover.insert(
+        "mrac+ekf".to_owned(),
+        config([1.0, 0.5, 0.05], [2.0, 3.0, 1.0], Vec::new()),
+    );
+    hover.insert(
+        "benchmark+ekf".to_owned(),
+        config([2.0, 1.0, 0.1], [2.5, 3.5, 1.5], Vec::new()),
+    );
+    hover.insert(
+        "benchmark+lpf".to_owned(),
+        config(
+            [2.5, 1.5, 0.2],
+            [5.0, 7.0, 3.0],
+            vec![FailureEntry {
+                seed: 4,
+                reason: "flight ended in Failsafe(Tilt)".to_owned(),
+            }],
+        ),
+    );
+    hover.insert(
+        "mrac+lpf".to_owned(),
+        config([1.5, 1.0, 0.1], [4.0, 6.0, 2.0], Vec::new()),
+    );
+    let mut protocols = ProtocolTable::new();
+    protocols.insert("hover".to_owned(), hover);
+    Results {
+        scenario: "paper".to_owned(),
+        seed: 9,
+        protocols,
+        paper: paper_numbers(),
+        wall_time_s: 1.5,
+    }
+}
+
+fn study() -> Experiment {
+    let mut study = Experiment::paper("paper", Scenario::paper(), 9);
+    study.protocols.truncate(1);
+    study
+}
+
+#[test]
+fn the_report_computes_the_papers_comparisons_from_its_published_numbers() {
+    let report = render(&study(), &results(), &[]).expect("the template renders");
+    // RMS: the paper's MRAC+EKF hover row, as published (SPEC §6.3).
+    assert!(
+        report.contains("| mrac+ekf | paper | 2.32 ± 0.60 | 0.87 ± 0.39 | 0.13 ± 0.03 |"),
+        "{report}"
+    );
+    // Beeline's row, with its own numbers.
+    assert!(
+        report.contains("| mrac+ekf | Beeline | 1.00 ± 0.10 | 0.50 ± 0.10 | 0.05 ± 0.01 |"),
+        "{report}"
+    );
+    // Reductions (benchmark − MRAC) / benchmark: Beeline 50/50/50 %, the paper 15.3/43.5/35.0 %.
+    assert!(
+        report.contains("| mrac+ekf vs benchmark+ekf | Beeline | +50.0 | +50.0 | +50.0 |"),
+        "{report}"
+    );
+    assert!(
+        report.contains("| mrac+ekf vs benchmark+ekf | paper | +15.3 | +43.5 | +35.0 |"),
+        "{report}"
+    );
+    assert!(report.contains("−15/−44/−35 % errors"), "{report}");
+    // ν of D(s) rates (5.77/3.82/8.77) against the MEKF's (1.46/1.69/6.80): 75/56/22 %.
+    assert!(report.contains("the paper: 75/56/22 %"), "{report}");
+    // Spread per cm: paper pitch 1.69/2.32 = 0.73, roll 1.46/0.87 = 1.68; Beeline 3.0/1.0, 2.0/0.5.
+    assert!(
+        report.contains("0.73°/cm") && report.contains("1.68°/cm"),
+        "{report}"
+    );
+    assert!(
+        report.contains("3.0°/cm") && report.contains("4.0°/cm"),
+        "{report}"
+    );
+    // Scaled to the paper's n1 error, 3.0 °/cm × 2.32 cm ≈ 7°, against its 1.5–1.7°.
+    assert!(
+        report.contains("≈ 7°") && report.contains("1.5–1.7°"),
+        "{report}"
+    );
+    // Calibration: benchmark+ekf 2.0/1.0/0.1 of 2.74/1.54/0.20 is outside ±30 % on every axis.
+    assert!(report.contains("n1 0.73×, n2 0.65×, n3 0.50×"), "{report}");
+    assert!(report.contains("is not met on n2, n3"), "{report}");
+}
+
+#[test]
+fn failures_overrides_and_the_missing_trim_appear_only_when_they_happened() {
+    let mut untrimmed = study();
+    untrimmed.trim = None;
+    untrimmed.param_overrides = vec!["mrac.gamma=2".to_owned(), "ekf.q_rate=1".to_owned()];
+    let report = render(&untrimmed, &results(), &[]).expect("the template renders");
+    assert!(
+        report.contains(
+            "* **benchmark+lpf, seed 4 did not complete** (flight ended in Failsafe(Tilt))"
+        ),
+        "{report}"
+    );
+    assert!(
+        report.contains("1 flight(s) ended in a failsafe"),
+        "{report}"
+    );
+    assert!(
+        report.contains("`mrac.gamma=2`, `ekf.q_rate=1`"),
+        "{report}"
+    );
+    assert!(
+        report.contains("**Trim.** None (`--trim none`)"),
+        "{report}"
+    );
+
+    let mut clean = results();
+    for c in clean.protocols.values_mut().flat_map(BTreeMap::values_mut) {
+        c.failures.clear();
+    }
+    let report = render(&study(), &clean, &[]).expect("the template renders");
+    assert!(!report.contains("did not complete"), "{report}");
+    assert!(!report.contains("ended in a failsafe"), "{report}");
+    assert!(!report.contains("Parameters changed"), "{report}");
+    assert!(report.contains("| seed | FL | BL | BR | FR |"), "{report}");
+}
+
+#[test]
+fn without_a_hover_the_discussion_is_empty_and_the_report_still_renders() {
+    let mut circle_only = results();
+    let mut hover = circle_only.protocols.remove("hover").expect("built above");
+    for c in hover.values_mut() {
+        c.failures.clear();
+    }
+    circle_only.protocols.insert("circle".to_owned(), hover);
+    let mut experiment = Experiment::paper("paper", Scenario::paper(), 9);
+    experiment.protocols.remove(0);
+    let report = render(&experiment, &circle_only, &[]).expect("the template renders");
+    assert!(
+        report.contains("## circle — RMS position error"),
+        "{report}"
+    );
+    assert!(report.trim_end().ends_with("## Discussion"), "{report}");
+}
