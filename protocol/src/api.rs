@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 /// Machine-readable error class of an [`ErrorBody`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum ErrorCode {
     /// The body is not valid JSON, has unknown fields or wrong types (400).
     BadRequest,
@@ -36,6 +37,7 @@ pub enum ErrorCode {
 /// The one error shape of the API: `{code, message, details: [{key, value, reason, min, max}]}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ErrorBody {
     /// Error class.
     pub code: ErrorCode,
@@ -92,6 +94,7 @@ impl std::fmt::Display for ErrorBody {
 /// One parameter of `GET /api/params/schema` (and of the WebSocket hello).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ParamSchemaEntry {
     /// Dotted key.
     pub key: String,
@@ -155,6 +158,7 @@ impl ParamSchemaEntry {
 /// The flight loop's timing over its last one-second window (DESIGN §3).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct LoopTiming {
     /// Ticks in the window.
     pub ticks: u32,
@@ -183,6 +187,7 @@ pub struct LoopTiming {
 /// `GET /api/status`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Status {
     /// Flight state.
     pub state: FlightState,
@@ -197,12 +202,15 @@ pub struct Status {
     /// Time since the current (or last) take-off, s; 0 before the first.
     pub flight_time_s: f64,
     /// Measured position, 𝒩, m.
+    #[cfg_attr(feature = "openapi", schema(value_type = crate::nullable::MeasuredVec3))]
     #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub position_m: [f64; 3],
     /// Reference position, 𝒩, m.
+    #[cfg_attr(feature = "openapi", schema(value_type = crate::nullable::MeasuredVec3))]
     #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub reference_m: [f64; 3],
     /// Roll, pitch, yaw (Z-Y-X) of the attitude estimate, rad.
+    #[cfg_attr(feature = "openapi", schema(value_type = crate::nullable::MeasuredVec3))]
     #[serde(deserialize_with = "crate::nullable::deserialize")]
     pub attitude_rpy_rad: [f64; 3],
     /// Kind of the mission trajectory (`hover`, `circle`, …).
@@ -229,16 +237,20 @@ pub struct Status {
 /// The failsafe's box in 𝒩: leaving it fires the geofence failsafe.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Geofence {
     /// Minimum corner, m.
+    #[cfg_attr(feature = "openapi", schema(value_type = controller::math::Vec3Schema))]
     pub min_m: [f64; 3],
     /// Maximum corner, m.
+    #[cfg_attr(feature = "openapi", schema(value_type = controller::math::Vec3Schema))]
     pub max_m: [f64; 3],
 }
 
 /// Whether the flight loop is ticking.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum LoopHealth {
     /// It ticked within the last [`LOOP_STALL_S`].
     #[default]
@@ -266,6 +278,7 @@ pub const LOOP_STALL_S: f64 = 0.05;
 /// Reply of `POST /api/flight/{command}`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct FlightCommandReply {
     /// The state after the command.
     pub state: FlightState,
@@ -274,6 +287,7 @@ pub struct FlightCommandReply {
 /// Reply of `PATCH /api/params`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ParamsApplied {
     /// Every key that was sent, with the value now in force.
     pub applied: std::collections::BTreeMap<String, ParamValue>,
@@ -284,6 +298,7 @@ pub struct ParamsApplied {
 /// Body of `PUT /api/sim/mocap`: a mocap dropout drill on the simulated vehicle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct MocapBlock {
     /// True stops the delivery of mocap frames to the flight loop; false restores it.
     pub blocked: bool,

@@ -68,3 +68,33 @@ impl<const N: usize> NullableFloats for Option<[f32; N]> {
 pub fn deserialize<'de, D: Deserializer<'de>, T: NullableFloats>(d: D) -> Result<T, D::Error> {
     T::read(d).map_err(D::Error::custom)
 }
+
+/// The OpenAPI schema of a measured 3-vector `[x, y, z]`: `null` stands where a value is not finite (JSON has no NaN;
+/// during a `non_finite` failsafe).
+#[cfg(feature = "openapi")]
+pub struct MeasuredVec3;
+
+#[cfg(feature = "openapi")]
+impl utoipa::PartialSchema for MeasuredVec3 {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, SchemaType, Type};
+        ArrayBuilder::new()
+            .items(
+                ObjectBuilder::new().schema_type(SchemaType::from_iter([Type::Number, Type::Null])),
+            )
+            .min_items(Some(3))
+            .max_items(Some(3))
+            .description(Some(
+                "A measured 3-vector [x, y, z]; null where the value is not finite (during a \
+                 non_finite failsafe)",
+            ))
+            .into()
+    }
+}
+
+#[cfg(feature = "openapi")]
+impl utoipa::ToSchema for MeasuredVec3 {
+    fn name() -> std::borrow::Cow<'static, str> {
+        "MeasuredVec3".into()
+    }
+}

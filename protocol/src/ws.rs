@@ -36,6 +36,7 @@ pub const DEFAULT_TELEMETRY_RATE_HZ: f64 = 50.0;
 /// How telemetry reaches a client.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum TelemetryFormat {
     /// Binary frames, the layout of [`crate::telemetry`].
     #[default]

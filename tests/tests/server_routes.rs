@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use serde_json::json;
+use serde_json::{Value, json};
 use tests::{TOKEN, json as body, request, start, test_config};
 
 /// Arms as soon as the attitude estimator has warmed up.
@@ -63,19 +63,61 @@ async fn status_schema_and_values_describe_the_running_station() {
     assert_eq!(values.json["position.kp_xy"], kp["default"]);
     let doc = request(&station, "GET", "/api/openapi.json", None, None).await;
     assert_eq!(doc.json["openapi"], "3.1.0");
-    for (method, path) in server::api::ROUTES {
-        assert!(
-            !doc.json["paths"][path][method].is_null(),
-            "{method} {path} undocumented"
-        );
-    }
+    assert_eq!(documented_routes(&doc.json), ROUTES);
+    // The status document lists the keys the station sends, and no others.
+    let mut sent: Vec<&String> = s.json.as_object().unwrap().keys().collect();
+    let mut described: Vec<&String> = doc.json["components"]["schemas"]["Status"]["properties"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .collect();
+    sent.sort();
+    described.sort();
+    assert_eq!(sent, described);
     station.stop().await;
+}
+
+/// The API as its users know it (the README's), independently of the router and the document
+/// that are generated together: each must be documented and served.
+const ROUTES: [(&str, &str); 13] = [
+    ("get", "/api/mode"),
+    ("get", "/api/openapi.json"),
+    ("get", "/api/params"),
+    ("get", "/api/params/schema"),
+    ("get", "/api/sim/mocap"),
+    ("get", "/api/status"),
+    ("get", "/api/trajectory"),
+    ("get", "/api/ws"),
+    ("patch", "/api/params"),
+    ("post", "/api/flight/{command}"),
+    ("put", "/api/mode"),
+    ("put", "/api/sim/mocap"),
+    ("put", "/api/trajectory"),
+];
+
+/// Every (method, path) of the OpenAPI document, sorted.
+fn documented_routes(doc: &Value) -> Vec<(&str, &str)> {
+    let mut routes: Vec<(&str, &str)> = doc["paths"]
+        .as_object()
+        .expect("the document has paths")
+        .iter()
+        .flat_map(|(path, operations)| {
+            operations
+                .as_object()
+                .expect("a path has operations")
+                .keys()
+                .map(move |method| (method.as_str(), path.as_str()))
+        })
+        .collect();
+    routes.sort_unstable();
+    routes
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_documented_route_is_served() {
     let station = start(&test_config(4.0)).await;
-    for (method, path) in server::api::ROUTES {
+    let doc = request(&station, "GET", "/api/openapi.json", None, None).await;
+    for (method, path) in documented_routes(&doc.json) {
         let path = path.replace("{command}", "disarm");
         let a = request(
             &station,

@@ -26,6 +26,7 @@ use crate::vehicle::VehicleParams;
 /// Which position law flies (paper: "MRAC" vs the non-adaptive "benchmark").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum PositionController {
     /// Eq. 4 with f_ad from the MRAC.
     Mrac,
@@ -36,6 +37,7 @@ pub enum PositionController {
 /// Which estimates of ω and ω_d feed the attitude law (SPEC §2.3 "rate sources").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum RateEstimator {
     /// The hybrid MEKF for (q, ω) and the constant-rate filter for (q_d, ω_d).
     Ekf,
@@ -46,6 +48,7 @@ pub enum RateEstimator {
 /// The controller/estimator combination in use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Mode {
     /// Position law.
     pub controller: PositionController,

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 /// The flight state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum FlightState {
     /// Actuators off; commands other than Arm are refused.
     Disarmed,
@@ -75,6 +76,7 @@ impl FlightState {
 /// Why the failsafe fired.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum FailsafeReason {
     /// No mocap frame for longer than `failsafe.mocap_stale_s` (TRACKING_LOST).
     MocapStale,
@@ -89,6 +91,7 @@ pub enum FailsafeReason {
 /// Operator commands that change the flight state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum StateCommand {
     /// Disarmed or Landed → Armed.
     Arm,

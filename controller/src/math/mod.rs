@@ -9,6 +9,31 @@ pub mod rng;
 
 /// A 3-vector of `f64` (frame and unit given by the name of the binding holding it).
 pub type Vec3 = nalgebra::Vector3<f64>;
+/// The OpenAPI schema of a [`Vec3`] on the wire: `[x, y, z]`, three numbers (the station's
+/// document names it `Vec3`; frame and unit are in the field's name).
+#[cfg(feature = "openapi")]
+pub struct Vec3Schema;
+
+#[cfg(feature = "openapi")]
+impl utoipa::PartialSchema for Vec3Schema {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
+        ArrayBuilder::new()
+            .items(ObjectBuilder::new().schema_type(Type::Number))
+            .min_items(Some(3))
+            .max_items(Some(3))
+            .description(Some("A 3-vector [x, y, z]"))
+            .into()
+    }
+}
+
+#[cfg(feature = "openapi")]
+impl utoipa::ToSchema for Vec3Schema {
+    fn name() -> std::borrow::Cow<'static, str> {
+        "Vec3".into()
+    }
+}
+
 /// A 3×3 matrix of `f64`.
 pub type Mat3 = nalgebra::Matrix3<f64>;
 /// A unit quaternion, Hamilton convention, scalar first; `q_nb` maps body vectors to 𝒩.

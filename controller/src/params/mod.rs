@@ -58,6 +58,7 @@ pub struct ParamSpec {
 /// A parameter value as it crosses the API: a number, a boolean or a choice name.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum ParamValue {
     /// Real or integer parameters.
     Number(f64),
@@ -80,6 +81,7 @@ impl std::fmt::Display for ParamValue {
 /// Why one parameter change was refused (the `details` entry of a 422 answer).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, thiserror::Error)]
 #[error("{key} = {value}: {reason}")]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ParamError {
     /// The key as given.
     pub key: String,
@@ -201,6 +203,7 @@ fn kind_name(kind: ParamKind) -> &'static str {
 
 /// One applied change, for the audit trail and events.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ParamChange {
     /// The key.
     pub key: String,

@@ -48,12 +48,16 @@ pub const LANDING_SINK_M: f64 = 0.005;
 /// What the position law tracks at one instant: the desired state in 𝒩 (SPEC §0, n3 up).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Setpoint {
     /// Desired position r_d in 𝒩, m.
+    #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
     pub position_m: Vec3,
     /// Desired velocity ṙ_d in 𝒩, m/s.
+    #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
     pub velocity_m_s: Vec3,
     /// Desired acceleration r̈_d in 𝒩 (feed-forward), m/s².
+    #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
     pub acceleration_m_s2: Vec3,
     /// Desired yaw ψ_d (Z-Y-X), rad; continuous, not wrapped.
     pub yaw_rad: f64,
@@ -88,10 +92,12 @@ impl Setpoint {
 /// One timed waypoint of [`Trajectory::Waypoints`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Waypoint {
     /// Time at which the waypoint is reached, s after the trajectory's start (≥ 0, increasing).
     pub time_s: f64,
     /// Position in 𝒩, m.
+    #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
     pub position_m: Vec3,
     /// Yaw at the waypoint, rad (continuous; interpolated literally).
     pub yaw_rad: f64,
@@ -100,10 +106,12 @@ pub struct Waypoint {
 /// A reference trajectory; JSON form `{"kind": "circle", ...}` with snake_case kinds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub enum Trajectory {
     /// Hold one position and heading.
     Hover {
         /// Position in 𝒩, m.
+        #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
         position_m: Vec3,
         /// Heading, rad.
         yaw_rad: f64,
@@ -111,6 +119,7 @@ pub enum Trajectory {
     /// Horizontal circle `c + r [cos(ωt + φ0), sin(ωt + φ0), 0]` at constant yaw.
     Circle {
         /// Centre of the circle in 𝒩, including its height, m.
+        #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
         center_m: Vec3,
         /// Radius, m (> 0).
         radius_m: f64,
@@ -125,6 +134,7 @@ pub enum Trajectory {
     /// it starts at the centre moving along +n1 (for ω > 0) and crosses it every π/|ω| s.
     FigureEight {
         /// Centre (the crossing point) in 𝒩, including its height, m.
+        #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
         center_m: Vec3,
         /// Half-width a along n1, m (> 0).
         amplitude_x_m: f64,
@@ -154,8 +164,10 @@ pub enum Trajectory {
     /// Rest-to-rest climb along the straight line `from_m → to_m` (vertical when they share n1, n2).
     Takeoff {
         /// Start position (on the ground) in 𝒩, m.
+        #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
         from_m: Vec3,
         /// End position in 𝒩, m; above `from_m`.
+        #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
         to_m: Vec3,
         /// Duration, s (> 0).
         duration_s: f64,
@@ -166,6 +178,7 @@ pub enum Trajectory {
     /// Rest-to-rest vertical descent from `from_m` to the height `to_ground_m` at the same n1, n2.
     Landing {
         /// Start position in 𝒩, m.
+        #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
         from_m: Vec3,
         /// Final height z, m: the ground (0) or a few mm below it to ensure contact.
         to_ground_m: f64,

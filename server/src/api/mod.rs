@@ -17,8 +17,6 @@ use std::sync::Arc;
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use axum::http::{Method, Uri};
-
-use axum::routing::{get, post};
 use protocol::api::ErrorCode;
 use tower_http::catch_panic::CatchPanicLayer;
 
@@ -35,45 +33,14 @@ pub struct AppState {
     pub dashboard: DashboardSource,
 }
 
-/// Every route of the API as (method, path): the OpenAPI document describes exactly these, and a
-/// test checks that the router answers each of them.
-pub const ROUTES: &[(&str, &str)] = &[
-    ("get", "/api/status"),
-    ("get", "/api/params/schema"),
-    ("get", "/api/params"),
-    ("patch", "/api/params"),
-    ("get", "/api/trajectory"),
-    ("put", "/api/trajectory"),
-    ("get", "/api/mode"),
-    ("put", "/api/mode"),
-    ("post", "/api/flight/{command}"),
-    ("get", "/api/sim/mocap"),
-    ("put", "/api/sim/mocap"),
-    ("get", "/api/openapi.json"),
-    ("get", "/api/ws"),
-];
-
 /// The router: the whole API over `hub`, the dashboard from `dashboard`, with `body_limit`
 /// bytes per request body.
 pub fn app(hub: Arc<Hub>, dashboard: DashboardSource, body_limit: usize) -> Router {
     let state = Arc::new(AppState { hub, dashboard });
-    let api = Router::new()
-        .route("/api/status", get(rest::status))
-        .route("/api/params/schema", get(rest::params_schema))
-        .route(
-            "/api/params",
-            get(rest::params_get).patch(rest::params_patch),
-        )
-        .route(
-            "/api/trajectory",
-            get(rest::trajectory_get).put(rest::trajectory_put),
-        )
-        .route("/api/mode", get(rest::mode_get).put(rest::mode_put))
-        .route("/api/flight/{command}", post(rest::flight))
-        .route("/api/sim/mocap", get(rest::mocap_get).put(rest::mocap_put))
-        .route("/api/openapi.json", get(openapi::serve))
-        .route("/api/ws", get(ws::upgrade))
-        .method_not_allowed_fallback(method_not_allowed);
+    // The routes and their documentation come from one list: a route is served only if it is
+    // documented.
+    let (api, _document) = openapi::routes().split_for_parts();
+    let api = api.method_not_allowed_fallback(method_not_allowed);
     api.merge(dashboard::routes())
         .fallback(dashboard::fallback)
         .layer(DefaultBodyLimit::max(body_limit))

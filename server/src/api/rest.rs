@@ -9,35 +9,58 @@ use controller::flight::{Mode, StateCommand};
 use controller::params::ParamValue;
 use controller::trajectory::Trajectory;
 use protocol::api::{
-    ErrorCode, FlightCommandReply, MocapBlock, ParamSchemaEntry, ParamsApplied, Status,
+    ErrorBody, ErrorCode, FlightCommandReply, MocapBlock, ParamSchemaEntry, ParamsApplied, Status,
 };
 
 use super::AppState;
 use super::auth::Operator;
 use super::error::{ApiError, JsonBody};
+use super::openapi::WriteErrors;
 
 type Reply<T> = Result<Json<T>, ApiError>;
 
+/// Flight state, mode, tick, flight time, pose and reference, loop timing, clients.
+///
 /// `GET /api/status`.
-pub async fn status(State(app): State<Arc<AppState>>) -> Json<Status> {
+#[utoipa::path(get, path = "/api/status",
+    responses((status = 200, description = "The station's status", body = Status)))]
+pub(crate) async fn status(State(app): State<Arc<AppState>>) -> Json<Status> {
     Json(app.hub.status())
 }
 
+/// Every parameter with key, unit, default, min, max, step, in-flight flag and doc.
+///
 /// `GET /api/params/schema`.
-pub async fn params_schema(State(app): State<Arc<AppState>>) -> Json<Vec<ParamSchemaEntry>> {
+#[utoipa::path(get, path = "/api/params/schema",
+    responses((status = 200, description = "The parameter registry", body = Vec<ParamSchemaEntry>)))]
+pub(crate) async fn params_schema(State(app): State<Arc<AppState>>) -> Json<Vec<ParamSchemaEntry>> {
     Json(app.hub.schema())
 }
 
+/// Current parameter values.
+///
 /// `GET /api/params`.
-pub async fn params_get(State(app): State<Arc<AppState>>) -> Json<BTreeMap<String, ParamValue>> {
+#[utoipa::path(get, path = "/api/params",
+    responses((status = 200, description = "Values by key", body = BTreeMap<String, ParamValue>)))]
+pub(crate) async fn params_get(
+    State(app): State<Arc<AppState>>,
+) -> Json<BTreeMap<String, ParamValue>> {
     Json(app.hub.params())
 }
 
-/// `PATCH /api/params`.
+/// Change parameters atomically (all or nothing); position gains are certified (A Hurwitz, Lyapunov P ≻ 0).
 ///
-/// # Errors
-/// The API's error shape: 400/401/413/415 for the request, 409/422 for its content, 503.
-pub async fn params_patch(
+/// `PATCH /api/params`.
+#[utoipa::path(patch, path = "/api/params",
+    security(("operator" = [])),
+    request_body = BTreeMap<String, ParamValue>,
+    responses(
+        (status = 200, description = "The values now in force", body = ParamsApplied),
+        (status = 409, description = "A ground-only parameter while the vehicle flies", body = ErrorBody),
+        (status = 422, description = "Unknown key, wrong type, out of bounds or uncertifiable gains; details name each", body = ErrorBody),
+        WriteErrors,
+    ))]
+pub(crate) async fn params_patch(
     State(app): State<Arc<AppState>>,
     Operator(who): Operator,
     JsonBody(changes): JsonBody<BTreeMap<String, ParamValue>>,
@@ -45,16 +68,27 @@ pub async fn params_patch(
     Ok(Json(app.hub.patch_params(changes, &who).await?))
 }
 
+/// The mission trajectory.
+///
 /// `GET /api/trajectory`.
-pub async fn trajectory_get(State(app): State<Arc<AppState>>) -> Json<Trajectory> {
+#[utoipa::path(get, path = "/api/trajectory",
+    responses((status = 200, description = "The mission trajectory", body = Trajectory)))]
+pub(crate) async fn trajectory_get(State(app): State<Arc<AppState>>) -> Json<Trajectory> {
     Json(app.hub.trajectory())
 }
 
-/// `PUT /api/trajectory`.
+/// Replace the mission trajectory; mid-flight it blends in smoothly.
 ///
-/// # Errors
-/// The API's error shape: 400/401/413/415 for the request, 409/422 for its content, 503.
-pub async fn trajectory_put(
+/// `PUT /api/trajectory`.
+#[utoipa::path(put, path = "/api/trajectory",
+    security(("operator" = [])),
+    request_body = Trajectory,
+    responses(
+        (status = 200, description = "The trajectory now in force", body = Trajectory),
+        (status = 422, description = "Outside the geofence or the vehicle's limits, or not finite", body = ErrorBody),
+        WriteErrors,
+    ))]
+pub(crate) async fn trajectory_put(
     State(app): State<Arc<AppState>>,
     Operator(who): Operator,
     JsonBody(trajectory): JsonBody<Trajectory>,
@@ -62,16 +96,26 @@ pub async fn trajectory_put(
     Ok(Json(app.hub.set_trajectory(trajectory, &who).await?))
 }
 
+/// Controller and estimator in use.
+///
 /// `GET /api/mode`.
-pub async fn mode_get(State(app): State<Arc<AppState>>) -> Json<Mode> {
+#[utoipa::path(get, path = "/api/mode",
+    responses((status = 200, description = "The mode in use", body = Mode)))]
+pub(crate) async fn mode_get(State(app): State<Arc<AppState>>) -> Json<Mode> {
     Json(app.hub.mode())
 }
 
-/// `PUT /api/mode`.
+/// Switch controller and estimator mid-flight, bumplessly.
 ///
-/// # Errors
-/// The API's error shape: 400/401/413/415 for the request, 409/422 for its content, 503.
-pub async fn mode_put(
+/// `PUT /api/mode`.
+#[utoipa::path(put, path = "/api/mode",
+    security(("operator" = [])),
+    request_body = Mode,
+    responses(
+        (status = 200, description = "The mode now in force", body = Mode),
+        WriteErrors,
+    ))]
+pub(crate) async fn mode_put(
     State(app): State<Arc<AppState>>,
     Operator(who): Operator,
     JsonBody(mode): JsonBody<Mode>,
@@ -92,11 +136,19 @@ pub fn parse_command(name: &str) -> Result<StateCommand, ApiError> {
     })
 }
 
-/// `POST /api/flight/{command}`.
+/// Flight command: arm, disarm, takeoff, land, kill (never waits behind other commands), reset.
 ///
-/// # Errors
-/// The API's error shape: 400/401/413/415 for the request, 409/422 for its content, 503.
-pub async fn flight(
+/// `POST /api/flight/{command}`.
+#[utoipa::path(post, path = "/api/flight/{command}",
+    security(("operator" = [])),
+    params(("command" = StateCommand, Path, description = "The command")),
+    responses(
+        (status = 200, description = "The state after the command", body = FlightCommandReply),
+        (status = 404, description = "No such command", body = ErrorBody),
+        (status = 409, description = "Invalid in the current state (the body names it), or the vehicle is not ready", body = ErrorBody),
+        WriteErrors,
+    ))]
+pub(crate) async fn flight(
     State(app): State<Arc<AppState>>,
     Operator(who): Operator,
     Path(command): Path<String>,
@@ -105,18 +157,28 @@ pub async fn flight(
     Ok(Json(app.hub.flight_command(command, &who).await?))
 }
 
+/// Whether the simulated mocap is blocked.
+///
 /// `GET /api/sim/mocap`.
-pub async fn mocap_get(State(app): State<Arc<AppState>>) -> Json<MocapBlock> {
+#[utoipa::path(get, path = "/api/sim/mocap",
+    responses((status = 200, description = "The block flag", body = MocapBlock)))]
+pub(crate) async fn mocap_get(State(app): State<Arc<AppState>>) -> Json<MocapBlock> {
     Json(MocapBlock {
         blocked: app.hub.mocap_blocked(),
     })
 }
 
-/// `PUT /api/sim/mocap`.
+/// Block or restore the simulated mocap (a dropout drill: the stale-mocap failsafe fires after failsafe.mocap_stale_s).
 ///
-/// # Errors
-/// The API's error shape: 400/401/413/415 for the request, 409/422 for its content, 503.
-pub async fn mocap_put(
+/// `PUT /api/sim/mocap`.
+#[utoipa::path(put, path = "/api/sim/mocap",
+    security(("operator" = [])),
+    request_body = MocapBlock,
+    responses(
+        (status = 200, description = "The flag now in force", body = MocapBlock),
+        WriteErrors,
+    ))]
+pub(crate) async fn mocap_put(
     State(app): State<Arc<AppState>>,
     Operator(who): Operator,
     JsonBody(block): JsonBody<MocapBlock>,

@@ -50,10 +50,12 @@ const MAX_CLIENT_MESSAGE_BYTES: usize = 64 * 1024;
 const TICKS_PER_S: f64 = 2000.0;
 
 /// Optional query of `GET /api/ws`: the initial telemetry subscription.
-#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct WsQuery {
-    /// Samples per second (default 50).
+    /// Telemetry samples per second (default 50).
+    #[param(minimum = 0, maximum = 2000)]
     rate_hz: Option<f64>,
     /// `binary` (default) or `json`.
     format: Option<TelemetryFormat>,
@@ -78,11 +80,18 @@ fn checked_rate(rate_hz: f64) -> Result<f64, ErrorBody> {
     }
 }
 
-/// The upgrade handler.
+/// WebSocket upgrade: hello, telemetry (binary or JSON, `?rate_hz=…&format=binary|json`), events, commands with ids
 ///
-/// # Errors
-/// 400 for a request that is not an upgrade or has a bad query, 422 for a bad rate.
-pub async fn upgrade(
+/// `GET /api/ws`: the station speaks first (the hello), telemetry follows at the chosen rate;
+/// writes need the operator token (`auth`). The messages are `protocol::ws`'s.
+#[utoipa::path(get, path = "/api/ws",
+    params(WsQuery),
+    responses(
+        (status = 101, description = "Switching protocols"),
+        (status = 400, description = "Not a WebSocket upgrade, or a bad query", body = ErrorBody),
+        (status = 422, description = "rate_hz out of range", body = ErrorBody),
+    ))]
+pub(crate) async fn upgrade(
     State(app): State<Arc<AppState>>,
     peer: Peer,
     query: Result<Query<WsQuery>, axum::extract::rejection::QueryRejection>,
