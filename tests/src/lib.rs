@@ -63,6 +63,27 @@ pub fn no_dashboard_dir() -> PathBuf {
 }
 
 /// The configuration of a test station: loopback on a free port, the test token, paced at
+/// Whether this build of the station embeds the dashboard (`cargo xtask test` builds it first).
+/// Under CI a test that needs it fails without it; elsewhere it says it skips, and why.
+///
+/// # Panics
+/// Under CI, when the dashboard is not embedded.
+#[must_use]
+pub fn dashboard_embedded(test: &str) -> bool {
+    if server::api::dashboard::embedded() {
+        return true;
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "{test}: this build does not embed the dashboard, and CI must run this test \
+         (`cargo xtask test` builds and embeds it)"
+    );
+    eprintln!(
+        "\n*** SKIPPED {test}: the dashboard is not embedded in this build (run `cargo xtask test`) ***\n"
+    );
+    false
+}
+
 /// `speed`× real time without spinning, real-time priority and pinning (tests share the cores).
 #[must_use]
 pub fn test_config(speed: f64) -> ServerConfig {

@@ -85,6 +85,9 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
         );
         return None;
     };
+    if !tests::dashboard_embedded(&format!("the dashboard in Chromium ({name})")) {
+        return None;
+    }
     let _one = ONE_BROWSER.lock().await;
     let station = start(&test_config(1.0)).await;
     let mut browser = Browser::launch(

@@ -458,10 +458,9 @@ async fn unknown_routes_methods_and_the_missing_dashboard_answer_clearly() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_embedded_dashboard_is_served_compressed() {
-    assert!(
-        server::api::dashboard::embedded(),
-        "this build embeds the dashboard"
-    );
+    if !tests::dashboard_embedded("the_embedded_dashboard_is_served_compressed") {
+        return;
+    }
     let station = start(&test_config(4.0)).await;
     let app = server::api::app(
         station.hub.clone(),

@@ -1,4 +1,5 @@
-//! `/`: the web dashboard (the `ui` crate), built by `server/build.rs` and embedded in the binary,
+//! `/`: the web dashboard (the `ui` crate), built by `cargo xtask dashboard` and embedded in the
+//! binary (`server/build.rs`),
 //! served gzip-compressed to browsers that accept it; or, when configured, the files of a folder
 //! (for dashboard development). Without either, `/` says how to get it — the API works anyway.
 //! Unknown `/api` paths get the JSON 404.
@@ -36,8 +37,8 @@ macro_rules! asset {
         (
             concat!("/", $name),
             $content_type,
-            include_bytes!(concat!(env!("OUT_DIR"), "/dashboard/", $name)),
-            include_bytes!(concat!(env!("OUT_DIR"), "/dashboard/", $name, ".gz")),
+            include_bytes!(concat!(env!("BEELINE_DASHBOARD_FILES"), "/", $name)),
+            include_bytes!(concat!(env!("BEELINE_DASHBOARD_FILES"), "/", $name, ".gz")),
         )
     };
 }
@@ -112,17 +113,15 @@ fn not_built(app: &AppState) -> Response {
             "the configured folder <code>{}</code> has no <code>index.html</code>",
             d.display()
         ),
-        DashboardSource::Embedded => {
-            "this binary was built with <code>BEELINE_SKIP_DASHBOARD</code> set".to_owned()
-        }
+        DashboardSource::Embedded => "this binary was built without it".to_owned(),
     };
     Html(format!(
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>Beeline</title></head><body>\
          <h1>Beeline ground station</h1>\
-         <p>The web dashboard is not available: {why}. Build the station without \
-         <code>BEELINE_SKIP_DASHBOARD</code> (<code>cargo run --release -p server --bin beeline</code> \
-         builds the dashboard too) or point <code>[server] dashboard_dir</code> at a built dashboard, \
-         then reload.</p>\
+         <p>The web dashboard is not available: {why}. Run the station with \
+         <code>cargo xtask serve</code> (it builds the dashboard and embeds it), or point \
+         <code>[server] dashboard_dir</code> at a built dashboard (<code>cargo xtask dashboard</code> \
+         makes one in <code>target/dashboard-dist</code>), then reload.</p>\
          <p>The API works regardless: <a href=\"/api/status\">/api/status</a>, \
          <a href=\"/api/openapi.json\">/api/openapi.json</a>, WebSocket <code>/api/ws</code>.</p>\
          </body></html>"
