@@ -2,11 +2,13 @@
 //! WebSocket messages, the events and the telemetry sample with its compact binary layout.
 //!
 //! Everything here is plain serde data, so that a script in any language can speak the protocol
-//! from the JSON alone; [`telemetry`] documents the binary frame byte by byte. The flight-core
+//! from the JSON alone; [`telemetry`] documents the binary frame byte by byte, [`drive`] the
+//! packets to the wings' amplifiers and back (`protocol/DRIVE.md`). The flight-core
 //! types that cross the wire unchanged (trajectories, modes, flight states, parameter values and
 //! errors) are the `controller` crate's own, re-exported here.
 
 pub mod api;
+pub mod drive;
 pub mod events;
 pub mod json;
 pub mod nullable;

@@ -51,7 +51,7 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
-    /// Build the dashboard, then run `cargo test --workspace ARGS…` with it.
+    /// Build the dashboard, then run `cargo test --workspace --exclude xtask ARGS…` with it.
     Test {
         /// Further arguments for `cargo test` (after `--`: for the test binaries).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
