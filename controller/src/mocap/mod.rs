@@ -1,5 +1,9 @@
 //! A motion-capture sample as the flight step receives it, whatever produced it (the simulated
-//! mocap model of the `sim` crate, a VRPN client, a replayed log).
+//! mocap model of the `sim` crate, a VRPN client, a replayed log), and what a real stream passes
+//! before it is one: its frame convention ([`convention`]) and a plausibility gate ([`gate`]).
+
+pub mod convention;
+pub mod gate;
 
 use serde::{Deserialize, Serialize};
 
