@@ -20,19 +20,23 @@
 //! * [`lob`]: the UDP datagram with which a client in VRPN's default mode asks the server to
 //!   connect back to it over TCP.
 //! * [`session`]: what a client keeps per connection — the cookie check, the peer's names — and
-//!   the tracker reports it yields by name.
+//!   the tracker reports it yields by name; [`publisher`], the same for a server publishing one
+//!   tracker (it answers pings, as VRPN servers do).
 
 pub mod address;
 pub mod cookie;
 pub mod lob;
 pub mod message;
 pub mod names;
+pub mod publisher;
 pub mod session;
+mod stream;
 pub mod system;
 pub mod tracker;
 
 pub use address::{Address, Transport};
 pub use message::{Framer, Header, Message, Timestamp};
+pub use publisher::Publisher;
 pub use session::{Session, SessionError, SessionEvent};
 pub use tracker::PosQuat;
 

@@ -13,6 +13,8 @@
 //! Everything is big-endian. A TCP stream is messages back to back; a UDP datagram holds one or
 //! more whole messages.
 
+use std::ops::Range;
+
 use crate::padded;
 
 /// Length of a message header, bytes.
@@ -171,6 +173,18 @@ impl Framer {
     /// # Errors
     /// A malformed header: the stream cannot be resynchronised, so the connection must end.
     pub fn next_message(&mut self) -> Result<Option<Message<'_>>, FrameError> {
+        Ok(self.next_framed()?.map(|(header, body)| Message {
+            header,
+            body: self.body(&body),
+        }))
+    }
+
+    /// The next whole message's header and where its body lies (for [`Framer::body`]), `None`
+    /// when more bytes are needed.
+    ///
+    /// # Errors
+    /// As [`Framer::next_message`].
+    pub fn next_framed(&mut self) -> Result<Option<(Header, Range<usize>)>, FrameError> {
         let rest = &self.buffer[self.consumed..];
         if rest.len() < HEADER_LEN {
             return Ok(None);
@@ -182,10 +196,13 @@ impl Framer {
         }
         let start = self.consumed + HEADER_LEN;
         self.consumed += wire;
-        Ok(Some(Message {
-            header,
-            body: &self.buffer[start..start + header.body_len],
-        }))
+        Ok(Some((header, start..start + header.body_len)))
+    }
+
+    /// The bytes of a body [`Framer::next_framed`] located (valid until the next push).
+    #[must_use]
+    pub fn body(&self, range: &Range<usize>) -> &[u8] {
+        &self.buffer[range.clone()]
     }
 }
 

@@ -54,6 +54,18 @@ impl RemoteNames {
         insert(&mut self.types, id, name)
     }
 
+    /// How many ids are named (senders and types together).
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.senders.len() + self.types.len()
+    }
+
+    /// True when nothing is named yet.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// The name of the peer's sender `id`, if described.
     #[must_use]
     pub fn sender(&self, id: i32) -> Option<&str> {

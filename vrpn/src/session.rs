@@ -7,9 +7,10 @@
 //! are skipped, as VRPN skips them. Anything malformed is an error: the caller drops the
 //! connection and reconnects with a fresh session (the ids are per connection).
 
-use crate::cookie::{self, COOKIE_LEN, CookieError, PeerCookie};
-use crate::message::{self, FrameError, Framer, Message, Timestamp};
-use crate::names::{NamesError, RemoteNames};
+use crate::cookie::{self, CookieError, PeerCookie};
+use crate::message::{self, FrameError, Header, Timestamp};
+use crate::names::NamesError;
+use crate::stream::{Incoming, Stream};
 use crate::system::{self, DescriptionError, UdpDescription};
 use crate::tracker::{self, PosQuat, TrackerError};
 
@@ -58,11 +59,7 @@ pub enum SessionError {
 #[derive(Debug)]
 pub struct Session {
     tracker: String,
-    cookie: Option<PeerCookie>,
-    /// The cookie's bytes while they arrive.
-    partial_cookie: Vec<u8>,
-    framer: Framer,
-    names: RemoteNames,
+    stream: Stream,
 }
 
 impl Session {
@@ -71,10 +68,7 @@ impl Session {
     pub fn new(tracker: &str) -> Self {
         Self {
             tracker: tracker.to_owned(),
-            cookie: None,
-            partial_cookie: Vec::with_capacity(COOKIE_LEN),
-            framer: Framer::new(),
-            names: RemoteNames::default(),
+            stream: Stream::default(),
         }
     }
 
@@ -120,13 +114,20 @@ impl Session {
     }
 
     /// Takes bytes from the TCP stream.
-    pub fn push_stream(&mut self, mut bytes: &[u8]) {
-        if self.cookie.is_none() && self.partial_cookie.len() < COOKIE_LEN {
-            let take = bytes.len().min(COOKIE_LEN - self.partial_cookie.len());
-            self.partial_cookie.extend_from_slice(&bytes[..take]);
-            bytes = &bytes[take..];
-        }
-        self.framer.push(bytes);
+    pub fn push_stream(&mut self, bytes: &[u8]) {
+        self.stream.push(bytes);
+    }
+
+    /// How many of the server's ids are named so far (senders and types).
+    #[must_use]
+    pub fn connected_names(&self) -> usize {
+        self.stream.names.len()
+    }
+
+    /// True once the server's cookie was accepted.
+    #[must_use]
+    pub fn connected(&self) -> bool {
+        self.stream.connected()
     }
 
     /// The next event from the stream, `None` when it needs more bytes.
@@ -134,20 +135,26 @@ impl Session {
     /// # Errors
     /// Anything malformed: the connection must be dropped.
     pub fn next_event(&mut self) -> Result<Option<SessionEvent>, SessionError> {
-        if self.cookie.is_none() {
-            let Ok(received) = <[u8; COOKIE_LEN]>::try_from(self.partial_cookie.as_slice()) else {
-                return Ok(None);
+        loop {
+            let event = match self.stream.next()? {
+                None => return Ok(None),
+                Some(Incoming::Cookie(peer)) => SessionEvent::Connected(peer),
+                Some(Incoming::Udp(udp)) => SessionEvent::ServerUdp(udp),
+                Some(Incoming::Message {
+                    header,
+                    sender,
+                    type_name,
+                    body,
+                }) => {
+                    let Some(report) = report(&self.tracker, header, sender, type_name, body)?
+                    else {
+                        continue;
+                    };
+                    report
+                }
             };
-            let peer = cookie::check(&received)?;
-            self.cookie = Some(peer);
-            return Ok(Some(SessionEvent::Connected(peer)));
+            return Ok(Some(event));
         }
-        while let Some(message) = self.framer.next_message()? {
-            if let Some(event) = handle(&self.tracker, &mut self.names, &message)? {
-                return Ok(Some(event));
-            }
-        }
-        Ok(None)
     }
 
     /// The reports in one UDP datagram from the server (after the cookie, with the names the
@@ -156,9 +163,14 @@ impl Session {
     /// # Errors
     /// A malformed datagram or report: the connection must be dropped.
     pub fn datagram(&mut self, datagram: &[u8]) -> Result<Vec<SessionEvent>, SessionError> {
+        let names = &self.stream.names;
         let mut events = Vec::new();
-        for message in message::split_datagram(datagram)? {
-            if let Some(event) = handle(&self.tracker, &mut self.names, &message)? {
+        for m in message::split_datagram(datagram)? {
+            let (sender, type_name) = (
+                names.sender(m.header.sender),
+                names.type_name(m.header.type_id),
+            );
+            if let Some(event) = report(&self.tracker, m.header, sender, type_name, m.body)? {
                 events.push(event);
             }
         }
@@ -166,34 +178,19 @@ impl Session {
     }
 }
 
-fn handle(
+/// The report in a message, when it is a Pos_Quat of `tracker`.
+fn report(
     tracker: &str,
-    names: &mut RemoteNames,
-    message: &Message<'_>,
+    header: Header,
+    sender: Option<&str>,
+    type_name: Option<&str>,
+    body: &[u8],
 ) -> Result<Option<SessionEvent>, SessionError> {
-    let header = message.header;
-    match header.type_id {
-        system::SENDER_DESCRIPTION => {
-            names.describe_sender(header.sender, system::description_name(message.body)?)?;
-        }
-        system::TYPE_DESCRIPTION => {
-            names.describe_type(header.sender, system::description_name(message.body)?)?;
-        }
-        system::UDP_DESCRIPTION => {
-            let udp = system::udp_description(header.sender, message.body)?;
-            return Ok(Some(SessionEvent::ServerUdp(udp)));
-        }
-        id if id < 0 => {}
-        id => {
-            let is_report = names.type_name(id) == Some(tracker::POS_QUAT)
-                && names.sender(header.sender) == Some(tracker);
-            if is_report {
-                return Ok(Some(SessionEvent::Report {
-                    time: header.time,
-                    pose: PosQuat::decode(message.body)?,
-                }));
-            }
-        }
+    if header.type_id < 0 || type_name != Some(tracker::POS_QUAT) || sender != Some(tracker) {
+        return Ok(None);
     }
-    Ok(None)
+    Ok(Some(SessionEvent::Report {
+        time: header.time,
+        pose: PosQuat::decode(body)?,
+    }))
 }
