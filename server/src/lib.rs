@@ -6,6 +6,7 @@
 //! `controller::flight::FlightController::step` on `sim::simulation::Simulation`.
 
 pub mod api;
+pub mod arena;
 pub mod cli;
 pub mod config;
 pub mod flight_csv;

@@ -1,0 +1,287 @@
+//! The station's VRPN client: connects to the motion-capture server (`Bee@host:3883` in VRPN's
+//! default mode, `Bee@tcp://host:3883` TCP only), reads the tracker's reports, maps them into
+//! 𝒩 ([`FrameConvention`]), passes them through the plausibility gate ([`MocapGate`]) and
+//! hands each accepted pose to the flight loop through a bounded lock-free queue, stamped with
+//! its receive time and the sender's time. A server that goes away, refuses, or sends garbage
+//! ends the connection, never the station: the client reconnects with a growing back-off and a
+//! fresh session (VRPN's ids are per connection) and a fresh gate.
+
+use std::net::{Ipv4Addr, SocketAddr};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use controller::math::{Quat, Vec3};
+use controller::mocap::convention::FrameConvention;
+use controller::mocap::gate::{GateCounts, GateLimits, MocapGate, ReportedPose};
+use crossbeam_queue::ArrayQueue;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream, UdpSocket};
+use tokio::sync::watch;
+use vrpn::message::Timestamp;
+use vrpn::{Address, Session, SessionEvent, Transport};
+
+/// How often a client in VRPN's default mode repeats its connection request (VRPN: 2 s).
+const LOB_REPEAT: Duration = Duration::from_secs(2);
+
+/// One accepted pose, for the flight loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReceivedPose {
+    /// When the station received it.
+    pub received: Instant,
+    /// The sender's time stamp, s (its clock).
+    pub sender_time_s: f64,
+    /// Position in 𝒩, m.
+    pub position_m: Vec3,
+    /// Attitude `q_NB`.
+    pub attitude: Quat,
+}
+
+/// The link's health, for status, telemetry and the dashboard.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LinkHealth {
+    /// A connection is up and its cookie was accepted.
+    pub connected: bool,
+    /// Connections lost or refused since start (each followed by a reconnect).
+    pub reconnects: u64,
+    /// The gate's counts (accepted and refused by reason), over all connections.
+    pub gate: GateCounts,
+    /// Receive time minus the sender's time of the newest report, s (meaningful when the two
+    /// clocks are synchronised).
+    pub latency_s: Option<f64>,
+    /// When the newest accepted pose arrived.
+    pub newest: Option<Instant>,
+    /// Accepted poses dropped because the loop had not taken the queue's oldest yet.
+    pub queue_drops: u64,
+}
+
+/// What the client needs.
+#[derive(Debug, Clone)]
+pub struct VrpnClientConfig {
+    /// The tracker and its server.
+    pub address: Address,
+    /// The mocap system's frame convention.
+    pub convention: FrameConvention,
+    /// The plausibility gate's limits.
+    pub gate: GateLimits,
+    /// First wait before reconnecting; doubles up to `backoff_max`.
+    pub backoff_min: Duration,
+    /// Longest wait before reconnecting.
+    pub backoff_max: Duration,
+}
+
+/// Runs the client until `stop` turns true: connect, read, reconnect.
+pub async fn run(
+    config: VrpnClientConfig,
+    out: Arc<ArrayQueue<ReceivedPose>>,
+    health: Arc<Mutex<LinkHealth>>,
+    mut stop: watch::Receiver<bool>,
+) {
+    // One gate for every connection: its counts are the link's; a reconnect forgets only the
+    // last frame.
+    let mut gate = MocapGate::new(config.gate);
+    let mut backoff = config.backoff_min;
+    loop {
+        gate.restart();
+        let link = Link {
+            config: &config,
+            gate: &mut gate,
+            out: &out,
+            health: &health,
+        };
+        let result = tokio::select! {
+            r = link.serve() => r,
+            _ = stop.wait_for(|s| *s) => return,
+        };
+        {
+            let mut h = lock(&health);
+            h.connected = false;
+            h.reconnects += 1;
+        }
+        match result {
+            // A connection that delivered frames was healthy: start the back-off afresh.
+            Ok(true) => backoff = config.backoff_min,
+            Ok(false) => backoff = (backoff * 2).min(config.backoff_max),
+            Err(e) => {
+                tracing::warn!(
+                    "motion capture {}: {e}; reconnecting in {backoff:?}",
+                    config.address
+                );
+                backoff = (backoff * 2).min(config.backoff_max);
+            }
+        }
+        tokio::select! {
+            () = tokio::time::sleep(backoff) => {}
+            _ = stop.wait_for(|s| *s) => return,
+        }
+    }
+}
+
+fn lock(health: &Mutex<LinkHealth>) -> std::sync::MutexGuard<'_, LinkHealth> {
+    health
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn now_stamp() -> Timestamp {
+    let since = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default();
+    Timestamp {
+        seconds: i32::try_from(since.as_secs()).unwrap_or(i32::MAX),
+        microseconds: i32::try_from(since.subsec_micros()).unwrap_or(0),
+    }
+}
+
+/// One connection's work.
+struct Link<'a> {
+    config: &'a VrpnClientConfig,
+    gate: &'a mut MocapGate,
+    out: &'a ArrayQueue<ReceivedPose>,
+    health: &'a Mutex<LinkHealth>,
+}
+
+impl Link<'_> {
+    /// Connects and reads until the connection ends; `Ok(true)` when it delivered frames.
+    async fn serve(mut self) -> Result<bool, String> {
+        let a = &self.config.address;
+        let mut session = Session::new(&a.tracker);
+        let (mut tcp, udp) = match a.transport {
+            Transport::Tcp => {
+                let tcp = TcpStream::connect((a.host.as_str(), a.port))
+                    .await
+                    .map_err(|e| format!("connecting: {e}"))?;
+                (tcp, None)
+            }
+            Transport::Udp => {
+                let (tcp, udp) = lob(a).await?;
+                (tcp, Some(udp))
+            }
+        };
+        let _ = tcp.set_nodelay(true);
+        let mut hello = session.greeting(now_stamp());
+        if let Some(udp) = &udp {
+            let local = udp.local_addr().map_err(|e| e.to_string())?;
+            let host = match tcp.local_addr().map_err(|e| e.to_string())? {
+                SocketAddr::V4(v4) => *v4.ip(),
+                SocketAddr::V6(_) => Ipv4Addr::LOCALHOST,
+            };
+            hello.extend_from_slice(&Session::udp_description(now_stamp(), host, local.port()));
+        }
+        tcp.write_all(&hello)
+            .await
+            .map_err(|e| format!("writing: {e}"))?;
+        let mut delivered = false;
+        let mut stream_buf = vec![0u8; 16 * 1024];
+        let mut datagram = vec![0u8; 2048];
+        loop {
+            let events = tokio::select! {
+                n = tcp.read(&mut stream_buf) => {
+                    let n = n.map_err(|e| format!("reading: {e}"))?;
+                    if n == 0 {
+                        return Ok(delivered);
+                    }
+                    session.push_stream(&stream_buf[..n]);
+                    let mut events = Vec::new();
+                    while let Some(e) = session.next_event().map_err(|e| e.to_string())? {
+                        events.push(e);
+                    }
+                    events
+                }
+                n = recv(udp.as_ref(), &mut datagram) => {
+                    let n = n.map_err(|e| format!("reading UDP: {e}"))?;
+                    session.datagram(&datagram[..n]).map_err(|e| e.to_string())?
+                }
+            };
+            for event in events {
+                match event {
+                    SessionEvent::Connected(_) => lock(self.health).connected = true,
+                    SessionEvent::ServerUdp(_) => {}
+                    SessionEvent::Report { time, pose } => delivered |= self.take(time, &pose),
+                }
+            }
+        }
+    }
+
+    /// Maps, gates and queues one report; true when it was accepted.
+    fn take(&mut self, time: Timestamp, pose: &vrpn::PosQuat) -> bool {
+        let received = Instant::now();
+        let [px, py, pz] = pose.position;
+        let [qx, qy, qz, qw] = pose.quaternion_xyzw;
+        let raw = nalgebra::Quaternion::new(qw, qx, qy, qz);
+        // The convention works on unit quaternions; the gate judges the norm as reported.
+        let (position_m, mapped) = self
+            .config
+            .convention
+            .apply(&Vec3::new(px, py, pz), &Quat::new_unchecked(raw));
+        let reported = ReportedPose {
+            capture_time_s: time.as_seconds(),
+            position_m,
+            attitude_wxyz: [mapped.w, mapped.i, mapped.j, mapped.k],
+        };
+        let accepted = self.gate.check(&reported);
+        let wall = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
+        let mut h = lock(self.health);
+        h.gate = self.gate.counts();
+        h.latency_s = Some(wall - time.as_seconds());
+        let Ok(attitude) = accepted else {
+            return false;
+        };
+        h.newest = Some(received);
+        let dropped = self
+            .out
+            .force_push(ReceivedPose {
+                received,
+                sender_time_s: time.as_seconds(),
+                position_m,
+                attitude,
+            })
+            .is_some();
+        if dropped {
+            h.queue_drops += 1;
+        }
+        true
+    }
+}
+
+/// Waits for a datagram, or for ever without a UDP socket.
+async fn recv(udp: Option<&UdpSocket>, buf: &mut [u8]) -> std::io::Result<usize> {
+    match udp {
+        Some(socket) => socket.recv(buf).await,
+        None => std::future::pending().await,
+    }
+}
+
+/// VRPN's default mode: listen on a TCP port, ask the server over UDP to connect to it (again
+/// every 2 s), and take the connection; the UDP socket for the reports is bound on the way.
+async fn lob(a: &Address) -> Result<(TcpStream, UdpSocket), String> {
+    let request = UdpSocket::bind((Ipv4Addr::UNSPECIFIED, 0))
+        .await
+        .map_err(|e| format!("binding UDP: {e}"))?;
+    request
+        .connect((a.host.as_str(), a.port))
+        .await
+        .map_err(|e| format!("resolving {}: {e}", a.host))?;
+    let SocketAddr::V4(local) = request.local_addr().map_err(|e| e.to_string())? else {
+        return Err("VRPN needs IPv4".to_owned());
+    };
+    let listener = TcpListener::bind((*local.ip(), 0))
+        .await
+        .map_err(|e| format!("listening: {e}"))?;
+    let port = listener.local_addr().map_err(|e| e.to_string())?.port();
+    let datagram = vrpn::lob::encode(*local.ip(), port);
+    let reports = UdpSocket::bind((*local.ip(), 0))
+        .await
+        .map_err(|e| format!("binding UDP: {e}"))?;
+    loop {
+        request
+            .send(&datagram)
+            .await
+            .map_err(|e| format!("asking for a connection: {e}"))?;
+        if let Ok(accepted) = tokio::time::timeout(LOB_REPEAT, listener.accept()).await {
+            let (tcp, _) = accepted.map_err(|e| format!("accepting: {e}"))?;
+            return Ok((tcp, reports));
+        }
+    }
+}
