@@ -19,6 +19,10 @@ pub trait Vehicle: std::fmt::Debug {
     /// the next tick.
     fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], dt_s: f64);
 
+    /// This tick's flight state, told before [`Vehicle::actuate`] (a real drive link says
+    /// whether it is armed, and sends zeros on a kill); the simulation has no use for it.
+    fn flight_state(&mut self, _tick: u64, _state: FlightState) {}
+
     /// The vehicle's true state, when something knows it (a simulator); `None` for a real
     /// vehicle.
     fn truth(&self) -> Option<RigidBodyState> {
@@ -33,6 +37,10 @@ impl<V: Vehicle + ?Sized> Vehicle for Box<V> {
 
     fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], dt_s: f64) {
         (**self).actuate(voltages_v, dt_s);
+    }
+
+    fn flight_state(&mut self, tick: u64, state: FlightState) {
+        (**self).flight_state(tick, state);
     }
 
     fn truth(&self) -> Option<RigidBodyState> {
@@ -132,6 +140,7 @@ impl<V: Vehicle> FlightLoop<V> {
             time_s,
             mocap,
         });
+        self.vehicle.flight_state(sample.tick, sample.state);
         self.vehicle
             .actuate(&sample.voltages_v, self.flight.config().dt_s);
         self.tick += 1;

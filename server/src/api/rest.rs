@@ -56,8 +56,7 @@ pub(crate) async fn params_get(
     request_body = BTreeMap<String, ParamValue>,
     responses(
         (status = 200, description = "The values now in force", body = ParamsApplied),
-        (status = 409, description = "A ground-only parameter while the vehicle flies", body = ErrorBody),
-        (status = 422, description = "Unknown key, wrong type, out of bounds or uncertifiable gains; details name each", body = ErrorBody),
+        (status = 422, description = "Unknown key, wrong type, out of bounds, ground-only in flight, or uncertifiable gains; details name each", body = ErrorBody),
         WriteErrors,
     ))]
 pub(crate) async fn params_patch(

@@ -1,0 +1,160 @@
+//! The real vehicle behind the seam: poses from the VRPN client's queue, the drive packets out
+//! over UDP. Each tick takes the newest pose that arrived (older ones are superseded) and, while
+//! the vehicle is armed, sends one drive packet; leaving the armed states (kill, disarm,
+//! landing's end) and dropping the vehicle (shutdown) send a burst of zero-output packets. The
+//! send is non-blocking on a connected socket, allocates nothing and never waits: a packet the
+//! kernel will not take is counted and dropped, and the drive side's timeout covers the gap.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use controller::flight::{FlightState, Vehicle};
+use controller::mocap::MocapFrame;
+use controller::vehicle::WING_COUNT;
+use crossbeam_queue::ArrayQueue;
+use protocol::drive::{DrivePacket, ZERO_BURST, flags};
+
+use super::vrpn_client::ReceivedPose;
+
+/// The arena's vehicle.
+#[derive(Debug)]
+pub struct ArenaVehicle {
+    poses: Arc<ArrayQueue<ReceivedPose>>,
+    drive: UdpSocket,
+    v_max: f32,
+    frames: u64,
+    sequence: u32,
+    tick: u64,
+    state: FlightState,
+    /// Whether the previous tick sent armed packets.
+    was_armed: bool,
+    /// Packets the socket would not take.
+    send_failures: Arc<AtomicU64>,
+}
+
+/// True in the states in which the drive packets say *armed*.
+fn armed(state: FlightState) -> bool {
+    state == FlightState::Armed || state.is_powered()
+}
+
+impl ArenaVehicle {
+    /// A vehicle whose poses come from `poses` and whose drive packets go to `drive`, with the
+    /// amplitude limit `v_max_v` (the vehicle's `voltage_max_v`).
+    ///
+    /// # Errors
+    /// When the UDP socket cannot be opened or connected.
+    pub fn new(
+        poses: Arc<ArrayQueue<ReceivedPose>>,
+        drive: SocketAddr,
+        v_max_v: f64,
+    ) -> std::io::Result<Self> {
+        let local: SocketAddr = if drive.is_ipv4() {
+            ([0, 0, 0, 0], 0).into()
+        } else {
+            ([0u16; 8], 0).into()
+        };
+        let socket = UdpSocket::bind(local)?;
+        socket.connect(drive)?;
+        socket.set_nonblocking(true)?;
+        Ok(Self {
+            poses,
+            drive: socket,
+            #[expect(clippy::cast_possible_truncation, reason = "hundreds of volts")]
+            v_max: v_max_v as f32,
+            frames: 0,
+            sequence: 0,
+            tick: 0,
+            state: FlightState::Disarmed,
+            was_armed: false,
+            send_failures: Arc::new(AtomicU64::new(0)),
+        })
+    }
+
+    /// The count of packets the socket would not take, shared.
+    #[must_use]
+    pub fn send_failures(&self) -> Arc<AtomicU64> {
+        Arc::clone(&self.send_failures)
+    }
+
+    fn send(&mut self, packet_flags: u16, amplitude_v: [f32; WING_COUNT]) {
+        self.sequence = self.sequence.wrapping_add(1);
+        let sent_unix_ns = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+        let packet = DrivePacket {
+            flags: packet_flags,
+            sequence: self.sequence,
+            tick: self.tick,
+            sent_unix_ns,
+            state: self.state,
+            amplitude_v,
+            v_max: self.v_max,
+        };
+        if self.drive.send(&packet.encode()).is_err() {
+            self.send_failures.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    fn zero_burst(&mut self) {
+        let killed = if self.state == FlightState::Killed {
+            flags::KILLED
+        } else {
+            0
+        };
+        for _ in 0..ZERO_BURST {
+            self.send(flags::ZERO_BURST | killed, [0.0; WING_COUNT]);
+        }
+    }
+}
+
+impl Vehicle for ArenaVehicle {
+    fn newest_frame(&mut self, time_s: f64) -> Option<MocapFrame> {
+        let mut newest = None;
+        while let Some(pose) = self.poses.pop() {
+            newest = Some(pose);
+        }
+        let pose = newest?;
+        self.frames += 1;
+        // The pose was captured before it was received; the receive time is what the station
+        // knows (the MEKF's latency parameter covers the capture-to-receive delay).
+        let age_s = pose.received.elapsed().as_secs_f64();
+        Some(MocapFrame {
+            sequence: self.frames,
+            capture_time_s: time_s - age_s,
+            arrival_time_s: time_s,
+            position_m: pose.position_m,
+            attitude: pose.attitude,
+        })
+    }
+
+    fn flight_state(&mut self, tick: u64, state: FlightState) {
+        self.tick = tick;
+        self.state = state;
+    }
+
+    fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], _dt_s: f64) {
+        let armed_now = armed(self.state);
+        if armed_now {
+            #[expect(clippy::cast_possible_truncation, reason = "volts, as on the wire")]
+            let amplitude_v = voltages_v.map(|v| v as f32);
+            let packet_flags = flags::ARMED;
+            // The mixer keeps the amplitudes in [0, V_max]; the drive side checks them again.
+            self.send(packet_flags, amplitude_v);
+        } else if self.was_armed {
+            self.zero_burst();
+        }
+        self.was_armed = armed_now;
+    }
+}
+
+impl Drop for ArenaVehicle {
+    /// The station stops: outputs off, whatever the state.
+    fn drop(&mut self) {
+        if self.state != FlightState::Killed {
+            self.state = FlightState::Disarmed;
+        }
+        self.zero_burst();
+    }
+}
