@@ -51,16 +51,22 @@ fn read_reports(socket: &mut TcpStream, session: &mut Session, want: usize) -> V
     events
 }
 
+/// The server's side of a new connection: accept it and write the publisher's greeting.
+fn accept_and_greet(listener: &TcpListener) -> (TcpStream, Publisher) {
+    let (mut socket, _) = listener.accept().expect("accept");
+    let mut publisher = Publisher::new("Bee");
+    socket
+        .write_all(&publisher.greeting(time(0)))
+        .expect("greet");
+    (socket, publisher)
+}
+
 #[test]
 fn over_tcp_only_every_report_arrives_in_order() {
     let listener = TcpListener::bind((Ipv4Addr::LOCALHOST, 0)).expect("bind");
     let address = listener.local_addr().expect("address");
     let server = std::thread::spawn(move || {
-        let (mut socket, _) = listener.accept().expect("accept");
-        let mut publisher = Publisher::new("Bee");
-        socket
-            .write_all(&publisher.greeting(time(0)))
-            .expect("greet");
+        let (mut socket, mut publisher) = accept_and_greet(&listener);
         for k in 0..REPORTS {
             let mut out = Vec::new();
             publisher.report(time(k), &pose(k), &mut out);
@@ -95,11 +101,7 @@ fn with_a_udp_port_announced_the_reports_come_by_datagram() {
     let listener = TcpListener::bind((Ipv4Addr::LOCALHOST, 0)).expect("bind");
     let address = listener.local_addr().expect("address");
     let server = std::thread::spawn(move || {
-        let (mut socket, _) = listener.accept().expect("accept");
-        let mut publisher = Publisher::new("Bee");
-        socket
-            .write_all(&publisher.greeting(time(0)))
-            .expect("greet");
+        let (mut socket, mut publisher) = accept_and_greet(&listener);
         socket
             .set_read_timeout(Some(Duration::from_secs(10)))
             .expect("timeout");
