@@ -33,6 +33,9 @@ pub struct ServerConfig {
     /// Vehicle and scenario.
     #[serde(default)]
     pub vehicle: VehicleSection,
+    /// The real vehicle's wires (read when `vehicle.kind = "arena"`).
+    #[serde(default)]
+    pub arena: crate::arena::config::ArenaSection,
     /// Registry overrides by key.
     #[serde(default)]
     pub params: BTreeMap<String, ParamValue>,
@@ -167,6 +170,8 @@ pub enum VehicleKind {
     /// The simulated Bee++.
     #[default]
     Sim,
+    /// A real vehicle: VRPN motion capture in, the drive link out (`[arena]`).
+    Arena,
 }
 
 /// `[vehicle]`.
@@ -290,6 +295,8 @@ pub struct Resolved {
     pub trajectory: Trajectory,
     /// Initial mode.
     pub mode: Mode,
+    /// The real vehicle's wires, when `vehicle.kind = "arena"` (`None`: the simulation).
+    pub arena: Option<crate::arena::config::ArenaSettings>,
 }
 
 impl ServerConfig {
@@ -408,7 +415,11 @@ impl ServerConfig {
         let scenario = flight_setup::scenario(&self.vehicle.scenario)?;
         let trajectory =
             flight_setup::trajectory(&self.vehicle.trajectory, &flight_config.trajectory_limits)?;
-        let trim = self.vehicle.calibrated_trim(&flight_config, &scenario)?;
+        // The trim is the simulated vehicle's; a real one is trimmed on its own bench.
+        let trim = match self.vehicle.kind {
+            VehicleKind::Sim => self.vehicle.calibrated_trim(&flight_config, &scenario)?,
+            VehicleKind::Arena => None,
+        };
         let flight_config = trimmed(flight_config, trim.as_ref());
         Ok(Resolved {
             addr,
@@ -433,6 +444,10 @@ impl ServerConfig {
             mode: Mode {
                 controller: self.vehicle.controller,
                 estimator: self.vehicle.estimator,
+            },
+            arena: match self.vehicle.kind {
+                VehicleKind::Sim => None,
+                VehicleKind::Arena => Some(self.arena.resolve()?),
             },
         })
     }
@@ -544,6 +559,40 @@ mod tests {
                 .resolve(&Overrides::default())
                 .is_ok()
         );
+    }
+
+    #[test]
+    fn the_shipped_arena_configuration_resolves_and_a_bad_key_is_named() {
+        let text = std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/arena.toml"),
+        )
+        .unwrap();
+        let r = resolved(&text);
+        let arena = r.arena.expect("an arena vehicle");
+        assert_eq!(arena.mocap.to_string(), "Bee@127.0.0.1:3883");
+        assert_eq!(arena.drive.port(), 9000);
+        assert!(
+            r.trim.is_none(),
+            "a real vehicle is not trimmed in simulation"
+        );
+        assert!(resolved("").arena.is_none(), "the simulation by default");
+        for (bad, key) in [
+            ("mocap = \"127.0.0.1:3883\"", "arena.mocap"),
+            ("drive = \"127.0.0.1:9000\"", "arena.drive"),
+            ("axes = [\"x\", \"z\", \"y\"]", "arena.axes"),
+            ("axes = [\"x\", \"w\", \"z\"]", "arena.axes"),
+            ("gate_max_speed_m_s = -1.0", "arena.gate"),
+        ] {
+            let e = ServerConfig::parse(
+                "x.toml",
+                &format!("[vehicle]\nkind = \"arena\"\n[arena]\n{bad}\n"),
+            )
+            .unwrap()
+            .resolve(&Overrides::default())
+            .unwrap_err();
+            assert!(e.to_string().starts_with(key), "{bad}: {e}");
+        }
+        assert!(ServerConfig::parse("x.toml", "[arena]\nmocapp = \"x\"\n").is_err());
     }
 
     fn resolved(text: &str) -> Resolved {

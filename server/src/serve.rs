@@ -3,15 +3,18 @@
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::Context;
-use controller::flight::StateCommand;
+use controller::flight::{FlightController, FlightLoop, StateCommand};
+use crossbeam_queue::ArrayQueue;
 use sim::simulation::Simulation;
 use tokio::task::JoinHandle;
 
 use crate::api;
+use crate::arena::vehicle::ArenaVehicle;
+use crate::arena::vrpn_client::{self, LinkHealth, ReceivedPose, VrpnClientConfig};
 use crate::config::{Overrides, Resolved, ServerConfig};
 use crate::flight_loop::{self, LoopChannels, LoopCore, LoopHandle, RealtimeOutcome};
 use crate::hub::{self, Hub, HubInit, StationInfo};
@@ -27,6 +30,8 @@ pub struct Station {
     pump: JoinHandle<()>,
     server: JoinHandle<()>,
     shutdown: Option<tokio::sync::oneshot::Sender<()>>,
+    /// The VRPN client, for the arena's vehicle.
+    mocap: Option<(tokio::sync::watch::Sender<bool>, JoinHandle<()>)>,
 }
 
 fn log_realtime(r: &RealtimeOutcome) {
@@ -48,18 +53,49 @@ fn log_realtime(r: &RealtimeOutcome) {
 ///
 /// # Errors
 /// An invalid scenario.
-pub fn assemble(resolved: &Resolved) -> anyhow::Result<(LoopCore, Arc<Hub>)> {
-    // The simulated Bee++ is the only vehicle so far; the loop flies it through the seam.
-    let flight = Simulation::new(
-        resolved.flight_config.clone(),
-        resolved.mode,
-        resolved.trajectory.clone(),
-        &resolved.scenario,
-        resolved.seed,
-    )
-    .with_context(|| format!("scenario {}", resolved.scenario_name))?
-    .into_loop()
-    .boxed();
+pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
+    // The loop flies the simulated Bee++ or the arena's vehicle through the same seam.
+    let (flight, mocap) = match &resolved.arena {
+        None => {
+            let flight = Simulation::new(
+                resolved.flight_config.clone(),
+                resolved.mode,
+                resolved.trajectory.clone(),
+                &resolved.scenario,
+                resolved.seed,
+            )
+            .with_context(|| format!("scenario {}", resolved.scenario_name))?
+            .into_loop()
+            .boxed();
+            (flight, None)
+        }
+        Some(arena) => {
+            let poses = Arc::new(ArrayQueue::new(MOCAP_QUEUE));
+            let vehicle = ArenaVehicle::new(
+                Arc::clone(&poses),
+                arena.drive,
+                resolved.flight_config.vehicle.voltage_max_v,
+            )
+            .with_context(|| format!("drive link to {}", arena.drive))?;
+            let controller = FlightController::new(
+                resolved.flight_config.clone(),
+                resolved.mode,
+                resolved.trajectory.clone(),
+            );
+            let link = MocapLink {
+                config: VrpnClientConfig {
+                    address: arena.mocap.clone(),
+                    convention: arena.convention,
+                    gate: arena.gate,
+                    backoff_min: Duration::from_millis(100),
+                    backoff_max: Duration::from_secs(2),
+                },
+                poses,
+                health: Arc::new(Mutex::new(LinkHealth::default())),
+            };
+            (FlightLoop::new(controller, vehicle).boxed(), Some(link))
+        }
+    };
     let channels = Arc::new(LoopChannels::new(
         resolved.command_queue,
         resolved.telemetry_ring,
@@ -81,7 +117,7 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<(LoopCore, Arc<Hub>)> {
         HubInit {
             token: resolved.token.clone(),
             info: StationInfo {
-                vehicle: "sim".to_owned(),
+                vehicle: if mocap.is_some() { "arena" } else { "sim" }.to_owned(),
                 scenario: resolved.scenario_name.clone(),
                 nominal_vehicle: resolved.flight_config.vehicle,
                 trim: resolved.trim,
@@ -92,7 +128,30 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<(LoopCore, Arc<Hub>)> {
             mode: resolved.mode,
         },
     ));
-    Ok((core, hub))
+    Ok(Assembled { core, hub, mocap })
+}
+
+/// Poses queued for the loop: a few ticks' worth at 500 Hz (the loop takes the newest).
+const MOCAP_QUEUE: usize = 64;
+
+/// What [`assemble`] builds.
+pub struct Assembled {
+    /// The loop's state, not yet running.
+    pub core: LoopCore,
+    /// The hub over it.
+    pub hub: Arc<Hub>,
+    /// The motion-capture client to run beside the loop, for the arena's vehicle.
+    pub mocap: Option<MocapLink>,
+}
+
+/// The VRPN client's settings and what it shares with the loop and the station.
+pub struct MocapLink {
+    /// The client's settings.
+    pub config: VrpnClientConfig,
+    /// Its poses, for the arena vehicle.
+    pub poses: Arc<ArrayQueue<ReceivedPose>>,
+    /// Its health.
+    pub health: Arc<Mutex<LinkHealth>>,
 }
 
 impl Station {
@@ -105,7 +164,18 @@ impl Station {
         let listener = tokio::net::TcpListener::bind(resolved.addr)
             .await
             .with_context(|| format!("cannot listen on {}", resolved.addr))?;
-        let (core, hub) = assemble(resolved)?;
+        let Assembled { core, hub, mocap } = assemble(resolved)?;
+        let mocap = mocap.map(|link| {
+            let (stop, stopped) = tokio::sync::watch::channel(false);
+            tracing::info!("motion capture from {} (VRPN)", link.config.address);
+            let task = tokio::spawn(vrpn_client::run(
+                link.config,
+                link.poses,
+                link.health,
+                stopped,
+            ));
+            (stop, task)
+        });
         let handle = flight_loop::spawn(core, resolved.pacing, resolved.placement)
             .context("cannot start the flight-loop thread")?;
         log_realtime(&handle.realtime);
@@ -146,6 +216,7 @@ impl Station {
             pump,
             server,
             shutdown: Some(tx),
+            mocap,
         })
     }
 
@@ -162,6 +233,10 @@ impl Station {
             server.abort();
         }
         self.pump.abort();
+        if let Some((stop, task)) = self.mocap.take() {
+            let _ = stop.send(true);
+            let _ = task.await;
+        }
         if let Some(h) = self.flight_loop.take() {
             // Joining a thread blocks: do it off the runtime's workers.
             let _ = tokio::task::spawn_blocking(move || h.stop()).await;

@@ -62,7 +62,6 @@ pub fn no_dashboard_dir() -> PathBuf {
     std::env::temp_dir().join("beeline-no-dashboard-here")
 }
 
-/// The configuration of a test station: loopback on a free port, the test token, paced at
 /// Whether this build of the station embeds the dashboard (`cargo xtask test` builds it first).
 /// Under CI a test that needs it fails without it; elsewhere it says it skips, and why.
 ///
@@ -84,6 +83,7 @@ pub fn dashboard_embedded(test: &str) -> bool {
     false
 }
 
+/// The configuration of a test station: loopback on a free port, the test token, paced at
 /// `speed`× real time without spinning, real-time priority and pinning (tests share the cores).
 #[must_use]
 pub fn test_config(speed: f64) -> ServerConfig {

@@ -31,7 +31,7 @@ fn assembled() -> (Resolved, LoopCore, Arc<Hub>) {
     let mut config = test_config(1.0);
     config.vehicle.trim = server::flight_setup::TrimArg::None;
     let resolved = config.resolve(&Overrides::default()).expect("resolves");
-    let (core, hub) = assemble(&resolved).expect("assembles");
+    let server::serve::Assembled { core, hub, .. } = assemble(&resolved).expect("assembles");
     (resolved, core, hub)
 }
 

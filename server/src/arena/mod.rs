@@ -3,5 +3,6 @@
 //! ([`vehicle`]). The client runs off the flight loop's thread and meets it only through a
 //! lock-free queue; the vehicle's drive send is non-blocking.
 
+pub mod config;
 pub mod vehicle;
 pub mod vrpn_client;

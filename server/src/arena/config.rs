@@ -1,0 +1,143 @@
+//! `[arena]`: the real vehicle's wires, read when `[vehicle] kind = "arena"`.
+//!
+//! ```toml
+//! [arena]
+//! mocap = "Bee@192.168.1.10:3883"     # VRPN's name@host:port; "Bee@tcp://…" for TCP only
+//! drive = "udp://192.168.1.20:9000"   # where the drive packets go
+//! axes = ["x", "y", "z"]              # the mocap axes giving n1, n2, n3 (y-up: ["x", "-z", "y"])
+//! metres_per_unit = 1.0               # 0.001 for a system that reports mm
+//! body_offset_rpy_deg = [0.0, 0.0, 0.0]
+//! ```
+//!
+//! Keys not given take their defaults; unknown keys and bad values are refused by name.
+
+use std::net::{SocketAddr, ToSocketAddrs};
+
+use controller::math::quat::from_euler_zyx;
+use controller::mocap::convention::{FrameConvention, SignedAxis};
+use controller::mocap::gate::GateLimits;
+use serde::Deserialize;
+
+use crate::config::ConfigError;
+
+/// `[arena]` as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArenaSection {
+    /// The tracker's VRPN address.
+    pub mocap: String,
+    /// The drive link, `udp://HOST:PORT`.
+    pub drive: String,
+    /// The mocap axes that give n1, n2, n3.
+    pub axes: [String; 3],
+    /// Metres per mocap length unit.
+    pub metres_per_unit: f64,
+    /// Roll, pitch, yaw (Z-Y-X) from the vehicle's body frame to the tracked body, degrees.
+    pub body_offset_rpy_deg: [f64; 3],
+    /// Fastest plausible speed for the gate, m/s.
+    pub gate_max_speed_m_s: f64,
+    /// Fastest plausible rotation for the gate, rad/s.
+    pub gate_max_rate_rad_s: f64,
+}
+
+impl Default for ArenaSection {
+    fn default() -> Self {
+        let gate = GateLimits::default();
+        Self {
+            mocap: "Bee@127.0.0.1:3883".to_owned(),
+            drive: "udp://127.0.0.1:9000".to_owned(),
+            axes: ["x".to_owned(), "y".to_owned(), "z".to_owned()],
+            metres_per_unit: 1.0,
+            body_offset_rpy_deg: [0.0; 3],
+            gate_max_speed_m_s: gate.max_speed_m_s,
+            gate_max_rate_rad_s: gate.max_rate_rad_s,
+        }
+    }
+}
+
+/// `[arena]`, validated.
+#[derive(Debug, Clone)]
+pub struct ArenaSettings {
+    /// The tracker and its server.
+    pub mocap: vrpn::Address,
+    /// Where the drive packets go.
+    pub drive: SocketAddr,
+    /// The mocap frame convention.
+    pub convention: FrameConvention,
+    /// The gate's limits.
+    pub gate: GateLimits,
+}
+
+fn invalid(
+    key: &'static str,
+    value: impl std::fmt::Display,
+    reason: impl Into<String>,
+) -> ConfigError {
+    ConfigError::Invalid {
+        key,
+        value: value.to_string(),
+        reason: reason.into(),
+    }
+}
+
+impl ArenaSection {
+    /// Validates every key.
+    ///
+    /// # Errors
+    /// The first bad key, by name.
+    pub fn resolve(&self) -> Result<ArenaSettings, ConfigError> {
+        let mocap: vrpn::Address =
+            self.mocap
+                .parse()
+                .map_err(|e: vrpn::address::AddressError| {
+                    invalid("arena.mocap", &self.mocap, e.to_string())
+                })?;
+        let drive = self
+            .drive
+            .strip_prefix("udp://")
+            .ok_or_else(|| invalid("arena.drive", &self.drive, "must be udp://HOST:PORT"))?
+            .to_socket_addrs()
+            .map_err(|e| invalid("arena.drive", &self.drive, format!("not HOST:PORT ({e})")))?
+            .next()
+            .ok_or_else(|| invalid("arena.drive", &self.drive, "names no address"))?;
+        let mut axes = [SignedAxis { axis: 0, sign: 1 }; 3];
+        for (slot, text) in axes.iter_mut().zip(&self.axes) {
+            *slot = text
+                .parse()
+                .map_err(|e: String| invalid("arena.axes", text, e))?;
+        }
+        let [roll, pitch, yaw] = self.body_offset_rpy_deg.map(f64::to_radians);
+        let convention = FrameConvention {
+            axes,
+            metres_per_unit: self.metres_per_unit,
+            body_offset: from_euler_zyx(roll, pitch, yaw),
+        };
+        convention.validate().map_err(|e| {
+            invalid(
+                "arena.axes",
+                format!("{:?} / {}", self.axes, self.metres_per_unit),
+                e.to_string(),
+            )
+        })?;
+        if self.body_offset_rpy_deg.iter().any(|a| !a.is_finite()) {
+            return Err(invalid(
+                "arena.body_offset_rpy_deg",
+                format!("{:?}", self.body_offset_rpy_deg),
+                "must be finite",
+            ));
+        }
+        let gate = GateLimits {
+            max_speed_m_s: self.gate_max_speed_m_s,
+            max_rate_rad_s: self.gate_max_rate_rad_s,
+            ..GateLimits::default()
+        };
+        gate.validate()
+            .map_err(|e| invalid("arena.gate", &e, "must be finite and positive"))?;
+        Ok(ArenaSettings {
+            mocap,
+            drive,
+            convention,
+            gate,
+        })
+    }
+}
