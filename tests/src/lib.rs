@@ -344,3 +344,18 @@ impl WsClient {
         let _ = self.until(d, |_| false).await;
     }
 }
+
+/// Every drive packet `socket` holds until a read fails (its timeout, or at once when it is
+/// non-blocking), each checked by the drive side's decoder.
+///
+/// # Panics
+/// On a packet the decoder refuses.
+#[must_use]
+pub fn drive_packets(socket: &std::net::UdpSocket) -> Vec<protocol::drive::DrivePacket> {
+    let mut got = Vec::new();
+    let mut buf = [0u8; 128];
+    while let Ok(n) = socket.recv(&mut buf) {
+        got.push(protocol::drive::DrivePacket::decode(&buf[..n]).expect("a valid drive packet"));
+    }
+    got
+}

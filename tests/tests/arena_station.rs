@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use protocol::drive::{DrivePacket, flags};
 use server::config::VehicleKind;
-use tests::{TOKEN, request, start, test_config};
+use tests::{TOKEN, drive_packets, request, start, test_config};
 use tokio::io::AsyncWriteExt;
 use tokio::net::TcpListener;
 use vrpn::message::Timestamp;
@@ -49,16 +49,6 @@ async fn publish_resting(listener: TcpListener) {
     }
 }
 
-/// Every packet that has arrived by now.
-fn received(drive: &UdpSocket) -> Vec<DrivePacket> {
-    let mut got = Vec::new();
-    let mut buf = [0u8; 128];
-    while let Ok(n) = drive.recv(&mut buf) {
-        got.push(DrivePacket::decode(&buf[..n]).expect("a valid drive packet"));
-    }
-    got
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_arena_station_flies_on_vrpn_poses_and_zeroes_the_drive_on_a_kill() {
     let mocap = TcpListener::bind("127.0.0.1:0").await.expect("bind");
@@ -77,7 +67,7 @@ async fn an_arena_station_flies_on_vrpn_poses_and_zeroes_the_drive_on_a_kill() {
     // Disarmed: nothing on the drive link.
     tokio::time::sleep(Duration::from_millis(200)).await;
     assert!(
-        received(&drive).is_empty(),
+        drive_packets(&drive).is_empty(),
         "a disarmed station drives nothing"
     );
     // Ready once the poses flow and the estimator has them.
@@ -93,7 +83,7 @@ async fn an_arena_station_flies_on_vrpn_poses_and_zeroes_the_drive_on_a_kill() {
     }
     assert!(armed, "the arena vehicle never became ready to arm");
     tokio::time::sleep(Duration::from_millis(100)).await;
-    let packets = received(&drive);
+    let packets = drive_packets(&drive);
     assert!(
         packets.len() >= 20,
         "armed ticks send packets: {}",
@@ -103,7 +93,7 @@ async fn an_arena_station_flies_on_vrpn_poses_and_zeroes_the_drive_on_a_kill() {
     let kill = request(&station, "POST", "/api/flight/kill", Some(TOKEN), None).await;
     assert_eq!(kill.status, 200, "{}", kill.text);
     tokio::time::sleep(Duration::from_millis(100)).await;
-    let after = received(&drive);
+    let after = drive_packets(&drive);
     let burst: Vec<&DrivePacket> = after
         .iter()
         .filter(|p| p.flags & flags::ZERO_BURST != 0)

@@ -13,9 +13,10 @@ use std::time::{Duration, Instant};
 use controller::flight::{FlightState, Vehicle};
 use controller::math::{Quat, Vec3};
 use crossbeam_queue::ArrayQueue;
-use protocol::drive::{DrivePacket, ZERO_BURST, flags};
+use protocol::drive::{ZERO_BURST, flags};
 use server::arena::vehicle::ArenaVehicle;
 use server::arena::vrpn_client::ReceivedPose;
+use tests::drive_packets;
 
 fn drive_side() -> UdpSocket {
     let socket = UdpSocket::bind("127.0.0.1:0").expect("bind");
@@ -23,15 +24,6 @@ fn drive_side() -> UdpSocket {
         .set_read_timeout(Some(Duration::from_millis(200)))
         .expect("timeout");
     socket
-}
-
-fn packets(socket: &UdpSocket) -> Vec<DrivePacket> {
-    let mut got = Vec::new();
-    let mut buf = [0u8; 128];
-    while let Ok(n) = socket.recv(&mut buf) {
-        got.push(DrivePacket::decode(&buf[..n]).expect("a valid drive packet"));
-    }
-    got
 }
 
 fn vehicle(drive: &UdpSocket) -> (ArenaVehicle, Arc<ArrayQueue<ReceivedPose>>) {
@@ -68,13 +60,13 @@ fn armed_ticks_send_their_amplitudes_a_kill_sends_zeros_then_silence() {
     // Disarmed: nothing on the wire.
     v.flight_state(0, FlightState::Disarmed);
     v.actuate(&[0.0; 4], 0.0005);
-    assert!(packets(&drive).is_empty());
+    assert!(drive_packets(&drive).is_empty());
     // Flying: one armed packet per tick with the mixer's amplitudes.
     for tick in 1..=3 {
         v.flight_state(tick, FlightState::Flying);
         v.actuate(&[150.0, 151.0, 152.0, 153.0], 0.0005);
     }
-    let flying = packets(&drive);
+    let flying = drive_packets(&drive);
     assert_eq!(flying.len(), 3);
     for (k, p) in flying.iter().enumerate() {
         assert_eq!(p.flags, flags::ARMED);
@@ -85,7 +77,7 @@ fn armed_ticks_send_their_amplitudes_a_kill_sends_zeros_then_silence() {
     // Killed at tick 4: a burst of zero packets flagged killed, on that very tick.
     v.flight_state(4, FlightState::Killed);
     v.actuate(&[0.0; 4], 0.0005);
-    let burst = packets(&drive);
+    let burst = drive_packets(&drive);
     assert_eq!(burst.len(), ZERO_BURST);
     for p in &burst {
         assert_eq!(p.flags, flags::KILLED | flags::ZERO_BURST);
@@ -99,7 +91,7 @@ fn armed_ticks_send_their_amplitudes_a_kill_sends_zeros_then_silence() {
     // Still killed: silence (the drive side's timeout holds the outputs at zero).
     v.flight_state(5, FlightState::Killed);
     v.actuate(&[0.0; 4], 0.0005);
-    assert!(packets(&drive).is_empty());
+    assert!(drive_packets(&drive).is_empty());
 }
 
 #[test]
@@ -109,7 +101,7 @@ fn dropping_the_vehicle_sends_a_zero_burst() {
     v.flight_state(1, FlightState::Flying);
     v.actuate(&[100.0; 4], 0.0005);
     drop(v);
-    let got = packets(&drive);
+    let got = drive_packets(&drive);
     assert_eq!(got.len(), 1 + ZERO_BURST);
     assert!(
         got[1..]
