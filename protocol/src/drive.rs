@@ -214,6 +214,21 @@ fn crc(bytes: &[u8]) -> u32 {
     crc32fast::hash(bytes)
 }
 
+/// A packet of `N` bytes with its magic and version written (the rest zero).
+fn framed<const N: usize>(magic: [u8; 4]) -> [u8; N] {
+    let mut b = [0u8; N];
+    b[0..4].copy_from_slice(&magic);
+    b[4..6].copy_from_slice(&DRIVE_VERSION.to_le_bytes());
+    b
+}
+
+/// Writes the CRC of everything before the last four bytes into them.
+fn seal<const N: usize>(mut b: [u8; N]) -> [u8; N] {
+    let crc = crc(&b[..N - 4]);
+    b[N - 4..].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
 fn check_frame(
     bytes: &[u8],
     what: &'static str,
@@ -318,9 +333,7 @@ impl DrivePacket {
     /// The packet's bytes.
     #[must_use]
     pub fn encode(&self) -> [u8; DRIVE_LEN] {
-        let mut b = [0u8; DRIVE_LEN];
-        b[0..4].copy_from_slice(&DRIVE_MAGIC);
-        b[4..6].copy_from_slice(&DRIVE_VERSION.to_le_bytes());
+        let mut b: [u8; DRIVE_LEN] = framed(DRIVE_MAGIC);
         b[6..8].copy_from_slice(&self.flags.to_le_bytes());
         b[8..12].copy_from_slice(&self.sequence.to_le_bytes());
         b[12..20].copy_from_slice(&self.tick.to_le_bytes());
@@ -330,9 +343,7 @@ impl DrivePacket {
             b[32 + 4 * i..36 + 4 * i].copy_from_slice(&a.to_le_bytes());
         }
         b[48..52].copy_from_slice(&self.v_max.to_le_bytes());
-        let crc = crc(&b[..60]);
-        b[60..64].copy_from_slice(&crc.to_le_bytes());
-        b
+        seal(b)
     }
 
     /// Reads and checks a packet.
@@ -366,16 +377,12 @@ impl DriveAck {
     /// The acknowledgement's bytes.
     #[must_use]
     pub fn encode(&self) -> [u8; ACK_LEN] {
-        let mut b = [0u8; ACK_LEN];
-        b[0..4].copy_from_slice(&ACK_MAGIC);
-        b[4..6].copy_from_slice(&DRIVE_VERSION.to_le_bytes());
+        let mut b: [u8; ACK_LEN] = framed(ACK_MAGIC);
         b[6..8].copy_from_slice(&self.faults.to_le_bytes());
         b[8..12].copy_from_slice(&self.sequence.to_le_bytes());
         b[12..16].copy_from_slice(&self.supply_v.to_le_bytes());
         b[16..20].copy_from_slice(&self.timeouts.to_le_bytes());
-        let crc = crc(&b[..28]);
-        b[28..32].copy_from_slice(&crc.to_le_bytes());
-        b
+        seal(b)
     }
 
     /// Reads and checks an acknowledgement.

@@ -13,4 +13,6 @@ pub mod flight_csv;
 pub mod flight_loop;
 pub mod flight_setup;
 pub mod hub;
+pub mod lock;
 pub mod serve;
+pub mod wall_clock;

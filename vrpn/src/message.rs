@@ -32,6 +32,15 @@ pub struct Timestamp {
 }
 
 impl Timestamp {
+    /// The time `ns` nanoseconds after the Unix epoch (seconds saturate at VRPN's i32).
+    #[must_use]
+    pub fn from_unix_ns(ns: u64) -> Self {
+        Self {
+            seconds: i32::try_from(ns / 1_000_000_000).unwrap_or(i32::MAX),
+            microseconds: i32::try_from(ns % 1_000_000_000 / 1000).unwrap_or(0),
+        }
+    }
+
     /// Seconds as a float.
     #[must_use]
     pub fn as_seconds(self) -> f64 {

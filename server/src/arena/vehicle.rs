@@ -8,7 +8,6 @@
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{SystemTime, UNIX_EPOCH};
 
 use controller::flight::{FlightState, Vehicle};
 use controller::mocap::MocapFrame;
@@ -80,14 +79,11 @@ impl ArenaVehicle {
 
     fn send(&mut self, packet_flags: u16, amplitude_v: [f32; WING_COUNT]) {
         self.sequence = self.sequence.wrapping_add(1);
-        let sent_unix_ns = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
         let packet = DrivePacket {
             flags: packet_flags,
             sequence: self.sequence,
             tick: self.tick,
-            sent_unix_ns,
+            sent_unix_ns: crate::wall_clock::unix_ns(),
             state: self.state,
             amplitude_v,
             v_max: self.v_max,
@@ -139,9 +135,8 @@ impl Vehicle for ArenaVehicle {
         if armed_now {
             #[expect(clippy::cast_possible_truncation, reason = "volts, as on the wire")]
             let amplitude_v = voltages_v.map(|v| v as f32);
-            let packet_flags = flags::ARMED;
             // The mixer keeps the amplitudes in [0, V_max]; the drive side checks them again.
-            self.send(packet_flags, amplitude_v);
+            self.send(flags::ARMED, amplitude_v);
         } else if self.was_armed {
             self.zero_burst();
         }

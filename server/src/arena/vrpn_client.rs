@@ -8,7 +8,7 @@
 
 use std::net::{Ipv4Addr, SocketAddr};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use controller::math::{Quat, Vec3};
 use controller::mocap::convention::FrameConvention;
@@ -19,6 +19,9 @@ use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::sync::watch;
 use vrpn::message::Timestamp;
 use vrpn::{Address, Session, SessionEvent, Transport};
+
+use crate::lock::lock;
+use crate::wall_clock::unix_ns;
 
 /// How often a client in VRPN's default mode repeats its connection request (VRPN: 2 s).
 const LOB_REPEAT: Duration = Duration::from_secs(2);
@@ -116,20 +119,8 @@ pub async fn run(
     }
 }
 
-fn lock(health: &Mutex<LinkHealth>) -> std::sync::MutexGuard<'_, LinkHealth> {
-    health
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
 fn now_stamp() -> Timestamp {
-    let since = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default();
-    Timestamp {
-        seconds: i32::try_from(since.as_secs()).unwrap_or(i32::MAX),
-        microseconds: i32::try_from(since.subsec_micros()).unwrap_or(0),
-    }
+    Timestamp::from_unix_ns(unix_ns())
 }
 
 /// One connection's work.
@@ -219,12 +210,9 @@ impl Link<'_> {
             attitude_wxyz: [mapped.w, mapped.i, mapped.j, mapped.k],
         };
         let accepted = self.gate.check(&reported);
-        let wall = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0.0, |d| d.as_secs_f64());
         let mut h = lock(self.health);
         h.gate = self.gate.counts();
-        h.latency_s = Some(wall - time.as_seconds());
+        h.latency_s = Some(now_stamp().as_seconds() - time.as_seconds());
         let Ok(attitude) = accepted else {
             return false;
         };

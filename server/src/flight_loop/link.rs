@@ -11,7 +11,7 @@
 //!   them wins, so a command reported as withdrawn is never applied.
 
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 use crossbeam_queue::ArrayQueue;
 use protocol::TelemetrySample;
@@ -108,11 +108,8 @@ impl LoopChannels {
     /// Both clocks now.
     #[must_use]
     pub fn clock(&self) -> TickClock {
-        let unix_time_ns = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
         TickClock {
-            unix_time_ns,
+            unix_time_ns: crate::wall_clock::unix_ns(),
             mono_ns: self.mono_ns(),
         }
     }

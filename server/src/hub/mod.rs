@@ -14,7 +14,10 @@ mod requests;
 mod view;
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Mutex};
+
+use crate::lock::lock;
+use crate::wall_clock::unix_ns;
 
 use controller::flight::{FlightConfig, Mode};
 use controller::params::{ParamError, ParamSet};
@@ -108,21 +111,11 @@ pub struct Hub {
     next_client: AtomicU64,
 }
 
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(PoisonError::into_inner)
-}
-
 fn invalid(message: &str, details: Vec<ParamError>) -> ErrorBody {
     ErrorBody {
         details,
         ..ErrorBody::new(ErrorCode::Invalid, message)
     }
-}
-
-fn unix_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
 fn unix_ms() -> u64 {
