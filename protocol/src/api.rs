@@ -221,7 +221,8 @@ pub struct Status {
     pub timing: LoopTiming,
     /// WebSocket clients connected now.
     pub clients: usize,
-    /// The vehicle: `sim` (the simulated Bee++).
+    /// The vehicle: `sim` (the simulated Bee++) or `arena` (a real one, over VRPN and the drive
+    /// link).
     pub vehicle: String,
     /// The scenario the simulator runs.
     pub scenario: String,
@@ -232,6 +233,8 @@ pub struct Status {
     pub flight_loop: LoopHealth,
     /// The failsafe's box in force.
     pub geofence: Geofence,
+    /// A real vehicle's links (motion capture in, the drive out); `None` for the simulation.
+    pub links: Option<crate::links::Links>,
 }
 
 /// The failsafe's box in 𝒩: leaving it fires the geofence failsafe.

@@ -6,7 +6,9 @@
 //!
 //! # What the drive side must do
 //! * Apply a [`DrivePacket`] only if its magic, version and CRC are right and its sequence is
-//!   newer than the last one applied (wrapping u32 comparison); otherwise ignore it.
+//!   newer than the last one applied (wrapping u32 comparison); otherwise ignore it. After a
+//!   timeout (below) the next valid packet is applied whatever its sequence: a station that
+//!   restarted counts from 1 again.
 //! * Apply the amplitudes only while the packet is armed; a disarmed or killed packet carries
 //!   zeros and means *outputs off*.
 //! * **Zero every output when no valid packet arrived for [`DRIVE_TIMEOUT_S`]** (20 ms, 40 ticks
@@ -432,7 +434,8 @@ pub fn layout_markdown() -> String {
         md,
         "## What the drive side must do\n\n\
          * Apply a packet only if its length, magic, version and CRC are right and its sequence is \
-         newer than the last applied (wrapping comparison); ignore it otherwise.\n\
+         newer than the last applied (wrapping comparison); ignore it otherwise. After a timeout the \
+         next valid packet is applied whatever its sequence (a restarted station counts from 1).\n\
          * Apply the amplitudes only while `armed` is set and `killed` is not; otherwise the outputs \
          are off.\n\
          * **Zero every output when no valid packet arrived for {:.0} ms**, and count it \

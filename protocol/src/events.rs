@@ -113,6 +113,16 @@ pub enum EventKind {
         /// It ended in a panic (false: it was stopped).
         panicked: bool,
     },
+    /// A real vehicle's link went up or down: motion capture connected or lost, the drive side
+    /// reporting a fault or clear again.
+    LinkChanged {
+        /// Which link.
+        link: crate::links::LinkName,
+        /// Up (connected, no fault) after the change.
+        up: bool,
+        /// One sentence: what happened.
+        detail: String,
+    },
     /// Something an operator should see that changed nothing (e.g. loop overruns).
     Warning {
         /// One sentence.

@@ -11,6 +11,7 @@ pub mod api;
 pub mod drive;
 pub mod events;
 pub mod json;
+pub mod links;
 pub mod nullable;
 pub mod record;
 pub mod telemetry;

@@ -621,6 +621,7 @@ mod tests {
             scenario: "paper".to_owned(),
             nominal_vehicle: controller::vehicle::VehicleParams::bee_plus_plus(),
             trim: r.trim,
+            links: None,
         };
         let (patched, _) = r
             .params

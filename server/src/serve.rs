@@ -13,6 +13,7 @@ use sim::simulation::Simulation;
 use tokio::task::JoinHandle;
 
 use crate::api;
+use crate::arena::links::{self, AckHealth, ArenaLinks};
 use crate::arena::vehicle::ArenaVehicle;
 use crate::arena::vrpn_client::{self, LinkHealth, ReceivedPose, VrpnClientConfig};
 use crate::config::{Overrides, Resolved, ServerConfig};
@@ -30,8 +31,8 @@ pub struct Station {
     pump: JoinHandle<()>,
     server: JoinHandle<()>,
     shutdown: Option<tokio::sync::oneshot::Sender<()>>,
-    /// The VRPN client, for the arena's vehicle.
-    mocap: Option<(tokio::sync::watch::Sender<bool>, JoinHandle<()>)>,
+    /// The VRPN client and the acknowledgement reader, for the arena's vehicle.
+    arena_tasks: Option<(tokio::sync::watch::Sender<bool>, [JoinHandle<()>; 2])>,
 }
 
 fn log_realtime(r: &RealtimeOutcome) {
@@ -82,7 +83,19 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
                 resolved.mode,
                 resolved.trajectory.clone(),
             );
+            let ack_socket = vehicle
+                .ack_socket()
+                .with_context(|| format!("drive link to {}", arena.drive))?;
+            let health = Arc::new(Mutex::new(LinkHealth::default()));
             let link = MocapLink {
+                links: ArenaLinks {
+                    mocap_address: arena.mocap.to_string(),
+                    mocap: Arc::clone(&health),
+                    drive_address: format!("udp://{}", arena.drive),
+                    drive: vehicle.counters(),
+                    acks: Arc::new(Mutex::new(AckHealth::default())),
+                },
+                ack_socket,
                 config: VrpnClientConfig {
                     address: arena.mocap.clone(),
                     convention: arena.convention,
@@ -91,7 +104,7 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
                     backoff_max: Duration::from_secs(2),
                 },
                 poses,
-                health: Arc::new(Mutex::new(LinkHealth::default())),
+                health,
             };
             (FlightLoop::new(controller, vehicle).boxed(), Some(link))
         }
@@ -121,6 +134,7 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
                 scenario: resolved.scenario_name.clone(),
                 nominal_vehicle: resolved.flight_config.vehicle,
                 trim: resolved.trim,
+                links: mocap.as_ref().map(|m: &MocapLink| m.links.clone()),
             },
             params: resolved.params.clone(),
             config: resolved.flight_config.clone(),
@@ -152,6 +166,10 @@ pub struct MocapLink {
     pub poses: Arc<ArrayQueue<ReceivedPose>>,
     /// Its health.
     pub health: Arc<Mutex<LinkHealth>>,
+    /// The links' health, as the hub shows it.
+    pub links: ArenaLinks,
+    /// The vehicle's drive socket, for the drive side's acknowledgements.
+    pub ack_socket: std::net::UdpSocket,
 }
 
 impl Station {
@@ -165,17 +183,27 @@ impl Station {
             .await
             .with_context(|| format!("cannot listen on {}", resolved.addr))?;
         let Assembled { core, hub, mocap } = assemble(resolved)?;
-        let mocap = mocap.map(|link| {
-            let (stop, stopped) = tokio::sync::watch::channel(false);
-            tracing::info!("motion capture from {} (VRPN)", link.config.address);
-            let task = tokio::spawn(vrpn_client::run(
-                link.config,
-                link.poses,
-                link.health,
-                stopped,
-            ));
-            (stop, task)
-        });
+        let arena_tasks = match mocap {
+            None => None,
+            Some(link) => {
+                let (stop, stopped) = tokio::sync::watch::channel(false);
+                tracing::info!(
+                    "motion capture from {} (VRPN); drive packets to {}",
+                    link.config.address,
+                    link.links.drive_address
+                );
+                let acks = tokio::net::UdpSocket::from_std(link.ack_socket)
+                    .context("cannot read the drive link's acknowledgements")?;
+                let client = tokio::spawn(vrpn_client::run(
+                    link.config,
+                    link.poses,
+                    link.health,
+                    stopped.clone(),
+                ));
+                let acks = tokio::spawn(links::read_acks(acks, link.links.acks, stopped));
+                Some((stop, [client, acks]))
+            }
+        };
         let handle = flight_loop::spawn(core, resolved.pacing, resolved.placement)
             .context("cannot start the flight-loop thread")?;
         log_realtime(&handle.realtime);
@@ -216,7 +244,7 @@ impl Station {
             pump,
             server,
             shutdown: Some(tx),
-            mocap,
+            arena_tasks,
         })
     }
 
@@ -233,9 +261,11 @@ impl Station {
             server.abort();
         }
         self.pump.abort();
-        if let Some((stop, task)) = self.mocap.take() {
+        if let Some((stop, tasks)) = self.arena_tasks.take() {
             let _ = stop.send(true);
-            let _ = task.await;
+            for task in tasks {
+                let _ = task.await;
+            }
         }
         if let Some(h) = self.flight_loop.take() {
             // Joining a thread blocks: do it off the runtime's workers.

@@ -3,52 +3,14 @@
 //! answering, kill and status included (issue 11: after about 250 events the API used to stop
 //! answering for as long as the pipe stayed full).
 
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+mod common;
 
-const TOKEN: &str = "blocked-stdout-token";
-/// Longer than any answer of a healthy station on a loaded two-core machine.
-const ANSWER_WAIT: Duration = Duration::from_secs(5);
+use std::net::SocketAddr;
+use std::process::{Command, Stdio};
 
-/// Kills the child when the test ends, whatever happens.
-struct Station(Child);
+use common::{ChildStation, free_port, http, wait_until_answering};
 
-impl Drop for Station {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn free_port() -> u16 {
-    let l = TcpListener::bind("127.0.0.1:0").expect("binds");
-    l.local_addr().expect("has an address").port()
-}
-
-/// One HTTP/1.1 request on its own connection; the status code and body, or `None` when no
-/// answer came within [`ANSWER_WAIT`].
-fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&str>) -> Option<(u16, String)> {
-    let mut tcp = TcpStream::connect_timeout(&addr, ANSWER_WAIT).ok()?;
-    tcp.set_read_timeout(Some(ANSWER_WAIT)).ok()?;
-    tcp.set_write_timeout(Some(ANSWER_WAIT)).ok()?;
-    let body = body.unwrap_or("");
-    let request = format!(
-        "{method} {path} HTTP/1.1\r\nhost: beeline\r\nconnection: close\r\nauthorization: Bearer {TOKEN}\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{body}",
-        body.len()
-    );
-    tcp.write_all(request.as_bytes()).ok()?;
-    let mut answer = String::new();
-    tcp.read_to_string(&mut answer).ok()?;
-    let status = answer.split(' ').nth(1)?.parse().ok()?;
-    let body = answer
-        .split("\r\n\r\n")
-        .nth(1)
-        .unwrap_or_default()
-        .to_owned();
-    Some((status, body))
-}
+const TOKEN: &str = common::TOKEN;
 
 #[test]
 fn kill_and_status_answer_while_standard_output_is_not_read() {
@@ -74,15 +36,8 @@ fn kill_and_status_answer_while_standard_output_is_not_read() {
         .stderr(Stdio::null())
         .spawn()
         .expect("starts beeline");
-    let _station = Station(child);
-    let started = Instant::now();
-    while http(addr, "GET", "/api/status", None).is_none() {
-        assert!(
-            started.elapsed() < Duration::from_mins(1),
-            "the station never answered"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    let _station = ChildStation(child);
+    wait_until_answering(addr);
     // Every applied change is an event and a log line of a few hundred bytes: 1500 of them are
     // several times what the pipe holds.
     for i in 0..1500 {

@@ -2,6 +2,7 @@
 //! (its JSON) kept for the hover. Formatted once, when the event arrives.
 
 use protocol::events::{EstimatorIssue, Event, EventKind};
+use protocol::links::LinkName;
 use protocol::{FailsafeReason, FlightState};
 
 /// One row of the event log.
@@ -126,6 +127,17 @@ pub fn sentence(e: &Event) -> String {
         EventKind::LoopEnded { panicked } => {
             let how = if *panicked { "crashed" } else { "stopped" };
             format!("FLIGHT LOOP {how}: nothing is flown")
+        }
+        EventKind::LinkChanged { link, up, detail } => {
+            let name = match link {
+                LinkName::Mocap => "motion capture",
+                LinkName::Drive => "drive link",
+            };
+            if *up {
+                format!("{name}: {detail}")
+            } else {
+                format!("{} DOWN: {detail}", name.to_uppercase())
+            }
         }
         EventKind::Warning { message } => message.clone(),
     }

@@ -80,6 +80,19 @@ fn invalid(
     }
 }
 
+/// A drive link's address, `udp://HOST:PORT`.
+///
+/// # Errors
+/// What is wrong with it.
+pub fn parse_drive(text: &str) -> Result<SocketAddr, String> {
+    text.strip_prefix("udp://")
+        .ok_or_else(|| "must be udp://HOST:PORT".to_owned())?
+        .to_socket_addrs()
+        .map_err(|e| format!("not HOST:PORT ({e})"))?
+        .next()
+        .ok_or_else(|| "names no address".to_owned())
+}
+
 impl ArenaSection {
     /// Validates every key.
     ///
@@ -92,14 +105,8 @@ impl ArenaSection {
                 .map_err(|e: vrpn::address::AddressError| {
                     invalid("arena.mocap", &self.mocap, e.to_string())
                 })?;
-        let drive = self
-            .drive
-            .strip_prefix("udp://")
-            .ok_or_else(|| invalid("arena.drive", &self.drive, "must be udp://HOST:PORT"))?
-            .to_socket_addrs()
-            .map_err(|e| invalid("arena.drive", &self.drive, format!("not HOST:PORT ({e})")))?
-            .next()
-            .ok_or_else(|| invalid("arena.drive", &self.drive, "names no address"))?;
+        let drive = parse_drive(&self.drive)
+            .map_err(|reason| invalid("arena.drive", &self.drive, reason))?;
         let mut axes = [SignedAxis { axis: 0, sign: 1 }; 3];
         for (slot, text) in axes.iter_mut().zip(&self.axes) {
             *slot = text

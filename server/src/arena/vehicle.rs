@@ -7,7 +7,8 @@
 
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
+use std::time::Instant;
 
 use controller::flight::{FlightState, Vehicle};
 use controller::mocap::MocapFrame;
@@ -15,6 +16,7 @@ use controller::vehicle::WING_COUNT;
 use crossbeam_queue::ArrayQueue;
 use protocol::drive::{DrivePacket, ZERO_BURST, flags};
 
+use super::links::DriveCounters;
 use super::vrpn_client::ReceivedPose;
 
 /// The arena's vehicle.
@@ -29,8 +31,10 @@ pub struct ArenaVehicle {
     state: FlightState,
     /// Whether the previous tick sent armed packets.
     was_armed: bool,
-    /// Packets the socket would not take.
-    send_failures: Arc<AtomicU64>,
+    /// Packets sent, those the socket would not take, pose-to-drive latency.
+    counters: Arc<DriveCounters>,
+    /// When the pose taken this tick was received (for the pose-to-drive latency).
+    pose_received: Option<Instant>,
 }
 
 /// True in the states in which the drive packets say *armed*.
@@ -67,14 +71,24 @@ impl ArenaVehicle {
             tick: 0,
             state: FlightState::Disarmed,
             was_armed: false,
-            send_failures: Arc::new(AtomicU64::new(0)),
+            counters: Arc::new(DriveCounters::default()),
+            pose_received: None,
         })
     }
 
-    /// The count of packets the socket would not take, shared.
+    /// The counts of packets sent and of those the socket would not take, shared.
     #[must_use]
-    pub fn send_failures(&self) -> Arc<AtomicU64> {
-        Arc::clone(&self.send_failures)
+    pub fn counters(&self) -> Arc<DriveCounters> {
+        Arc::clone(&self.counters)
+    }
+
+    /// The drive socket again, for reading the drive side's acknowledgements off the loop
+    /// (non-blocking, like the vehicle's: it is the same socket).
+    ///
+    /// # Errors
+    /// When the socket cannot be duplicated.
+    pub fn ack_socket(&self) -> std::io::Result<UdpSocket> {
+        self.drive.try_clone()
     }
 
     fn send(&mut self, packet_flags: u16, amplitude_v: [f32; WING_COUNT]) {
@@ -88,8 +102,10 @@ impl ArenaVehicle {
             amplitude_v,
             v_max: self.v_max,
         };
-        if self.drive.send(&packet.encode()).is_err() {
-            self.send_failures.fetch_add(1, Ordering::Relaxed);
+        if self.drive.send(&packet.encode()).is_ok() {
+            self.counters.sent.fetch_add(1, Ordering::Relaxed);
+        } else {
+            self.counters.send_failures.fetch_add(1, Ordering::Relaxed);
         }
     }
 
@@ -113,6 +129,7 @@ impl Vehicle for ArenaVehicle {
         }
         let pose = newest?;
         self.frames += 1;
+        self.pose_received = Some(pose.received);
         // The pose was captured before it was received; the receive time is what the station
         // knows (the MEKF's latency parameter covers the capture-to-receive delay).
         let age_s = pose.received.elapsed().as_secs_f64();
@@ -132,11 +149,15 @@ impl Vehicle for ArenaVehicle {
 
     fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], _dt_s: f64) {
         let armed_now = armed(self.state);
+        let received = self.pose_received.take();
         if armed_now {
             #[expect(clippy::cast_possible_truncation, reason = "volts, as on the wire")]
             let amplitude_v = voltages_v.map(|v| v as f32);
             // The mixer keeps the amplitudes in [0, V_max]; the drive side checks them again.
             self.send(flags::ARMED, amplitude_v);
+            if let Some(received) = received {
+                self.counters.pose_to_drive.record(received.elapsed());
+            }
         } else if self.was_armed {
             self.zero_burst();
         }

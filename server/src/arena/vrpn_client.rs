@@ -55,6 +55,8 @@ pub struct LinkHealth {
     pub newest: Option<Instant>,
     /// Accepted poses dropped because the loop had not taken the queue's oldest yet.
     pub queue_drops: u64,
+    /// Accepted poses per second.
+    pub rate: super::links::RateMeter,
 }
 
 /// What the client needs.
@@ -217,6 +219,7 @@ impl Link<'_> {
             return false;
         };
         h.newest = Some(received);
+        h.rate.count(received);
         let dropped = self
             .out
             .force_push(ReceivedPose {

@@ -62,7 +62,7 @@ struct Latest {
 /// Fixed facts about the station.
 #[derive(Debug, Clone)]
 pub struct StationInfo {
-    /// `sim`.
+    /// `sim` or `arena`.
     pub vehicle: String,
     /// Scenario name or file.
     pub scenario: String,
@@ -70,6 +70,8 @@ pub struct StationInfo {
     pub nominal_vehicle: VehicleParams,
     /// The hover trim the vehicle flies with, applied to every new parameter set.
     pub trim: Option<HoverTrim>,
+    /// A real vehicle's links (`None`: the simulation).
+    pub links: Option<crate::arena::links::ArenaLinks>,
 }
 
 impl StationInfo {

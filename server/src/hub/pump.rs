@@ -1,8 +1,8 @@
 //! The hub's pump: every millisecond it drains the loop's queues — replies, the loop's own
 //! events, telemetry, timing — in tick order, settles the command with the loop (or withdraws it
 //! at its deadline), turns the loop's events (kills, phase changes, failsafes, estimator health)
-//! into the event log, watches the loop's heartbeat, and publishes telemetry batches to the
-//! clients. Events never come from comparing telemetry samples, which a slow reader may drop.
+//! into the event log, watches the loop's heartbeat and a real vehicle's links, and publishes
+//! telemetry batches to the clients. Events never come from comparing telemetry samples, which a slow reader may drop.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -10,9 +10,11 @@ use std::time::Duration;
 
 use controller::flight::FlightState;
 use protocol::api::LoopHealth;
+use protocol::links::LinkName;
 use protocol::{EventKind, TelemetrySample};
 
 use super::{Hub, lock};
+use crate::arena::links::{LinkStates, drive_fault_sentence};
 use crate::flight_loop::{LoopEvent, LoopEventKind, LoopReply};
 
 /// Overrun warnings are summed up over at least this much flight time, s (one per second would
@@ -20,6 +22,8 @@ use crate::flight_loop::{LoopEvent, LoopEventKind, LoopReply};
 const WARNING_PERIOD_S: f64 = 10.0;
 /// Who the loop's own decisions are attributed to in events.
 const LOOP_WHO: &str = "loop";
+/// Who link changes are attributed to in events.
+const LINK_WHO: &str = "links";
 
 struct Pump {
     hub: Arc<Hub>,
@@ -40,6 +44,8 @@ struct Pump {
     last_beat_ns: u64,
     /// The newest sample's tick and time (events about the loop carry them).
     newest: (u64, f64),
+    /// A real vehicle's links as last reported in events.
+    links: LinkStates,
 }
 
 /// Runs the pump until the task is aborted.
@@ -59,6 +65,7 @@ pub async fn run_pump(hub: Arc<Hub>) {
         health: LoopHealth::Running,
         last_beat_ns: 0,
         newest: (0, 0.0),
+        links: LinkStates::default(),
     };
     loop {
         interval.tick().await;
@@ -111,6 +118,7 @@ impl Pump {
             self.newest = (s.tick, s.time_s);
         }
         self.watch_loop();
+        self.watch_links();
         self.report_lost_events();
         self.warn_overruns(&timings);
         if !batch.is_empty() {
@@ -240,6 +248,39 @@ impl Pump {
         if health == LoopHealth::Running {
             self.last_beat_ns = beat;
         }
+    }
+
+    /// Reports a real vehicle's links going up or down: the VRPN connection, and the faults
+    /// the drive side acknowledges.
+    fn watch_links(&mut self) {
+        let Some(links) = &self.hub.info.links else {
+            return;
+        };
+        let now = links.states();
+        let (tick, time_s) = self.newest;
+        let emit = |link, up, detail: String| {
+            if up {
+                tracing::info!("{link:?} link: {detail}");
+            } else {
+                tracing::warn!("{link:?} link: {detail}");
+            }
+            let kind = EventKind::LinkChanged { link, up, detail };
+            self.hub.emit(tick, time_s, LINK_WHO, kind);
+        };
+        if now.mocap_connected != self.links.mocap_connected {
+            let detail = if now.mocap_connected {
+                format!("connected to {}", links.mocap_address)
+            } else {
+                format!("lost {}; reconnecting", links.mocap_address)
+            };
+            emit(LinkName::Mocap, now.mocap_connected, detail);
+        }
+        if now.drive_faults != self.links.drive_faults {
+            let timeouts = lock(&links.acks).newest.map_or(0, |(_, a)| a.timeouts);
+            let detail = drive_fault_sentence(now.drive_faults, timeouts);
+            emit(LinkName::Drive, now.drive_faults == 0, detail);
+        }
+        self.links = now;
     }
 
     fn warn_overruns(&mut self, timings: &[protocol::api::LoopTiming]) {

@@ -11,6 +11,7 @@ use controller::vehicle::VehicleParams;
 use protocol::api::{Geofence, LOOP_STALL_S, LoopHealth, ParamSchemaEntry, Status};
 
 use super::{Hub, lock, unix_ns};
+use crate::arena::links::ArenaLinks;
 use crate::flight_loop::LoopLife;
 
 impl Hub {
@@ -46,6 +47,7 @@ impl Hub {
                 min_m: settings.config.failsafe.geofence_min_m.into(),
                 max_m: settings.config.failsafe.geofence_max_m.into(),
             },
+            links: self.info.links.as_ref().map(ArenaLinks::status),
         }
     }
 

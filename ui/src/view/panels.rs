@@ -4,6 +4,7 @@
 
 use controller::flight::{PositionController, RateEstimator};
 use protocol::api::LoopHealth;
+use protocol::links::{DriveFault, Links};
 use protocol::{FlightState, Mode, ParamValue, StateCommand};
 
 use super::Actions;
@@ -85,6 +86,17 @@ pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
                     ),
                 );
             }
+            if let Some(links) = s.status.as_ref().and_then(|st| st.links.as_ref()) {
+                for (text, ok) in link_lines(links) {
+                    ui.separator();
+                    let color = if ok {
+                        egui::Color32::from_rgb(90, 220, 120)
+                    } else {
+                        egui::Color32::from_rgb(255, 60, 60)
+                    };
+                    ui.colored_label(color, text);
+                }
+            }
             let rms = s.rms.rms_m();
             ui.separator();
             ui.label(format!(
@@ -107,6 +119,78 @@ pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
             }
         });
     });
+}
+
+/// A frame older than this makes the motion-capture line red, s (the loop's stale-mocap
+/// failsafe default is 50 ms).
+const MOCAP_LATE_S: f64 = 0.02;
+
+/// The top bar's lines about a real vehicle's links, each with whether it is healthy.
+#[must_use]
+pub fn link_lines(links: &Links) -> [(String, bool); 2] {
+    let m = &links.mocap;
+    let ms = |s: Option<f64>| s.map_or_else(|| "–".to_owned(), |s| format!("{:.1} ms", s * 1e3));
+    let mocap = if m.connected {
+        let fresh = m.newest_age_s.is_some_and(|a| a <= MOCAP_LATE_S);
+        (
+            format!(
+                "mocap {:.0} Hz · age {} · latency {} · rejected {} · reconnects {}",
+                m.frame_rate_hz,
+                ms(m.newest_age_s),
+                ms(m.latency_s),
+                m.rejected.total(),
+                m.reconnects
+            ),
+            fresh,
+        )
+    } else {
+        (
+            format!(
+                "MOTION CAPTURE LOST: no connection to {} (reconnects {})",
+                m.address, m.reconnects
+            ),
+            false,
+        )
+    };
+    let d = &links.drive;
+    let ack = d.ack.as_ref().map_or_else(
+        || "no acks".to_owned(),
+        |a| {
+            let faults = if a.faults.is_empty() {
+                "ok".to_owned()
+            } else {
+                let names: Vec<&str> = a
+                    .faults
+                    .iter()
+                    .map(|f| match f {
+                        DriveFault::Amplifier => "AMPLIFIER",
+                        DriveFault::Undervoltage => "UNDERVOLTAGE",
+                        DriveFault::TimedOut => "TIMED OUT (outputs zeroed)",
+                    })
+                    .collect();
+                format!("FAULT {}", names.join(", "))
+            };
+            format!(
+                "ack {} ago, {faults}, supply {:.0} V",
+                ms(Some(a.age_s)),
+                a.supply_v
+            )
+        },
+    );
+    let drive_ok = d.ack.as_ref().is_none_or(|a| a.faults.is_empty());
+    let drive = (
+        format!(
+            "drive sent {} · failed {} · {}{ack}",
+            d.packets_sent,
+            d.send_failures,
+            d.pose_to_drive.map_or_else(String::new, |l| format!(
+                "pose→drive p50 {:.0} µs p99 {:.0} µs · ",
+                l.p50_us, l.p99_us
+            ))
+        ),
+        drive_ok,
+    );
+    [mocap, drive]
 }
 
 /// The top bar's warning about the flight loop, when it is not ticking.

@@ -251,3 +251,70 @@ fn a_circle_typed_in_centimetres_is_sent_in_metres() {
         "{json}"
     );
 }
+
+fn links(
+    connected: bool,
+    age_s: f64,
+    faults: Vec<protocol::links::DriveFault>,
+) -> protocol::links::Links {
+    use protocol::links::{DriveAckStatus, DriveLinkStatus, Links, MocapLinkStatus};
+    Links {
+        mocap: MocapLinkStatus {
+            address: "Bee@10.0.0.5:3883".to_owned(),
+            connected,
+            frame_rate_hz: 499.6,
+            newest_age_s: Some(age_s),
+            latency_s: Some(0.0031),
+            accepted: 1000,
+            rejected: protocol::links::MocapRejections {
+                attitude_jump: 2,
+                ..Default::default()
+            },
+            reconnects: 1,
+            queue_drops: 0,
+        },
+        drive: DriveLinkStatus {
+            address: "udp://10.0.0.6:9000".to_owned(),
+            packets_sent: 4000,
+            send_failures: 0,
+            acks: 200,
+            bad_acks: 0,
+            ack: Some(DriveAckStatus {
+                age_s: 0.004,
+                sequence: 3999,
+                supply_v: 250.0,
+                timeouts: 0,
+                faults,
+            }),
+            pose_to_drive: Some(protocol::links::LatencySummary {
+                samples: 100,
+                p50_us: 60.0,
+                p99_us: 240.0,
+                max_us: 900.0,
+            }),
+        },
+    }
+}
+
+#[test]
+fn the_link_lines_give_rate_age_latency_and_rejections_and_turn_red_when_a_link_fails() {
+    let [(mocap, ok), (drive, drive_ok)] = panels::link_lines(&links(true, 0.001, vec![]));
+    assert_eq!(
+        mocap,
+        "mocap 500 Hz · age 1.0 ms · latency 3.1 ms · rejected 2 · reconnects 1"
+    );
+    assert!(ok && drive_ok, "{drive}");
+    assert_eq!(
+        drive,
+        "drive sent 4000 · failed 0 · pose→drive p50 60 µs p99 240 µs · ack 4.0 ms ago, ok, supply 250 V"
+    );
+    let [(_, ok), _] = panels::link_lines(&links(true, 0.2, vec![]));
+    assert!(!ok, "a frame 200 ms old is not healthy");
+    let [(mocap, ok), (drive, drive_ok)] = panels::link_lines(&links(
+        false,
+        3.0,
+        vec![protocol::links::DriveFault::TimedOut],
+    ));
+    assert!(!ok && mocap.starts_with("MOTION CAPTURE LOST"), "{mocap}");
+    assert!(!drive_ok && drive.contains("FAULT TIMED OUT"), "{drive}");
+}
