@@ -134,6 +134,11 @@ fn a_vrpn_client_that_sends_garbage_is_dropped_and_the_next_one_is_served() {
             Ok(_) => assert!(Instant::now() < deadline, "still connected"),
         }
     }
+    // The stats are published at the end of the arena's tick, after the socket closed.
+    while arena.stats().vrpn.dropped == 0 {
+        assert!(Instant::now() < deadline, "{:?}", arena.stats().vrpn);
+        std::thread::sleep(Duration::from_millis(5));
+    }
     assert_eq!(arena.stats().vrpn.dropped, 1, "{:?}", arena.stats().vrpn);
     let mut good = TcpStream::connect(arena.mocap_addr).expect("connects");
     good.set_read_timeout(Some(WAIT)).expect("a timeout");

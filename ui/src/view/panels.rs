@@ -87,7 +87,9 @@ pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
                 );
             }
             if let Some(links) = s.status.as_ref().and_then(|st| st.links.as_ref()) {
-                for (text, ok) in link_lines(links) {
+                // The telemetry's frame age is newer than the status's (refreshed once a second).
+                let age_s = s.latest().and_then(|l| l.mocap_age_s).map(f64::from);
+                for (text, ok) in link_lines(links, age_s) {
                     ui.separator();
                     let color = if ok {
                         egui::Color32::from_rgb(90, 220, 120)
@@ -125,18 +127,20 @@ pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
 /// failsafe default is 50 ms).
 const MOCAP_LATE_S: f64 = 0.02;
 
-/// The top bar's lines about a real vehicle's links, each with whether it is healthy.
+/// The top bar's lines about a real vehicle's links, each with whether it is healthy; the
+/// newest frame's age is `age_s` when the telemetry gives it, else the status's.
 #[must_use]
-pub fn link_lines(links: &Links) -> [(String, bool); 2] {
+pub fn link_lines(links: &Links, age_s: Option<f64>) -> [(String, bool); 2] {
     let m = &links.mocap;
+    let age_s = age_s.or(m.newest_age_s);
     let ms = |s: Option<f64>| s.map_or_else(|| "–".to_owned(), |s| format!("{:.1} ms", s * 1e3));
     let mocap = if m.connected {
-        let fresh = m.newest_age_s.is_some_and(|a| a <= MOCAP_LATE_S);
+        let fresh = age_s.is_some_and(|a| a <= MOCAP_LATE_S);
         (
             format!(
                 "mocap {:.0} Hz · age {} · latency {} · rejected {} · reconnects {}",
                 m.frame_rate_hz,
-                ms(m.newest_age_s),
+                ms(age_s),
                 ms(m.latency_s),
                 m.rejected.total(),
                 m.reconnects

@@ -298,7 +298,7 @@ fn links(
 
 #[test]
 fn the_link_lines_give_rate_age_latency_and_rejections_and_turn_red_when_a_link_fails() {
-    let [(mocap, ok), (drive, drive_ok)] = panels::link_lines(&links(true, 0.001, vec![]));
+    let [(mocap, ok), (drive, drive_ok)] = panels::link_lines(&links(true, 0.001, vec![]), None);
     assert_eq!(
         mocap,
         "mocap 500 Hz · age 1.0 ms · latency 3.1 ms · rejected 2 · reconnects 1"
@@ -308,13 +308,17 @@ fn the_link_lines_give_rate_age_latency_and_rejections_and_turn_red_when_a_link_
         drive,
         "drive sent 4000 · failed 0 · pose→drive p50 60 µs p99 240 µs · ack 4.0 ms ago, ok, supply 250 V"
     );
-    let [(_, ok), _] = panels::link_lines(&links(true, 0.2, vec![]));
+    let [(_, ok), _] = panels::link_lines(&links(true, 0.2, vec![]), None);
     assert!(!ok, "a frame 200 ms old is not healthy");
-    let [(mocap, ok), (drive, drive_ok)] = panels::link_lines(&links(
-        false,
-        3.0,
-        vec![protocol::links::DriveFault::TimedOut],
-    ));
+    let [(mocap, ok), _] = panels::link_lines(&links(true, 0.001, vec![]), Some(0.3));
+    assert!(
+        !ok && mocap.contains("age 300.0 ms"),
+        "the telemetry's newer age wins: {mocap}"
+    );
+    let [(mocap, ok), (drive, drive_ok)] = panels::link_lines(
+        &links(false, 3.0, vec![protocol::links::DriveFault::TimedOut]),
+        None,
+    );
     assert!(!ok && mocap.starts_with("MOTION CAPTURE LOST"), "{mocap}");
     assert!(!drive_ok && drive.contains("FAULT TIMED OUT"), "{drive}");
 }
