@@ -235,6 +235,8 @@ pub struct Status {
     pub geofence: Geofence,
     /// A real vehicle's links (motion capture in, the drive out); `None` for the simulation.
     pub links: Option<crate::links::Links>,
+    /// The flight recorder.
+    pub recording: crate::recordings::RecordingStatus,
 }
 
 /// The failsafe's box in 𝒩: leaving it fires the geofence failsafe.

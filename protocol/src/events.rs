@@ -123,6 +123,16 @@ pub enum EventKind {
         /// One sentence: what happened.
         detail: String,
     },
+    /// The flight recorder started or ended a file, or failed (disk full, a write error: the
+    /// flight goes on unrecorded).
+    RecordingChanged {
+        /// The file, by name.
+        file: String,
+        /// A file is being written after the change.
+        recording: bool,
+        /// One sentence: what happened.
+        detail: String,
+    },
     /// Something an operator should see that changed nothing (e.g. loop overruns).
     Warning {
         /// One sentence.

@@ -14,6 +14,7 @@ pub mod json;
 pub mod links;
 pub mod nullable;
 pub mod record;
+pub mod recordings;
 pub mod telemetry;
 pub mod ws;
 

@@ -38,6 +38,51 @@ pub enum Command {
     /// Run the ground station: the 2 kHz flight loop with the simulated Bee++, the REST and
     /// WebSocket API, and the dashboard (the default).
     Serve(crate::serve::ServeArgs),
+    /// Work on flight recordings (MCAP files).
+    #[command(subcommand)]
+    Recordings(RecordingsCommand),
+}
+
+/// `beeline recordings …`.
+#[derive(Debug, Subcommand)]
+pub enum RecordingsCommand {
+    /// Write a complete, indexed copy of a recording cut short (the station was killed or lost
+    /// power): every message up to where the file ends.
+    Recover {
+        /// The cut file.
+        file: PathBuf,
+        /// Where the copy goes (default: FILE with `.recovered.mcap` for `.mcap`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// `beeline recordings recover`.
+///
+/// # Errors
+/// An unreadable input, an output that cannot be written, or an input that is not MCAP.
+pub fn run_recover(file: &Path, out: Option<&Path>) -> anyhow::Result<()> {
+    let bytes = fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let out = out.map_or_else(
+        || file.with_extension("recovered.mcap"),
+        std::path::Path::to_path_buf,
+    );
+    if out == file {
+        bail!("--out must not be the input itself");
+    }
+    let sink = recorder::SyncFile::create(&out)
+        .with_context(|| format!("cannot create {}", out.display()))?;
+    let done = recorder::recover(&bytes, sink)
+        .with_context(|| format!("{} is not a readable MCAP file", file.display()))?;
+    println!(
+        "{}: {} messages, {} metadata records, {} attachments → {} (complete, indexed)",
+        file.display(),
+        done.messages,
+        done.metadata,
+        done.attachments,
+        out.display()
+    );
+    Ok(())
 }
 
 /// Position law.
@@ -157,6 +202,9 @@ pub fn main() -> ExitCode {
         Command::Fly(args) => run_fly(&args),
         Command::Experiment(args) => run_experiment(&args),
         Command::Serve(args) => crate::serve::run_serve(&args),
+        Command::Recordings(RecordingsCommand::Recover { file, out }) => {
+            run_recover(&file, out.as_deref())
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

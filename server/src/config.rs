@@ -36,6 +36,9 @@ pub struct ServerConfig {
     /// The real vehicle's wires (read when `vehicle.kind = "arena"`).
     #[serde(default)]
     pub arena: crate::arena::config::ArenaSection,
+    /// The flight recorder.
+    #[serde(default)]
+    pub recording: crate::recording::RecordingSection,
     /// Registry overrides by key.
     #[serde(default)]
     pub params: BTreeMap<String, ParamValue>,
@@ -297,6 +300,8 @@ pub struct Resolved {
     pub mode: Mode,
     /// The real vehicle's wires, when `vehicle.kind = "arena"` (`None`: the simulation).
     pub arena: Option<crate::arena::config::ArenaSettings>,
+    /// The flight recorder (`None`: off).
+    pub recording: Option<crate::recording::RecordingSettings>,
 }
 
 impl ServerConfig {
@@ -449,6 +454,7 @@ impl ServerConfig {
                 VehicleKind::Sim => None,
                 VehicleKind::Arena => Some(self.arena.resolve()?),
             },
+            recording: self.recording.resolve()?,
         })
     }
 }
@@ -622,6 +628,7 @@ mod tests {
             nominal_vehicle: controller::vehicle::VehicleParams::bee_plus_plus(),
             trim: r.trim,
             links: None,
+            recorder: None,
         };
         let (patched, _) = r
             .params

@@ -14,5 +14,6 @@ pub mod flight_loop;
 pub mod flight_setup;
 pub mod hub;
 pub mod lock;
+pub mod recording;
 pub mod serve;
 pub mod wall_clock;

@@ -19,6 +19,7 @@ use crate::arena::vrpn_client::{self, LinkHealth, ReceivedPose, VrpnClientConfig
 use crate::config::{Overrides, Resolved, ServerConfig};
 use crate::flight_loop::{self, LoopChannels, LoopCore, LoopHandle, RealtimeOutcome};
 use crate::hub::{self, Hub, HubInit, StationInfo};
+use crate::recording::{self, RecorderLink};
 
 /// A running ground station.
 #[derive(Debug)]
@@ -33,6 +34,8 @@ pub struct Station {
     shutdown: Option<tokio::sync::oneshot::Sender<()>>,
     /// The VRPN client and the acknowledgement reader, for the arena's vehicle.
     arena_tasks: Option<(tokio::sync::watch::Sender<bool>, [JoinHandle<()>; 2])>,
+    /// The flight recorder's thread.
+    recorder: Option<(Arc<RecorderLink>, std::thread::JoinHandle<()>)>,
 }
 
 fn log_realtime(r: &RealtimeOutcome) {
@@ -114,6 +117,7 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
         resolved.telemetry_ring,
     ));
     let core = LoopCore::new(flight, Arc::clone(&channels));
+    let recorder = resolved.recording.clone().map(RecorderLink::new);
     if let Some(t) = &resolved.trim {
         let ratios: Vec<String> = t
             .gain_ratio(&resolved.flight_config.vehicle.lift_gain_n_per_v2)
@@ -135,6 +139,7 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
                 nominal_vehicle: resolved.flight_config.vehicle,
                 trim: resolved.trim,
                 links: mocap.as_ref().map(|m: &MocapLink| m.links.clone()),
+                recorder: recorder.as_ref().map(|(link, _)| Arc::clone(link)),
             },
             params: resolved.params.clone(),
             config: resolved.flight_config.clone(),
@@ -142,7 +147,67 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
             mode: resolved.mode,
         },
     ));
-    Ok(Assembled { core, hub, mocap })
+    Ok(Assembled {
+        core,
+        hub,
+        mocap,
+        recorder,
+    })
+}
+
+/// What every recording of this station says about it: software version and commit, vehicle,
+/// scenario, seed, and as attachments the configuration in force and the parameter schema.
+fn station_info(resolved: &Resolved, hub: &Hub) -> recorder::FlightInfo {
+    let mut info = recorder::FlightInfo::default();
+    let f = &mut info.fields;
+    f.insert("software".to_owned(), "beeline".to_owned());
+    f.insert(
+        "software_version".to_owned(),
+        env!("CARGO_PKG_VERSION").to_owned(),
+    );
+    f.insert(
+        "git_commit".to_owned(),
+        env!("BEELINE_GIT_COMMIT").to_owned(),
+    );
+    f.insert(
+        "vehicle".to_owned(),
+        if resolved.arena.is_some() {
+            "arena"
+        } else {
+            "sim"
+        }
+        .to_owned(),
+    );
+    f.insert("scenario".to_owned(), resolved.scenario_name.clone());
+    f.insert("seed".to_owned(), resolved.seed.to_string());
+    f.insert("trimmed".to_owned(), resolved.trim.is_some().to_string());
+    let configuration = serde_json::json!({
+        "addr": resolved.addr.to_string(),
+        "paced": resolved.pacing.paced,
+        "speed": resolved.pacing.speed,
+        "scenario": resolved.scenario,
+        "seed": resolved.seed,
+        "trim": resolved.trim,
+        "trajectory": resolved.trajectory,
+        "mode": resolved.mode,
+        "params": hub.params(),
+        "vehicle": hub.vehicle(),
+        "arena": resolved.arena.as_ref().map(|a| serde_json::json!({
+            "mocap": a.mocap.to_string(),
+            "drive": a.drive.to_string(),
+        })),
+    });
+    info.attachments.push((
+        "configuration.json".to_owned(),
+        "application/json".to_owned(),
+        serde_json::to_vec_pretty(&configuration).unwrap_or_default(),
+    ));
+    info.attachments.push((
+        "parameter_schema.json".to_owned(),
+        "application/json".to_owned(),
+        serde_json::to_vec_pretty(&hub.schema()).unwrap_or_default(),
+    ));
+    info
 }
 
 /// Poses queued for the loop: a few ticks' worth at 500 Hz (the loop takes the newest).
@@ -156,6 +221,11 @@ pub struct Assembled {
     pub hub: Arc<Hub>,
     /// The motion-capture client to run beside the loop, for the arena's vehicle.
     pub mocap: Option<MocapLink>,
+    /// The flight recorder's queue and its receiving end, when recording is on.
+    pub recorder: Option<(
+        Arc<RecorderLink>,
+        std::sync::mpsc::Receiver<recording::Input>,
+    )>,
 }
 
 /// The VRPN client's settings and what it shares with the loop and the station.
@@ -182,7 +252,29 @@ impl Station {
         let listener = tokio::net::TcpListener::bind(resolved.addr)
             .await
             .with_context(|| format!("cannot listen on {}", resolved.addr))?;
-        let Assembled { core, hub, mocap } = assemble(resolved)?;
+        let Assembled {
+            core,
+            hub,
+            mocap,
+            recorder,
+        } = assemble(resolved)?;
+        let recorder = match recorder {
+            None => None,
+            Some((link, rx)) => {
+                tracing::info!(
+                    "recording every flight into {}",
+                    link.settings.dir.display()
+                );
+                let thread = recording::spawn(
+                    Arc::clone(&link),
+                    rx,
+                    Arc::clone(&hub),
+                    station_info(resolved, &hub),
+                )
+                .context("cannot start the recorder thread")?;
+                Some((link, thread))
+            }
+        };
         let arena_tasks = match mocap {
             None => None,
             Some(link) => {
@@ -245,6 +337,7 @@ impl Station {
             server,
             shutdown: Some(tx),
             arena_tasks,
+            recorder,
         })
     }
 
@@ -270,6 +363,11 @@ impl Station {
         if let Some(h) = self.flight_loop.take() {
             // Joining a thread blocks: do it off the runtime's workers.
             let _ = tokio::task::spawn_blocking(move || h.stop()).await;
+        }
+        // After the loop: the recorder writes what the loop's last ticks were, then finishes.
+        if let Some((link, thread)) = self.recorder.take() {
+            link.stop();
+            let _ = tokio::task::spawn_blocking(move || thread.join()).await;
         }
     }
 }

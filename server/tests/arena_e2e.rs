@@ -261,7 +261,8 @@ fn the_station_killed_with_sigkill_mid_flight_leaves_the_arena_zeroing_its_drive
         format!(
             "[loop]\nrealtime_priority = false\npin_core = false\n\
              [vehicle]\nkind = \"arena\"\nscenario = \"{SCENARIO}\"\nseed = {SEED}\n\
-             [arena]\nmocap = \"Bee@127.0.0.1:{}\"\ndrive = \"udp://{}\"\n",
+             [arena]\nmocap = \"Bee@127.0.0.1:{}\"\ndrive = \"udp://{}\"\n\
+             [recording]\nenabled = false\n",
             arena.mocap_addr.port(),
             arena.drive_addr
         ),

@@ -19,7 +19,8 @@ fn kill_and_status_answer_while_standard_output_is_not_read() {
     let config = dir.join("station.toml");
     std::fs::write(
         &config,
-        "[loop]\nrealtime_priority = false\npin_core = false\n[vehicle]\ntrim = \"none\"\n",
+        "[loop]\nrealtime_priority = false\npin_core = false\n[vehicle]\ntrim = \"none\"\n\
+         [recording]\nenabled = false\n",
     )
     .expect("writes the configuration");
     let addr: SocketAddr = format!("127.0.0.1:{}", free_port())

@@ -95,6 +95,8 @@ pub fn test_config(speed: f64) -> ServerConfig {
     c.flight_loop.spin_window_us = 0.0;
     c.flight_loop.realtime_priority = false;
     c.flight_loop.pin_core = false;
+    // Tests that record say where (a scratch folder); the others leave no files behind.
+    c.recording.enabled = false;
     c
 }
 

@@ -139,6 +139,17 @@ pub fn sentence(e: &Event) -> String {
                 format!("{} DOWN: {detail}", name.to_uppercase())
             }
         }
+        EventKind::RecordingChanged {
+            file,
+            recording,
+            detail,
+        } => {
+            if *recording {
+                format!("recording {file}: {detail}")
+            } else {
+                format!("recording {file} ended: {detail}")
+            }
+        }
         EventKind::Warning { message } => message.clone(),
     }
 }

@@ -6,11 +6,12 @@ use std::fmt::Write as _;
 use controller::flight::{FailsafeReason, FlightState, Mode, PositionController, RateEstimator};
 use serde::{Deserialize, Deserializer};
 
-use super::Code;
+use super::{Code, Element};
 use crate::nullable::NullableFloats;
 
 /// A byte that names nothing, found while reading a field (offset within the field).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("byte {offset} is {value}, which names no {what}")]
 pub struct BadCode {
     /// Byte offset inside the field.
     pub offset: usize,
@@ -30,6 +31,9 @@ pub trait Cell: Copy + Sized {
     const PLOTTED: bool;
     /// The binary form, for the layout table.
     const WIRE: &'static str;
+    /// The primitive each of its [`Cell::WIDTH`] components is stored as (the binary record
+    /// holds them back to back).
+    const ELEMENT: Element;
 
     /// Writes exactly [`Cell::BYTES`] little-endian bytes into `out`.
     fn put(&self, out: &mut [u8]);
@@ -60,12 +64,13 @@ fn bytes<const N: usize>(b: &[u8]) -> [u8; N] {
 }
 
 macro_rules! integer_cell {
-    ($ty:ty, $wire:literal) => {
+    ($ty:ty, $wire:literal, $element:expr) => {
         impl Cell for $ty {
             const BYTES: usize = size_of::<$ty>();
             const WIDTH: usize = 1;
             const PLOTTED: bool = false;
             const WIRE: &'static str = $wire;
+            const ELEMENT: Element = $element;
             fn put(&self, out: &mut [u8]) {
                 out.copy_from_slice(&self.to_le_bytes());
             }
@@ -82,14 +87,15 @@ macro_rules! integer_cell {
     };
 }
 
-integer_cell!(u16, "u16");
-integer_cell!(u64, "u64");
+integer_cell!(u16, "u16", Element::U16);
+integer_cell!(u64, "u64", Element::U64);
 
 impl Cell for f64 {
     const BYTES: usize = 8;
     const WIDTH: usize = 1;
     const PLOTTED: bool = false;
     const WIRE: &'static str = "f64";
+    const ELEMENT: Element = Element::F64;
     fn put(&self, out: &mut [u8]) {
         out.copy_from_slice(&self.to_le_bytes());
     }
@@ -109,6 +115,7 @@ impl<const N: usize> Cell for [f32; N] {
     const WIDTH: usize = N;
     const PLOTTED: bool = true;
     const WIRE: &'static str = ["f32", "f32", "2 × f32", "3 × f32", "4 × f32"][N];
+    const ELEMENT: Element = Element::F32;
     fn put(&self, out: &mut [u8]) {
         for (chunk, x) in out.chunks_exact_mut(4).zip(self) {
             chunk.copy_from_slice(&x.to_le_bytes());
@@ -139,6 +146,7 @@ impl Cell for f32 {
     const WIDTH: usize = 1;
     const PLOTTED: bool = true;
     const WIRE: &'static str = "f32";
+    const ELEMENT: Element = Element::F32;
     fn put(&self, out: &mut [u8]) {
         [*self].put(out);
     }
@@ -163,6 +171,7 @@ impl<const N: usize> Cell for Option<[f32; N]> {
     const WIDTH: usize = N;
     const PLOTTED: bool = true;
     const WIRE: &'static str = <[f32; N] as Cell>::WIRE;
+    const ELEMENT: Element = Element::F32;
     fn put(&self, out: &mut [u8]) {
         self.unwrap_or([f32::NAN; N]).put(out);
     }
@@ -189,6 +198,7 @@ impl Cell for Option<f32> {
     const WIDTH: usize = 1;
     const PLOTTED: bool = true;
     const WIRE: &'static str = "f32";
+    const ELEMENT: Element = Element::F32;
     fn put(&self, out: &mut [u8]) {
         self.map(|x| [x]).put(out);
     }
@@ -211,6 +221,7 @@ impl Cell for FlightState {
     const WIDTH: usize = 1;
     const PLOTTED: bool = false;
     const WIRE: &'static str = "u8 code";
+    const ELEMENT: Element = Element::U8;
     fn put(&self, out: &mut [u8]) {
         out[0] = self.code();
     }
@@ -231,6 +242,7 @@ impl Cell for Option<FailsafeReason> {
     const WIDTH: usize = 1;
     const PLOTTED: bool = false;
     const WIRE: &'static str = "u8 code";
+    const ELEMENT: Element = Element::U8;
     fn put(&self, out: &mut [u8]) {
         out[0] = self.map_or(0, |r| r.code() + 1);
     }
@@ -256,6 +268,7 @@ impl Cell for Mode {
     const WIDTH: usize = 2;
     const PLOTTED: bool = false;
     const WIRE: &'static str = "2 × u8 code";
+    const ELEMENT: Element = Element::U8;
     fn put(&self, out: &mut [u8]) {
         out[0] = self.controller.code();
         out[1] = self.estimator.code();

@@ -13,6 +13,7 @@ use std::fmt::Write as _;
 
 mod cell;
 mod code;
+pub mod ros2;
 
 pub use cell::{BadCode, Cell};
 pub use code::Code;
@@ -110,6 +111,46 @@ pub mod parts {
     pub const MODE: &[&str] = &["controller", "estimator"];
 }
 
+/// The primitive a record field's components are stored as.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Element {
+    /// An unsigned byte (codes).
+    U8,
+    /// A little-endian u16 (bit sets).
+    U16,
+    /// A little-endian u64.
+    U64,
+    /// A little-endian IEEE single.
+    F32,
+    /// A little-endian IEEE double.
+    F64,
+}
+
+impl Element {
+    /// Bytes of one component.
+    #[must_use]
+    pub const fn size(self) -> usize {
+        match self {
+            Self::U8 => 1,
+            Self::U16 => 2,
+            Self::F32 => 4,
+            Self::U64 | Self::F64 => 8,
+        }
+    }
+
+    /// The ROS 2 interface type of one component.
+    #[must_use]
+    pub const fn ros2(self) -> &'static str {
+        match self {
+            Self::U8 => "uint8",
+            Self::U16 => "uint16",
+            Self::U64 => "uint64",
+            Self::F32 => "float32",
+            Self::F64 => "float64",
+        }
+    }
+}
+
 /// One field of a declared record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Field {
@@ -129,6 +170,8 @@ pub struct Field {
     pub width: usize,
     /// True when its components are plot channels (the single-precision physics).
     pub plotted: bool,
+    /// What each component is stored as.
+    pub element: Element,
 }
 
 impl Field {
@@ -225,6 +268,12 @@ macro_rules! record {
                         || $parts.len() == <$ty as $crate::record::Cell>::WIDTH,
                     concat!("the parts of `", stringify!($field), "` do not match its type"),
                 );
+                assert!(
+                    <$ty as $crate::record::Cell>::BYTES
+                        == <$ty as $crate::record::Cell>::WIDTH
+                            * <$ty as $crate::record::Cell>::ELEMENT.size(),
+                    concat!("`", stringify!($field), "` is not its components back to back"),
+                );
             )*
         };
 
@@ -241,6 +290,7 @@ macro_rules! record {
                         bytes: <$ty as $crate::record::Cell>::BYTES,
                         width: <$ty as $crate::record::Cell>::WIDTH,
                         plotted: <$ty as $crate::record::Cell>::PLOTTED,
+                        element: <$ty as $crate::record::Cell>::ELEMENT,
                     },
                 )*
             ];

@@ -9,6 +9,7 @@ pub mod auth;
 pub mod dashboard;
 pub mod error;
 pub mod openapi;
+pub mod recordings;
 pub mod rest;
 pub mod ws;
 

@@ -14,7 +14,7 @@ use utoipa::{IntoResponses, Modify, OpenApi};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::{AppState, rest, ws};
+use super::{AppState, recordings, rest, ws};
 
 /// The document's frame: what the handlers' attributes do not say.
 #[derive(OpenApi)]
@@ -110,6 +110,8 @@ pub fn routes() -> OpenApiRouter<Arc<AppState>> {
         .routes(routes!(rest::mode_get, rest::mode_put))
         .routes(routes!(rest::flight))
         .routes(routes!(rest::mocap_get, rest::mocap_put))
+        .routes(routes!(recordings::list))
+        .routes(routes!(recordings::download, recordings::delete))
         .routes(routes!(serve))
         .routes(routes!(ws::upgrade))
 }

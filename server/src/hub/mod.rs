@@ -72,6 +72,8 @@ pub struct StationInfo {
     pub trim: Option<HoverTrim>,
     /// A real vehicle's links (`None`: the simulation).
     pub links: Option<crate::arena::links::ArenaLinks>,
+    /// The flight recorder's queue (`None`: recording is off).
+    pub recorder: Option<Arc<crate::recording::RecorderLink>>,
 }
 
 impl StationInfo {
@@ -197,6 +199,15 @@ impl Hub {
     }
 
     /// Records and broadcasts an event.
+    /// An event from the station's own side (the recorder, say), stamped with the newest
+    /// tick.
+    pub fn emit_now(&self, who: &str, kind: EventKind) {
+        let (tick, time_s) = lock(&self.latest)
+            .sample
+            .map_or((0, 0.0), |s| (s.tick, s.time_s));
+        self.emit(tick, time_s, who, kind);
+    }
+
     fn emit(&self, tick: u64, time_s: f64, who: &str, kind: EventKind) {
         let event = {
             let mut seq = lock(&self.event_seq);
@@ -209,9 +220,12 @@ impl Hub {
                 who: who.to_owned(),
                 kind,
             });
-            // Sent under the lock so that clients see the numbers in order; a broadcast send
-            // never waits. No receiver is not an error: nobody is watching.
+            // Sent under the lock so that clients (and the recorder) see the numbers in order;
+            // neither send waits. No receiver is not an error: nobody is watching.
             let _ = self.events.send(Arc::clone(&event));
+            if let Some(recorder) = &self.info.recorder {
+                recorder.offer_event(&event);
+            }
             event
         };
         // Logged after the lock: a slow log never holds anyone up (and it drops when full).

@@ -123,6 +123,9 @@ impl Pump {
         self.warn_overruns(&timings);
         if !batch.is_empty() {
             let shared: Arc<[TelemetrySample]> = Arc::from(batch.as_slice());
+            if let Some(recorder) = &hub.info.recorder {
+                recorder.offer_samples(&shared);
+            }
             // No receiver is not an error: nobody is watching.
             let _ = hub.telemetry.send(shared);
         }

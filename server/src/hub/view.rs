@@ -48,6 +48,11 @@ impl Hub {
                 max_m: settings.config.failsafe.geofence_max_m.into(),
             },
             links: self.info.links.as_ref().map(ArenaLinks::status),
+            recording: self
+                .info
+                .recorder
+                .as_ref()
+                .map_or_else(crate::recording::off_status, |r| r.status()),
         }
     }
 
@@ -102,6 +107,18 @@ impl Hub {
     #[must_use]
     pub fn vehicle(&self) -> VehicleParams {
         self.info.nominal_vehicle
+    }
+
+    /// The flight recorder's queue, when recording is on.
+    #[must_use]
+    pub fn recorder(&self) -> Option<&std::sync::Arc<crate::recording::RecorderLink>> {
+        self.info.recorder.as_ref()
+    }
+
+    /// The loop's tick period, s.
+    #[must_use]
+    pub fn dt_s(&self) -> f64 {
+        lock(&self.settings).config.dt_s
     }
 
     /// The mode in use.

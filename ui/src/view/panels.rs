@@ -5,6 +5,7 @@
 use controller::flight::{PositionController, RateEstimator};
 use protocol::api::LoopHealth;
 use protocol::links::{DriveFault, Links};
+use protocol::recordings::{RecorderState, RecordingStatus};
 use protocol::{FlightState, Mode, ParamValue, StateCommand};
 
 use super::Actions;
@@ -98,6 +99,19 @@ pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
                     };
                     ui.colored_label(color, text);
                 }
+            }
+            if let Some((text, ok)) = s
+                .status
+                .as_ref()
+                .and_then(|st| recording_line(&st.recording))
+            {
+                ui.separator();
+                let color = if ok {
+                    egui::Color32::LIGHT_GRAY
+                } else {
+                    egui::Color32::from_rgb(255, 60, 60)
+                };
+                ui.colored_label(color, text);
             }
             let rms = s.rms.rms_m();
             ui.separator();
@@ -195,6 +209,35 @@ pub fn link_lines(links: &Links, age_s: Option<f64>) -> [(String, bool); 2] {
         drive_ok,
     );
     [mocap, drive]
+}
+
+/// The top bar's line about the flight recorder, with whether all is well; `None` when
+/// recording is off.
+#[must_use]
+pub fn recording_line(r: &RecordingStatus) -> Option<(String, bool)> {
+    #[expect(clippy::cast_precision_loss, reason = "megabytes for display")]
+    let mb = r.bytes as f64 / 1e6;
+    let dropped = if r.dropped_samples > 0 {
+        format!(" · {} ticks dropped", r.dropped_samples)
+    } else {
+        String::new()
+    };
+    let file = r.file.as_deref().unwrap_or("");
+    match r.state {
+        RecorderState::Off => None,
+        RecorderState::Idle => Some((format!("rec: idle{dropped}"), r.dropped_samples == 0)),
+        RecorderState::Recording => Some((
+            format!("● REC {file} {mb:.1} MB{dropped}"),
+            r.dropped_samples == 0,
+        )),
+        RecorderState::Failed => Some((
+            format!(
+                "RECORDING FAILED ({file}): {}; the flight is not recorded",
+                r.error.as_deref().unwrap_or("unknown error")
+            ),
+            false,
+        )),
+    }
 }
 
 /// The top bar's warning about the flight loop, when it is not ticking.

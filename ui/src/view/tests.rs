@@ -322,3 +322,30 @@ fn the_link_lines_give_rate_age_latency_and_rejections_and_turn_red_when_a_link_
     assert!(!ok && mocap.starts_with("MOTION CAPTURE LOST"), "{mocap}");
     assert!(!drive_ok && drive.contains("FAULT TIMED OUT"), "{drive}");
 }
+
+#[test]
+fn the_recording_line_says_what_is_recorded_and_turns_red_on_a_failure_or_drops() {
+    use protocol::recordings::{RecorderState, RecordingStatus};
+    let mut r = RecordingStatus {
+        state: RecorderState::Recording,
+        file: Some("2026-12-17T22-14-05Z.mcap".to_owned()),
+        bytes: 12_345_678,
+        dropped_samples: 0,
+        error: None,
+    };
+    assert_eq!(
+        panels::recording_line(&r),
+        Some(("● REC 2026-12-17T22-14-05Z.mcap 12.3 MB".to_owned(), true))
+    );
+    r.dropped_samples = 40;
+    assert_eq!(panels::recording_line(&r).map(|l| l.1), Some(false));
+    r.state = RecorderState::Failed;
+    r.error = Some("storage: No space left on device".to_owned());
+    let (text, ok) = panels::recording_line(&r).expect("a line");
+    assert!(
+        !ok && text.starts_with("RECORDING FAILED") && text.contains("No space"),
+        "{text}"
+    );
+    r.state = RecorderState::Off;
+    assert_eq!(panels::recording_line(&r), None);
+}

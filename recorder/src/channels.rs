@@ -1,0 +1,228 @@
+//! What a recording holds, channel by channel: each topic with its schema (`ros2msg` text, the
+//! form rosbag2 writes, so that Foxglove, Lichtblick and `mcap-ros2-support` decode every
+//! message) and the CDR encoder of its messages.
+//!
+//! | topic | schema | what |
+//! |---|---|---|
+//! | `/beeline/record` | `beeline_msgs/msg/Record` | the full per-tick record at the loop rate (`protocol/RECORD.md`) |
+//! | `/beeline/pose` | `foxglove_msgs/msg/PoseInFrame` | the measured pose in `world` |
+//! | `/beeline/reference` | `foxglove_msgs/msg/PoseInFrame` | the reference position and yaw in `world` |
+//! | `/tf` | `foxglove_msgs/msg/FrameTransform` | `world` → `body`, so the 3D panel follows the robot |
+//! | `/beeline/events` | `foxglove_msgs/msg/Log` | every event, its JSON as the message, who made it as the name |
+//!
+//! The pose, reference and transform go at [`VIEWER_EVERY_TICKS`]-tick intervals (200 Hz): a
+//! viewer needs no more, and the record has every tick.
+
+use protocol::Event;
+use protocol::TelemetrySample;
+use protocol::record::ros2::{self, CdrWriter, SEPARATOR};
+
+/// The record's topic.
+pub const RECORD_TOPIC: &str = "/beeline/record";
+/// The measured pose's topic.
+pub const POSE_TOPIC: &str = "/beeline/pose";
+/// The reference pose's topic.
+pub const REFERENCE_TOPIC: &str = "/beeline/reference";
+/// The world → body transform's topic.
+pub const TF_TOPIC: &str = "/tf";
+/// The events' topic.
+pub const EVENTS_TOPIC: &str = "/beeline/events";
+
+/// The record's schema name.
+pub const RECORD_SCHEMA: &str = "beeline_msgs/msg/Record";
+/// Foxglove's pose schema (ROS 2 form).
+pub const POSE_SCHEMA: &str = "foxglove_msgs/msg/PoseInFrame";
+/// Foxglove's transform schema (ROS 2 form).
+pub const TF_SCHEMA: &str = "foxglove_msgs/msg/FrameTransform";
+/// Foxglove's log schema (ROS 2 form).
+pub const LOG_SCHEMA: &str = "foxglove_msgs/msg/Log";
+
+/// The world frame (𝒩: n1, n2 horizontal, n3 up).
+pub const WORLD_FRAME: &str = "world";
+/// The body frame (ℬ).
+pub const BODY_FRAME: &str = "body";
+
+/// The viewer channels carry every this many ticks (200 Hz at the loop's 2 kHz).
+pub const VIEWER_EVERY_TICKS: u64 = 10;
+
+/// The schema encoding of every channel.
+pub const SCHEMA_ENCODING: &str = "ros2msg";
+/// The message encoding of every channel.
+pub const MESSAGE_ENCODING: &str = "cdr";
+
+const TIME: &str = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
+const POINT: &str = "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
+const VECTOR3: &str = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n";
+const QUATERNION: &str =
+    "MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n";
+const POSE: &str =
+    "MSG: geometry_msgs/Pose\ngeometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n";
+
+fn with_nested(root: &str, nested: &[&str]) -> String {
+    let mut out = root.to_owned();
+    for n in nested {
+        out.push_str(SEPARATOR);
+        out.push('\n');
+        out.push_str(n);
+    }
+    out
+}
+
+/// `foxglove_msgs/msg/PoseInFrame` with its nested types.
+#[must_use]
+pub fn pose_definition() -> String {
+    with_nested(
+        "builtin_interfaces/Time timestamp\nstring frame_id\ngeometry_msgs/Pose pose\n",
+        &[TIME, POSE, POINT, QUATERNION],
+    )
+}
+
+/// `foxglove_msgs/msg/FrameTransform` with its nested types.
+#[must_use]
+pub fn tf_definition() -> String {
+    with_nested(
+        "builtin_interfaces/Time timestamp\nstring parent_frame_id\nstring child_frame_id\n\
+         geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n",
+        &[TIME, VECTOR3, QUATERNION],
+    )
+}
+
+/// `foxglove_msgs/msg/Log` with its nested type.
+#[must_use]
+pub fn log_definition() -> String {
+    with_nested(
+        "builtin_interfaces/Time timestamp\nuint8 UNKNOWN=0\nuint8 DEBUG=1\nuint8 INFO=2\n\
+         uint8 WARNING=3\nuint8 ERROR=4\nuint8 FATAL=5\nuint8 level\nstring message\n\
+         string name\nstring file\nuint32 line\n",
+        &[TIME],
+    )
+}
+
+/// `beeline_msgs/msg/Record`: the per-tick record's fields, from its declaration.
+#[must_use]
+pub fn record_definition() -> String {
+    ros2::definition(
+        TelemetrySample::FIELDS,
+        "Beeline's per-tick record of the 2-kHz flight loop (protocol/RECORD.md): one message per\n\
+         tick, SI units, codes as in RECORD.md.",
+    )
+}
+
+fn time(w: &mut CdrWriter, unix_ns: u64) {
+    let sec = i32::try_from(unix_ns / 1_000_000_000).unwrap_or(i32::MAX);
+    // Below 1e9: fits.
+    let nanosec = u32::try_from(unix_ns % 1_000_000_000).unwrap_or(0);
+    w.i32(sec);
+    w.u32(nanosec);
+}
+
+fn xyz(w: &mut CdrWriter, v: [f64; 3]) {
+    for x in v {
+        w.f64(x);
+    }
+}
+
+fn quaternion_xyzw(w: &mut CdrWriter, wxyz: [f32; 4]) {
+    let [qw, qx, qy, qz] = wxyz.map(f64::from);
+    for x in [qx, qy, qz, qw] {
+        w.f64(x);
+    }
+}
+
+/// The record message of `s`.
+#[must_use]
+pub fn record_message(s: &TelemetrySample) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(TelemetrySample::BYTES);
+    s.write_record(&mut bytes);
+    ros2::cdr_from_record(TelemetrySample::FIELDS, &bytes)
+}
+
+/// The measured pose of `s` (position of the newest frame, attitude estimate).
+#[must_use]
+pub fn pose_message(s: &TelemetrySample) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    time(&mut w, s.unix_time_ns);
+    w.string(WORLD_FRAME);
+    xyz(&mut w, s.position_m.map(f64::from));
+    quaternion_xyzw(&mut w, s.attitude_wxyz);
+    w.finish()
+}
+
+/// The reference pose of `s`: the reference position, level, at the reference yaw.
+#[must_use]
+pub fn reference_message(s: &TelemetrySample) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    time(&mut w, s.unix_time_ns);
+    w.string(WORLD_FRAME);
+    xyz(&mut w, s.reference_m.map(f64::from));
+    let half = f64::from(s.reference_yaw_rad) / 2.0;
+    for x in [0.0, 0.0, half.sin(), half.cos()] {
+        w.f64(x);
+    }
+    w.finish()
+}
+
+/// The `world` → `body` transform of `s`.
+#[must_use]
+pub fn tf_message(s: &TelemetrySample) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    time(&mut w, s.unix_time_ns);
+    w.string(WORLD_FRAME);
+    w.string(BODY_FRAME);
+    xyz(&mut w, s.position_m.map(f64::from));
+    quaternion_xyzw(&mut w, s.attitude_wxyz);
+    w.finish()
+}
+
+/// The log level of an event: errors for failsafes and kills, warnings for what an operator
+/// must look at, information for the rest.
+#[must_use]
+pub fn log_level(e: &Event) -> u8 {
+    use controller::flight::FlightState;
+    use protocol::EventKind;
+    match &e.kind {
+        EventKind::Failsafe { .. }
+        | EventKind::LoopEnded { .. }
+        | EventKind::StateChanged {
+            to: FlightState::Killed,
+            ..
+        } => 4,
+        EventKind::Warning { .. }
+        | EventKind::EventsLost { .. }
+        | EventKind::LoopStalled { .. }
+        | EventKind::LinkChanged { up: false, .. } => 3,
+        _ => 2,
+    }
+}
+
+/// The log message of `e`, stamped `unix_ns`: its JSON as the message, who made it as the name.
+#[must_use]
+pub fn log_message(e: &Event, unix_ns: u64) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    time(&mut w, unix_ns);
+    w.u8(log_level(e));
+    w.string(&serde_json::to_string(e).unwrap_or_default());
+    w.string(&e.who);
+    w.string("");
+    w.u32(0);
+    w.finish()
+}
+
+/// The level, message and name of a log message (the inverse of [`log_message`]); `None` for
+/// bytes that are not one.
+#[must_use]
+pub fn log_from_cdr(data: &[u8]) -> Option<(u8, String, String)> {
+    // After the 4-byte header: sec (i32), nanosec (u32), level (u8), then strings aligned to 4.
+    let body = data.get(ros2::CDR_LE.len()..)?;
+    let level = *body.get(8)?;
+    let mut at = 12;
+    let mut string = || {
+        let len = u32::from_le_bytes(body.get(at..at + 4)?.try_into().ok()?) as usize;
+        let text = body.get(at + 4..at + 4 + len.checked_sub(1)?)?;
+        at = (at + 4 + len).div_ceil(4) * 4;
+        String::from_utf8(text.to_vec()).ok()
+    };
+    let message = string()?;
+    let name = string()?;
+    Some((level, message, name))
+}

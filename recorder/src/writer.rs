@@ -1,0 +1,323 @@
+//! One recording being written: an MCAP file with zstd-compressed chunks, its channels
+//! ([`crate::channels`]) and metadata, whose chunk is closed and whose file is synced to disk
+//! at least once a second ([`Recording::keep_safe`]), so that a station killed or unpowered
+//! leaves a file the official readers open up to its last second. [`Recording::finish`] writes
+//! the summary and the indexes that let viewers seek.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{Seek, SeekFrom, Write};
+use std::path::Path;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use mcap::records::{MessageHeader, Metadata};
+use protocol::{Event, TelemetrySample};
+
+use crate::channels::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
+
+/// How often the open chunk is closed and the file synced, at most.
+pub const SAFE_EVERY: Duration = Duration::from_secs(1);
+
+/// Where a recording's bytes go: a file, or (in tests) anything that can also fail.
+pub trait Storage: Write + Seek + Send {
+    /// Makes what was written durable (`fsync`-like).
+    ///
+    /// # Errors
+    /// The storage's.
+    fn sync(&mut self) -> std::io::Result<()>;
+}
+
+/// A file on disk, synced with `sync_data`.
+#[derive(Debug)]
+pub struct SyncFile(Arc<File>);
+
+impl SyncFile {
+    /// Creates (or truncates) `path`.
+    ///
+    /// # Errors
+    /// When the file cannot be created.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        File::create(path).map(|f| Self(Arc::new(f)))
+    }
+}
+
+impl Write for SyncFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        (&*self.0).write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        (&*self.0).flush()
+    }
+}
+
+impl Seek for SyncFile {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        (&*self.0).seek(pos)
+    }
+}
+
+impl Storage for SyncFile {
+    fn sync(&mut self) -> std::io::Result<()> {
+        self.0.sync_data()
+    }
+}
+
+/// Why a recording failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The MCAP writer (or the storage under it) failed.
+    #[error("writing the recording: {}", with_cause(.0))]
+    Mcap(#[from] mcap::McapError),
+    /// The storage failed to sync or to open.
+    #[error("storage: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// An error with the error under it, if any (the MCAP writer's I/O errors say only that they
+/// are I/O errors).
+fn with_cause(e: &mcap::McapError) -> String {
+    match std::error::Error::source(e) {
+        Some(cause) => format!("{e}: {cause}"),
+        None => e.to_string(),
+    }
+}
+
+/// What a recording says about itself at its start (MCAP metadata `beeline.flight`).
+#[derive(Debug, Clone, Default)]
+pub struct FlightInfo {
+    /// Key → value, e.g. `software_version`, `git_commit`, `vehicle`, `scenario`, `seed`,
+    /// `controller`, `estimator`, `trajectory` (JSON), `started_unix_ns`.
+    pub fields: BTreeMap<String, String>,
+    /// The parameter values in force (key → JSON value), metadata `beeline.params`.
+    pub params: BTreeMap<String, String>,
+    /// Attachments: name → (media type, bytes), e.g. the resolved configuration and the
+    /// parameter schema.
+    pub attachments: Vec<(String, String, Vec<u8>)>,
+}
+
+/// What a recording counted.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RecordingCounts {
+    /// Ticks recorded.
+    pub ticks: u64,
+    /// Events recorded.
+    pub events: u64,
+    /// The first and the newest tick's flight time, s.
+    pub first_time_s: Option<f64>,
+    /// The newest tick's flight time, s.
+    pub last_time_s: Option<f64>,
+}
+
+struct ChannelIds {
+    record: u16,
+    pose: u16,
+    reference: u16,
+    tf: u16,
+    events: u16,
+}
+
+/// An MCAP recording being written.
+pub struct Recording<S: Storage> {
+    writer: mcap::Writer<Syncing<S>>,
+    /// The storage under the writer, to sync it.
+    shared: Arc<Mutex<S>>,
+    ids: ChannelIds,
+    sequence: u32,
+    counts: RecordingCounts,
+    last_safe: Instant,
+}
+
+/// The storage as the MCAP writer sees it; the recording keeps another handle to sync it.
+struct Syncing<S>(Arc<Mutex<S>>);
+
+impl<S: Storage> Write for Syncing<S> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.lock()?.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.lock()?.flush()
+    }
+}
+
+impl<S: Storage> Seek for Syncing<S> {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.lock()?.seek(pos)
+    }
+}
+
+fn lock<S>(storage: &Mutex<S>) -> std::io::Result<MutexGuard<'_, S>> {
+    storage
+        .lock()
+        .map_err(|_| std::io::Error::other("the storage's lock is poisoned"))
+}
+
+impl<S> Syncing<S> {
+    fn lock(&self) -> std::io::Result<MutexGuard<'_, S>> {
+        lock(&self.0)
+    }
+}
+
+impl<S: Storage> Recording<S> {
+    /// Starts a recording on `storage`: the header, the schemas and channels, `info`.
+    ///
+    /// # Errors
+    /// When the storage fails.
+    pub fn start(storage: S, info: &FlightInfo) -> Result<Self, RecordError> {
+        let options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(4 << 20))
+            .library(concat!("beeline ", env!("CARGO_PKG_VERSION")));
+        let shared = Arc::new(Mutex::new(storage));
+        let mut writer = options.create(Syncing(Arc::clone(&shared)))?;
+        let no_metadata = BTreeMap::new();
+        let mut channel = |schema: &str, definition: String, topic: &str| {
+            let schema = writer.add_schema(schema, SCHEMA_ENCODING, definition.as_bytes())?;
+            writer.add_channel(schema, topic, MESSAGE_ENCODING, &no_metadata)
+        };
+        let ids = ChannelIds {
+            record: channel(
+                channels::RECORD_SCHEMA,
+                channels::record_definition(),
+                channels::RECORD_TOPIC,
+            )?,
+            pose: channel(
+                channels::POSE_SCHEMA,
+                channels::pose_definition(),
+                channels::POSE_TOPIC,
+            )?,
+            reference: channel(
+                channels::POSE_SCHEMA,
+                channels::pose_definition(),
+                channels::REFERENCE_TOPIC,
+            )?,
+            tf: channel(
+                channels::TF_SCHEMA,
+                channels::tf_definition(),
+                channels::TF_TOPIC,
+            )?,
+            events: channel(
+                channels::LOG_SCHEMA,
+                channels::log_definition(),
+                channels::EVENTS_TOPIC,
+            )?,
+        };
+        writer.write_metadata(&Metadata {
+            name: "beeline.flight".to_owned(),
+            metadata: info.fields.clone(),
+        })?;
+        writer.write_metadata(&Metadata {
+            name: "beeline.params".to_owned(),
+            metadata: info.params.clone(),
+        })?;
+        let created = info
+            .fields
+            .get("started_unix_ns")
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(0);
+        for (name, media_type, data) in &info.attachments {
+            writer.attach(&mcap::Attachment {
+                log_time: created,
+                create_time: created,
+                name: name.clone(),
+                media_type: media_type.clone(),
+                data: std::borrow::Cow::Borrowed(data),
+            })?;
+        }
+        Ok(Self {
+            writer,
+            shared,
+            ids,
+            sequence: 0,
+            counts: RecordingCounts::default(),
+            last_safe: Instant::now(),
+        })
+    }
+
+    fn put(&mut self, channel_id: u16, unix_ns: u64, data: &[u8]) -> Result<(), RecordError> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time: unix_ns,
+            publish_time: unix_ns,
+        };
+        self.writer.write_to_known_channel(&header, data)?;
+        Ok(())
+    }
+
+    /// Records one tick: the record, and every [`channels::VIEWER_EVERY_TICKS`] ticks the
+    /// viewer channels.
+    ///
+    /// # Errors
+    /// When the storage fails.
+    pub fn sample(&mut self, s: &TelemetrySample) -> Result<(), RecordError> {
+        let t = s.unix_time_ns;
+        self.put(self.ids.record, t, &channels::record_message(s))?;
+        if s.tick.is_multiple_of(channels::VIEWER_EVERY_TICKS) {
+            self.put(self.ids.pose, t, &channels::pose_message(s))?;
+            self.put(self.ids.reference, t, &channels::reference_message(s))?;
+            self.put(self.ids.tf, t, &channels::tf_message(s))?;
+        }
+        let c = &mut self.counts;
+        c.ticks += 1;
+        c.first_time_s.get_or_insert(s.time_s);
+        c.last_time_s = Some(s.time_s);
+        Ok(())
+    }
+
+    /// Records one event, stamped with its wall-clock time.
+    ///
+    /// # Errors
+    /// When the storage fails.
+    pub fn event(&mut self, e: &Event) -> Result<(), RecordError> {
+        let unix_ns = e.unix_ms.saturating_mul(1_000_000);
+        self.put(self.ids.events, unix_ns, &channels::log_message(e, unix_ns))?;
+        self.counts.events += 1;
+        Ok(())
+    }
+
+    /// Closes the open chunk and syncs the file when the last time was a second ago or more
+    /// (or at once with `now = true`).
+    ///
+    /// # Errors
+    /// When the storage fails.
+    pub fn keep_safe(&mut self, now: bool) -> Result<(), RecordError> {
+        if now || self.last_safe.elapsed() >= SAFE_EVERY {
+            self.writer.flush()?;
+            lock(&self.shared)?.sync()?;
+            self.last_safe = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// Bytes handed to the storage so far (the open chunk is in memory until it closes).
+    #[must_use]
+    pub fn bytes_written(&self) -> u64 {
+        lock(&self.shared)
+            .ok()
+            .and_then(|mut s| s.stream_position().ok())
+            .unwrap_or(0)
+    }
+
+    /// What was recorded so far.
+    #[must_use]
+    pub fn counts(&self) -> RecordingCounts {
+        self.counts
+    }
+
+    /// Ends the recording: `summary` as metadata `beeline.summary`, then MCAP's summary
+    /// section and indexes, then a sync.
+    ///
+    /// # Errors
+    /// When the storage fails.
+    pub fn finish(mut self, summary: &BTreeMap<String, String>) -> Result<(), RecordError> {
+        self.writer.write_metadata(&Metadata {
+            name: "beeline.summary".to_owned(),
+            metadata: summary.clone(),
+        })?;
+        self.writer.finish()?;
+        lock(&self.shared)?.sync()?;
+        Ok(())
+    }
+}

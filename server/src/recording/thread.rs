@@ -1,0 +1,338 @@
+//! The recorder's thread: it opens a file when a flight starts (the first tick out of
+//! `disarmed`, or at once with `always`), writes every tick and event, closes the chunk and
+//! syncs at least once a second, rotates at the size limit, finishes the file with its summary
+//! when the vehicle is disarmed again, and stops a file that fails with an event, trying again
+//! at the next flight.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use controller::flight::{FailsafeReason, FlightState};
+use protocol::recordings::{FlightSummary, RecorderState};
+use protocol::{Event, EventKind, TelemetrySample};
+use recorder::{FlightInfo, RecordError, Recording, SyncFile};
+
+use super::files::{free_name, stamp, summary_path};
+use super::{Input, RecorderLink};
+use crate::hub::Hub;
+
+/// Events kept while no file is open, written at the start of the next one.
+const IDLE_EVENTS: usize = 256;
+/// Who the recorder's events are attributed to.
+const WHO: &str = "recorder";
+
+/// What the summary of a file is computed from.
+#[derive(Debug, Default)]
+struct Tally {
+    started_unix_ms: u64,
+    first_time_s: Option<f64>,
+    last_time_s: f64,
+    ticks: u64,
+    events: u64,
+    flying_ticks: u64,
+    sum_e2: [f64; 3],
+    failsafes: Vec<FailsafeReason>,
+    last_failsafe: Option<FailsafeReason>,
+    dropped_at_start: u64,
+}
+
+impl Tally {
+    fn add(&mut self, s: &TelemetrySample) {
+        if self.first_time_s.is_none() {
+            self.first_time_s = Some(s.time_s);
+            self.started_unix_ms = s.unix_time_ns / 1_000_000;
+        }
+        self.last_time_s = s.time_s;
+        self.ticks += 1;
+        if s.state == FlightState::Flying {
+            self.flying_ticks += 1;
+            for (sum, e) in self.sum_e2.iter_mut().zip(s.position_error_m) {
+                *sum += f64::from(e).powi(2);
+            }
+        }
+        if s.failsafe != self.last_failsafe {
+            if let Some(r) = s.failsafe {
+                self.failsafes.push(r);
+            }
+            self.last_failsafe = s.failsafe;
+        }
+    }
+
+    fn summary(&self, dropped_now: u64, dt_s: f64) -> FlightSummary {
+        #[expect(clippy::cast_precision_loss, reason = "tick counts")]
+        let n = self.flying_ticks.max(1) as f64;
+        FlightSummary {
+            started_unix_ms: self.started_unix_ms,
+            duration_s: self.last_time_s - self.first_time_s.unwrap_or(self.last_time_s),
+            ticks: self.ticks,
+            events: self.events,
+            dropped_samples: dropped_now - self.dropped_at_start,
+            #[expect(clippy::cast_precision_loss, reason = "tick counts")]
+            flying_s: self.flying_ticks as f64 * dt_s,
+            rms_m: if self.flying_ticks == 0 {
+                [0.0; 3]
+            } else {
+                self.sum_e2.map(|s| (s / n).sqrt())
+            },
+            failsafes: self.failsafes.clone(),
+        }
+    }
+}
+
+struct Open {
+    rec: Recording<SyncFile>,
+    name: String,
+    path: PathBuf,
+    tally: Tally,
+}
+
+struct Writer {
+    link: Arc<RecorderLink>,
+    hub: Arc<Hub>,
+    base: FlightInfo,
+    open: Option<Open>,
+    idle_events: VecDeque<Arc<Event>>,
+    /// The file of this flight failed: no new one until the vehicle is disarmed.
+    failed_this_flight: bool,
+}
+
+/// Starts the recorder's thread over `rx`; `base` is what every file says about the station
+/// (versions, vehicle, scenario, configuration).
+///
+/// # Errors
+/// When the thread cannot start.
+pub fn spawn(
+    link: Arc<RecorderLink>,
+    rx: Receiver<Input>,
+    hub: Arc<Hub>,
+    base: FlightInfo,
+) -> std::io::Result<JoinHandle<()>> {
+    let writer = Writer {
+        link,
+        hub,
+        base,
+        open: None,
+        idle_events: VecDeque::new(),
+        failed_this_flight: false,
+    };
+    std::thread::Builder::new()
+        .name("beeline-recorder".to_owned())
+        .spawn(move || writer.run(&rx))
+}
+
+impl Writer {
+    fn run(mut self, rx: &Receiver<Input>) {
+        loop {
+            if self.link.stopping() {
+                self.finish("the station stopped");
+                return;
+            }
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok(Input::Samples(batch)) => {
+                    for s in batch.iter() {
+                        self.sample(s);
+                    }
+                }
+                Ok(Input::Event(e)) => self.event(e),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => {
+                    self.finish("the station stopped");
+                    return;
+                }
+            }
+            if let Some(o) = &mut self.open {
+                let bytes = o.rec.bytes_written();
+                let result = o.rec.keep_safe(false);
+                self.link.set_status(|st| st.bytes = bytes);
+                if let Err(e) = result {
+                    self.fail(&e);
+                }
+            }
+        }
+    }
+
+    fn wanted(&self, s: &TelemetrySample) -> bool {
+        self.link.settings.always || s.state != FlightState::Disarmed
+    }
+
+    fn sample(&mut self, s: &TelemetrySample) {
+        let wanted = self.wanted(s);
+        if !wanted {
+            self.failed_this_flight = false;
+        }
+        if self.open.is_none() && wanted && !self.failed_this_flight {
+            self.start(s);
+        }
+        let Some(o) = &mut self.open else { return };
+        if let Err(e) = o.rec.sample(s) {
+            self.fail(&e);
+            return;
+        }
+        o.tally.add(s);
+        if !wanted {
+            self.finish("disarmed");
+        } else if o.rec.bytes_written() > self.link.settings.rotate_bytes {
+            self.finish("rotated at the size limit; the flight goes on in the next file");
+        }
+    }
+
+    fn event(&mut self, e: Arc<Event>) {
+        if let Some(o) = &mut self.open {
+            if let Err(err) = o.rec.event(&e) {
+                self.fail(&err);
+            } else {
+                o.tally.events += 1;
+            }
+        } else {
+            if self.idle_events.len() == IDLE_EVENTS {
+                self.idle_events.pop_front();
+            }
+            self.idle_events.push_back(e);
+        }
+    }
+
+    fn info(&self, s: &TelemetrySample) -> FlightInfo {
+        let mut info = self.base.clone();
+        let f = &mut info.fields;
+        f.insert("started_unix_ns".to_owned(), s.unix_time_ns.to_string());
+        f.insert("start_tick".to_owned(), s.tick.to_string());
+        let mode = self.hub.mode();
+        f.insert("mode".to_owned(), mode.key().to_owned());
+        let trajectory = self.hub.trajectory();
+        f.insert("trajectory_kind".to_owned(), trajectory.kind().to_owned());
+        f.insert(
+            "trajectory".to_owned(),
+            serde_json::to_string(&trajectory).unwrap_or_default(),
+        );
+        info.params = self
+            .hub
+            .params()
+            .into_iter()
+            .map(|(k, v)| (k, serde_json::to_string(&v).unwrap_or_default()))
+            .collect();
+        info
+    }
+
+    fn start(&mut self, s: &TelemetrySample) {
+        let dir = self.link.settings.dir.clone();
+        let name = free_name(&dir, &stamp(s.unix_time_ns));
+        let path = dir.join(&name);
+        let info = self.info(s);
+        let opened = std::fs::create_dir_all(&dir)
+            .and_then(|()| SyncFile::create(&path))
+            .map_err(RecordError::from)
+            .and_then(|file| Recording::start(file, &info));
+        let mut rec = match opened {
+            Ok(rec) => rec,
+            Err(e) => {
+                self.failed(&name, &e);
+                return;
+            }
+        };
+        for e in std::mem::take(&mut self.idle_events) {
+            if let Err(err) = rec.event(&e) {
+                self.failed(&name, &err);
+                return;
+            }
+        }
+        let tally = Tally {
+            dropped_at_start: self.link.dropped_samples(),
+            ..Tally::default()
+        };
+        tracing::info!("recording the flight into {}", path.display());
+        self.link.set_status(|st| {
+            st.state = RecorderState::Recording;
+            st.file = Some(name.clone());
+            st.bytes = 0;
+            st.error = None;
+        });
+        self.notify(&name, true, format!("started at tick {}", s.tick));
+        self.open = Some(Open {
+            rec,
+            name,
+            path,
+            tally,
+        });
+    }
+
+    fn finish(&mut self, why: &str) {
+        let Some(o) = self.open.take() else { return };
+        let summary = o
+            .tally
+            .summary(self.link.dropped_samples(), self.hub.dt_s());
+        let mut meta = BTreeMap::new();
+        if let Ok(serde_json::Value::Object(map)) = serde_json::to_value(&summary) {
+            for (k, v) in map {
+                meta.insert(k, v.to_string());
+            }
+        }
+        meta.insert(
+            "dropped_events_since_start".to_owned(),
+            self.link.dropped_events().to_string(),
+        );
+        let bytes = o.rec.bytes_written();
+        let written = o.rec.finish(&meta).and_then(|()| {
+            let json = serde_json::to_vec_pretty(&summary).unwrap_or_default();
+            std::fs::write(summary_path(&o.path), json).map_err(RecordError::from)
+        });
+        if let Err(e) = written {
+            self.failed(&o.name, &e);
+            return;
+        }
+        tracing::info!(
+            "recording {} finished ({why}): {} ticks, {:.1} s",
+            o.path.display(),
+            summary.ticks,
+            summary.duration_s
+        );
+        self.link.set_status(|st| {
+            st.state = RecorderState::Idle;
+            st.bytes = bytes;
+        });
+        self.notify(
+            &o.name,
+            false,
+            format!(
+                "{why}: {} ticks, {:.1} s of flight, {} dropped",
+                summary.ticks, summary.duration_s, summary.dropped_samples
+            ),
+        );
+    }
+
+    /// The open file failed: it is dropped (what reached the disk stays readable).
+    fn fail(&mut self, e: &RecordError) {
+        if let Some(o) = self.open.take() {
+            self.failed(&o.name, e);
+        }
+    }
+
+    fn failed(&mut self, name: &str, e: &RecordError) {
+        tracing::error!("recording {name} failed: {e}; the flight goes on unrecorded");
+        self.failed_this_flight = true;
+        self.link.set_status(|st| {
+            st.state = RecorderState::Failed;
+            st.file = Some(name.to_owned());
+            st.error = Some(e.to_string());
+        });
+        self.notify(
+            name,
+            false,
+            format!("FAILED: {e}; the flight goes on unrecorded"),
+        );
+    }
+
+    fn notify(&self, file: &str, recording: bool, detail: String) {
+        self.hub.emit_now(
+            WHO,
+            EventKind::RecordingChanged {
+                file: file.to_owned(),
+                recording,
+                detail,
+            },
+        );
+    }
+}

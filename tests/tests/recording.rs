@@ -1,0 +1,215 @@
+//! The flight recorder in a station: a flight recorded from arming to disarming, read back
+//! tick for tick against the telemetry the loop produced, listed with its summary, downloaded
+//! and deleted over REST; a recorder that cannot write stops with an event while the flight
+//! goes on.
+
+use std::time::Duration;
+
+use controller::flight::FlightState;
+use protocol::EventKind;
+use protocol::recordings::RecorderState;
+use serde_json::json;
+use tests::{TOKEN, WsClient, request, scratch_dir, start, test_config};
+
+const WAIT: Duration = Duration::from_secs(30);
+
+async fn command(op: &mut WsClient, command: &str) -> (bool, serde_json::Value) {
+    op.call(json!({"type": "command", "command": command}))
+        .await
+}
+
+/// Authenticates, arms once the estimator is warm, takes off and waits for flying.
+async fn take_off(op: &mut WsClient) {
+    let (ok, _) = op.call(json!({"type": "auth", "token": TOKEN})).await;
+    assert!(ok);
+    for _ in 0..500 {
+        let (ok, r) = command(op, "arm").await;
+        if ok {
+            let (ok, r) = command(op, "takeoff").await;
+            assert!(ok, "{r}");
+            assert!(
+                op.until(WAIT, |s| s.state == FlightState::Flying).await,
+                "never flying"
+            );
+            return;
+        }
+        assert_eq!(r["code"], "not_ready", "{r}");
+        op.pump_for(Duration::from_millis(20)).await;
+    }
+    panic!("never ready");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[expect(
+    clippy::too_many_lines,
+    reason = "one flight, then its file, told in order"
+)]
+async fn a_flight_is_recorded_tick_for_tick_from_arming_to_disarming_and_served_over_rest() {
+    let dir = scratch_dir("recording-flight");
+    let mut config = test_config(4.0);
+    config.recording.enabled = true;
+    config.recording.dir = dir.clone();
+    let station = start(&config).await;
+    let mut op = WsClient::connect(&station, "?rate_hz=2000").await;
+    take_off(&mut op).await;
+    let t = op.samples.last().expect("samples").time_s;
+    assert!(op.until(WAIT, |s| s.time_s > t + 1.0).await);
+    assert_eq!(
+        station.hub.status().recording.state,
+        RecorderState::Recording
+    );
+    let (ok, r) = command(&mut op, "land").await;
+    assert!(ok, "{r}");
+    assert!(op.until(WAIT, |s| s.state == FlightState::Landed).await);
+    let (ok, r) = command(&mut op, "disarm").await;
+    assert!(ok, "{r}");
+    assert!(op.until(WAIT, |s| s.state == FlightState::Disarmed).await);
+    for _ in 0..300 {
+        if station.hub.status().recording.state == RecorderState::Idle {
+            break;
+        }
+        op.pump_for(Duration::from_millis(20)).await;
+    }
+    let status = station.hub.status().recording;
+    assert_eq!(status.state, RecorderState::Idle, "{status:?}");
+    assert_eq!(status.dropped_samples, 0);
+    let name = status.file.expect("the file's name");
+
+    // The file against the telemetry: every tick from the first armed one to the first
+    // disarmed one, once, in order, with the same values.
+    let bytes = std::fs::read(dir.join(&name)).expect("the recording");
+    let contents = recorder::read(&bytes).expect("reads");
+    assert!(!contents.cut);
+    let file = &contents.samples;
+    assert_eq!(file.first().map(|s| s.state), Some(FlightState::Armed));
+    assert_eq!(file.last().map(|s| s.state), Some(FlightState::Disarmed));
+    assert!(
+        file.windows(2).all(|w| w[1].tick == w[0].tick + 1),
+        "no gap, no duplicate"
+    );
+    let (first, last) = (file[0].tick, file[file.len() - 1].tick);
+    let live: Vec<_> = op
+        .samples
+        .iter()
+        .filter(|s| (first..=last).contains(&s.tick))
+        .copied()
+        .collect();
+    assert_eq!(op.skipped, 0, "the operator's client saw every tick");
+    assert_eq!(&live, file, "the file holds what the loop produced");
+    let events: Vec<protocol::Event> = contents
+        .events
+        .iter()
+        .map(|e| serde_json::from_str(e).expect("an event's JSON"))
+        .collect();
+    let changes: Vec<(FlightState, String)> = events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::StateChanged { to, .. } => Some((*to, e.who.clone())),
+            _ => None,
+        })
+        .collect();
+    for state in [
+        FlightState::Armed,
+        FlightState::TakingOff,
+        FlightState::Landing,
+        FlightState::Disarmed,
+    ] {
+        assert!(
+            changes.iter().any(|(s, _)| *s == state),
+            "{state:?} in {changes:?}"
+        );
+    }
+    assert!(
+        changes.iter().any(|(_, who)| who.starts_with("ws#")),
+        "commands carry who made them: {changes:?}"
+    );
+    let meta = recorder::read::metadata(&bytes);
+    assert_eq!(meta["beeline.flight"]["vehicle"], "sim");
+    assert_eq!(meta["beeline.flight"]["git_commit"].len(), 40);
+    assert!(meta["beeline.params"].contains_key("position.kp_xy"));
+    assert_eq!(
+        meta["beeline.summary"]["ticks"],
+        file.len().to_string(),
+        "{:?}",
+        meta["beeline.summary"]
+    );
+
+    // REST: listed complete with its summary, downloaded as written, deleted with the token.
+    let list = request(&station, "GET", "/api/recordings", None, None).await;
+    assert_eq!(list.status, 200, "{}", list.text);
+    let entry = &list.json[0];
+    assert_eq!(entry["name"], name.as_str());
+    assert_eq!(entry["state"], "complete");
+    assert_eq!(entry["summary"]["ticks"], file.len());
+    assert!(entry["summary"]["flying_s"].as_f64().expect("a number") > 1.0);
+    assert!(entry["summary"]["rms_m"][2].as_f64().expect("a number") < 0.01);
+    let got = request(
+        &station,
+        "GET",
+        &format!("/api/recordings/{name}"),
+        None,
+        None,
+    )
+    .await;
+    assert_eq!(got.status, 200);
+    assert_eq!(got.content_type, "application/octet-stream");
+    assert_eq!(got.text.len(), String::from_utf8_lossy(&bytes).len());
+    let path = format!("/api/recordings/{name}");
+    let refused = request(&station, "DELETE", &path, None, None).await;
+    assert_eq!(refused.status, 401);
+    for bad in [
+        "/api/recordings/..%2Fbeeline.toml",
+        "/api/recordings/nope.mcap",
+    ] {
+        let r = request(&station, "GET", bad, None, None).await;
+        assert_eq!(r.status, 404, "{bad}: {}", r.text);
+    }
+    let deleted = request(&station, "DELETE", &path, Some(TOKEN), None).await;
+    assert_eq!(deleted.status, 200, "{}", deleted.text);
+    assert!(!dir.join(&name).exists());
+    let list = request(&station, "GET", "/api/recordings", None, None).await;
+    assert_eq!(list.json, json!([]));
+    station.stop().await;
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_recorder_that_cannot_write_stops_with_an_event_and_the_flight_goes_on() {
+    let dir = scratch_dir("recording-broken");
+    // A file where the folder should be: nothing can be created in it.
+    let blocked = dir.join("not-a-folder");
+    std::fs::write(&blocked, b"").expect("a file");
+    let mut config = test_config(4.0);
+    config.recording.enabled = true;
+    config.recording.dir = blocked;
+    let station = start(&config).await;
+    let mut op = WsClient::connect(&station, "?rate_hz=200").await;
+    take_off(&mut op).await;
+    let t = op.samples.last().expect("samples").time_s;
+    assert!(
+        op.until(WAIT, |s| s.time_s > t + 1.0).await,
+        "the flight goes on"
+    );
+    assert_eq!(
+        op.samples.last().map(|s| s.state),
+        Some(FlightState::Flying)
+    );
+    let status = station.hub.status().recording;
+    assert_eq!(status.state, RecorderState::Failed, "{status:?}");
+    assert!(status.error.is_some(), "{status:?}");
+    let failed = op.events.iter().find_map(|e| match &e.kind {
+        EventKind::RecordingChanged {
+            recording: false,
+            detail,
+            ..
+        } => Some(detail.clone()),
+        _ => None,
+    });
+    let detail = failed.expect("an event says so");
+    assert!(
+        detail.starts_with("FAILED") && detail.contains("unrecorded"),
+        "{detail}"
+    );
+    station.stop().await;
+    let _ = std::fs::remove_dir_all(&dir);
+}
