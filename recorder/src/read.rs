@@ -53,24 +53,60 @@ fn sample(index: usize, data: &[u8]) -> Result<TelemetrySample, ReadError> {
 /// # Errors
 /// [`ReadError`] when the file is not MCAP, or a record message does not decode.
 pub fn read(file: &[u8]) -> Result<Contents, ReadError> {
-    let stream = mcap::MessageStream::new_with_options(file, Options::IgnoreEndMagic.into())?;
     let mut out = Contents::default();
+    let mut samples = Vec::new();
+    let mut events = Vec::new();
+    let (messages, cut) = scan(file, |item| match item {
+        Item::Sample(s) => samples.push(s),
+        Item::Event(json) => events.push(json),
+    })?;
+    out.samples = samples;
+    out.events = events;
+    out.messages = messages;
+    out.cut = cut;
+    Ok(out)
+}
+
+/// One thing [`scan`] found (handed over at once, never stored in bulk).
+#[derive(Debug)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "passed by value to a callback one at a time; boxing would allocate per tick"
+)]
+pub enum Item {
+    /// A per-tick record.
+    Sample(TelemetrySample),
+    /// An event, as its JSON.
+    Event(String),
+}
+
+/// Goes through `file` front to back, handing each record and event to `each` as it is
+/// decoded (nothing is kept); returns the messages seen and whether the file was cut.
+///
+/// # Errors
+/// [`ReadError`] when the file is not MCAP, or a record message does not decode.
+pub fn scan(file: &[u8], mut each: impl FnMut(Item)) -> Result<(usize, bool), ReadError> {
+    let stream = mcap::MessageStream::new_with_options(file, Options::IgnoreEndMagic.into())?;
+    let mut messages = 0;
+    let mut records = 0;
+    let mut cut = false;
     for message in stream {
         let Ok(m) = message else {
-            out.cut = true;
+            cut = true;
             break;
         };
         if m.channel.topic == RECORD_TOPIC {
-            out.samples.push(sample(out.samples.len(), &m.data)?);
+            each(Item::Sample(sample(records, &m.data)?));
+            records += 1;
         } else if m.channel.topic == EVENTS_TOPIC
             && let Some((_, json, _)) = crate::channels::log_from_cdr(&m.data)
         {
-            out.events.push(json);
+            each(Item::Event(json));
         }
-        out.messages += 1;
+        messages += 1;
     }
-    out.cut |= mcap::Summary::read(file).ok().flatten().is_none();
-    Ok(out)
+    cut |= mcap::Summary::read(file).ok().flatten().is_none();
+    Ok((messages, cut))
 }
 
 /// What [`recover`] copied.

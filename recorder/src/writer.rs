@@ -252,7 +252,16 @@ impl<S: Storage> Recording<S> {
     /// # Errors
     /// When the storage fails.
     pub fn sample(&mut self, s: &TelemetrySample) -> Result<(), RecordError> {
-        let t = s.unix_time_ns;
+        self.sample_at(s, s.unix_time_ns)
+    }
+
+    /// As [`Recording::sample`], logged at `log_time_ns` instead of the record's wall clock (a
+    /// headless flight, which has none, logs its flight time).
+    ///
+    /// # Errors
+    /// When the storage fails.
+    pub fn sample_at(&mut self, s: &TelemetrySample, log_time_ns: u64) -> Result<(), RecordError> {
+        let t = log_time_ns;
         self.put(self.ids.record, t, &channels::record_message(s))?;
         if s.tick.is_multiple_of(channels::VIEWER_EVERY_TICKS) {
             self.put(self.ids.pose, t, &channels::pose_message(s))?;

@@ -2,7 +2,7 @@
 //! headless flight to a CSV, `experiment paper` the reference paper's whole study.
 
 use std::fs;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -11,6 +11,7 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::flight::{Mode, PositionController, RateEstimator};
 use controller::metrics::{report_cm3_from_m, report_deg3_from_rad};
+use protocol::TelemetrySample;
 use sim::simulation::{FlightPlan, fly};
 use sim::trim::{calibrate_hover, trimmed};
 
@@ -38,6 +39,8 @@ pub enum Command {
     /// Run the ground station: the 2 kHz flight loop with the simulated Bee++, the REST and
     /// WebSocket API, and the dashboard (the default).
     Serve(crate::serve::ServeArgs),
+    /// Export a recording's per-tick records as CSV (the columns of `fly`'s `flight.csv`).
+    Export(ExportArgs),
     /// Work on flight recordings (MCAP files).
     #[command(subcommand)]
     Recordings(RecordingsCommand),
@@ -55,6 +58,97 @@ pub enum RecordingsCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+/// `beeline export`.
+#[derive(Debug, clap::Args)]
+pub struct ExportArgs {
+    /// The recording (`.mcap`; a cut one is read up to where it ends).
+    pub file: PathBuf,
+    /// Where the CSV goes.
+    #[arg(long)]
+    pub csv: PathBuf,
+    /// First flight time kept, s.
+    #[arg(long)]
+    pub from: Option<f64>,
+    /// Last flight time kept, s.
+    #[arg(long)]
+    pub to: Option<f64>,
+    /// Rows per second of flight, decimated by tick (default: every tick, 2000).
+    #[arg(long)]
+    pub rate: Option<f64>,
+}
+
+/// `beeline export`: the records of `args.file` between `--from` and `--to`, every tick or
+/// decimated to `--rate`, as CSV.
+///
+/// # Errors
+/// Bad flags, an unreadable or foreign file, an unwritable output.
+pub fn run_export(args: &ExportArgs) -> anyhow::Result<()> {
+    let every = match args.rate {
+        None => 1,
+        Some(rate) if rate.is_finite() && rate > 0.0 && rate <= 2000.0 => {
+            #[expect(
+                clippy::cast_possible_truncation,
+                clippy::cast_sign_loss,
+                reason = "≥ 1"
+            )]
+            let every = (2000.0 / rate).round().max(1.0) as u64;
+            every
+        }
+        Some(rate) => bail!("--rate must be in (0, 2000] rows per second, got {rate}"),
+    };
+    for (flag, v) in [("--from", args.from), ("--to", args.to)] {
+        if v.is_some_and(|v| !v.is_finite()) {
+            bail!("{flag} must be a number of seconds");
+        }
+    }
+    if let (Some(from), Some(to)) = (args.from, args.to)
+        && from > to
+    {
+        bail!("--from {from} is after --to {to}");
+    }
+    let bytes =
+        fs::read(&args.file).with_context(|| format!("cannot read {}", args.file.display()))?;
+    let out = fs::File::create(&args.csv)
+        .with_context(|| format!("cannot create {}", args.csv.display()))?;
+    let mut out = BufWriter::new(out);
+    writeln!(out, "{}", protocol::TelemetrySample::csv_header())?;
+    let mut row = String::new();
+    let mut rows = 0_u64;
+    let mut failed = None;
+    let (_, cut) = recorder::read::scan(&bytes, |item| {
+        let recorder::read::Item::Sample(s) = item else {
+            return;
+        };
+        let inside =
+            args.from.is_none_or(|f| s.time_s >= f) && args.to.is_none_or(|t| s.time_s <= t);
+        if failed.is_some() || !inside || !s.tick.is_multiple_of(every) {
+            return;
+        }
+        row.clear();
+        s.write_csv_row(&mut row);
+        row.push('\n');
+        failed = out.write_all(row.as_bytes()).err();
+        rows += 1;
+    })
+    .with_context(|| format!("{} is not a Beeline recording", args.file.display()))?;
+    if let Some(e) = failed {
+        return Err(e).with_context(|| format!("writing {}", args.csv.display()));
+    }
+    out.flush()
+        .with_context(|| format!("writing {}", args.csv.display()))?;
+    println!(
+        "{}: {rows} rows → {}{}",
+        args.file.display(),
+        args.csv.display(),
+        if cut {
+            " (the file was cut short: read up to where it ends)"
+        } else {
+            ""
+        }
+    );
+    Ok(())
 }
 
 /// `beeline recordings recover`.
@@ -135,6 +229,10 @@ pub struct FlyArgs {
     /// Output folder (created).
     #[arg(long)]
     pub out: PathBuf,
+    /// Also write the flight as `flight.mcap` (the station's recording format, logged at
+    /// flight time: Foxglove, Lichtblick and `beeline export` open it).
+    #[arg(long)]
+    pub mcap: bool,
 }
 
 /// Experiment protocols.
@@ -202,6 +300,7 @@ pub fn main() -> ExitCode {
         Command::Fly(args) => run_fly(&args),
         Command::Experiment(args) => run_experiment(&args),
         Command::Serve(args) => crate::serve::run_serve(&args),
+        Command::Export(args) => run_export(&args),
         Command::Recordings(RecordingsCommand::Recover { file, out }) => {
             run_recover(&file, out.as_deref())
         }
@@ -213,6 +312,33 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// `fly --mcap`'s recording, with what the flight is.
+fn fly_recording(
+    args: &FlyArgs,
+    trajectory: &controller::trajectory::Trajectory,
+    mode: Mode,
+) -> anyhow::Result<recorder::Recording<recorder::SyncFile>> {
+    let path = args.out.join("flight.mcap");
+    let mut info = recorder::FlightInfo::default();
+    for (k, v) in [
+        ("software", "beeline fly".to_owned()),
+        ("software_version", env!("CARGO_PKG_VERSION").to_owned()),
+        ("git_commit", env!("BEELINE_GIT_COMMIT").to_owned()),
+        ("vehicle", "sim".to_owned()),
+        ("scenario", args.scenario.clone()),
+        ("seed", args.seed.to_string()),
+        ("mode", mode.key().to_owned()),
+        ("trajectory_kind", trajectory.kind().to_owned()),
+        ("trajectory", serde_json::to_string(trajectory)?),
+        ("started_unix_ns", "0".to_owned()),
+    ] {
+        info.fields.insert(k.to_owned(), v);
+    }
+    let file = recorder::SyncFile::create(&path)
+        .with_context(|| format!("cannot create {}", path.display()))?;
+    recorder::Recording::start(file, &info).context("writing flight.mcap")
 }
 
 fn create_dir(out: &Path) -> anyhow::Result<()> {
@@ -244,6 +370,12 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create {}", csv_path.display()))?;
     let mut csv = CsvWriter::new(BufWriter::new(file))?;
     let mut io_error = None;
+    let mut mcap = if args.mcap {
+        Some(fly_recording(args, &trajectory, mode)?)
+    } else {
+        None
+    };
+    let mut mcap_error = None;
     let mut samples = Vec::new();
     let plan = FlightPlan::paper(trajectory.clone(), args.duration);
     let times = fly(config, mode, &plan, &scenario, args.seed, |s| {
@@ -251,11 +383,22 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
         if io_error.is_none() {
             io_error = csv.write(s).err();
         }
+        if let Some(r) = mcap.as_mut().filter(|_| mcap_error.is_none()) {
+            let record = TelemetrySample::from_flight(&s.flight, 0, Some(&s.truth));
+            mcap_error = r.sample_at(&record, s.flight.tick * 500_000).err();
+        }
     });
     if let Some(e) = io_error {
         return Err(e).context("writing flight.csv");
     }
     csv.finish().context("writing flight.csv")?;
+    if let Some(e) = mcap_error {
+        return Err(e).context("writing flight.mcap");
+    }
+    if let Some(r) = mcap {
+        r.finish(&std::collections::BTreeMap::new())
+            .context("writing flight.mcap")?;
+    }
     let times = times.context("the flight did not complete (the CSV holds it up to the end)")?;
     let (rms_m, std_rad) = window_metrics(&times, &samples);
     let summary = serde_json::json!({

@@ -159,6 +159,7 @@ fn fly_refuses_an_unknown_scenario_and_writes_nothing() {
         seed: 1,
         duration: 1.0,
         out: out.join("x"),
+        mcap: false,
         params: Vec::new(),
         trim: TrimArg::Hover,
     })
@@ -182,6 +183,7 @@ fn fly_hover_trimmed(out: &Path, params: &[&str], trim: TrimArg) -> Result<Value
         out: out.to_path_buf(),
         params: params.iter().map(|p| (*p).to_owned()).collect(),
         trim,
+        mcap: false,
     })
     .map_err(|e| e.to_string())?;
     let text = std::fs::read_to_string(out.join("summary.json")).map_err(|e| e.to_string())?;
@@ -251,6 +253,7 @@ fn fly_csv_agrees_with(run0: &Value, fly_out: &Path) {
         seed: run0["seed"].as_u64().expect("well-formed test output"),
         duration: SECONDS,
         out: fly_out.to_path_buf(),
+        mcap: false,
         params: Vec::new(),
         trim: TrimArg::Hover,
     })

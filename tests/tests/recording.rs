@@ -213,3 +213,60 @@ async fn a_recorder_that_cannot_write_stops_with_an_event_and_the_flight_goes_on
     station.stop().await;
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_long_flight_rotates_into_files_that_continue_tick_for_tick() {
+    let dir = scratch_dir("recording-rotate");
+    let mut config = test_config(4.0);
+    config.recording.enabled = true;
+    config.recording.dir = dir.clone();
+    config.recording.rotate_mib = 1;
+    let station = start(&config).await;
+    let mut op = WsClient::connect(&station, "?rate_hz=10").await;
+    take_off(&mut op).await;
+    // About 0.5 MB per second of flight: a 1-MiB file holds two seconds or so.
+    let t = op.samples.last().expect("samples").time_s;
+    assert!(op.until(WAIT, |s| s.time_s > t + 5.0).await);
+    let (ok, _) = command(&mut op, "kill").await;
+    assert!(ok);
+    let (ok, _) = command(&mut op, "reset").await;
+    assert!(ok);
+    for _ in 0..300 {
+        if station.hub.status().recording.state == RecorderState::Idle {
+            break;
+        }
+        op.pump_for(Duration::from_millis(20)).await;
+    }
+    station.stop().await;
+    let mut names: Vec<_> = std::fs::read_dir(&dir)
+        .expect("the folder")
+        .filter_map(|e| {
+            let name = e.ok()?.file_name().to_string_lossy().into_owned();
+            std::path::Path::new(&name)
+                .extension()
+                .is_some_and(|x| x == "mcap")
+                .then_some(name)
+        })
+        .collect();
+    // Named by start time; parts of one second get a suffix.
+    names.sort_by_key(|n| {
+        let bytes = std::fs::read(dir.join(n)).expect("reads");
+        recorder::read(&bytes).expect("decodes").samples[0].tick
+    });
+    assert!(names.len() >= 2, "rotated: {names:?}");
+    let mut next = None;
+    for name in &names {
+        let bytes = std::fs::read(dir.join(name)).expect("reads");
+        assert!(bytes.len() < 2 << 20, "{name}: {} bytes", bytes.len());
+        let c = recorder::read(&bytes).expect("decodes");
+        assert!(!c.cut, "{name} is complete");
+        if let Some(tick) = next {
+            assert_eq!(
+                c.samples[0].tick, tick,
+                "{name} continues the previous file"
+            );
+        }
+        next = c.samples.last().map(|s| s.tick + 1);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -190,7 +190,8 @@ mod tests {
                 }
             }
         }
-        assert_eq!(writes, 5);
+        // PATCH params, PUT trajectory, mode and sim/mocap, POST flight, DELETE a recording.
+        assert_eq!(writes, 6);
     }
 
     #[test]

@@ -22,6 +22,9 @@ use crate::hub::Hub;
 
 /// Events kept while no file is open, written at the start of the next one.
 const IDLE_EVENTS: usize = 256;
+/// Every this many ticks (a second of flight at 2 kHz) the chunk is closed, the file synced and
+/// its size compared with the rotation limit.
+const ROTATE_CHECK_TICKS: u64 = 2000;
 /// Who the recorder's events are attributed to.
 const WHO: &str = "recorder";
 
@@ -175,6 +178,15 @@ impl Writer {
         o.tally.add(s);
         if !wanted {
             self.finish("disarmed");
+            return;
+        }
+        if !s.tick.is_multiple_of(ROTATE_CHECK_TICKS) {
+            return;
+        }
+        // A second of flight: close the chunk (so the size on disk is the file's) and sync,
+        // whatever the pace; then rotate if the file is full.
+        if let Err(e) = o.rec.keep_safe(true) {
+            self.fail(&e);
         } else if o.rec.bytes_written() > self.link.settings.rotate_bytes {
             self.finish("rotated at the size limit; the flight goes on in the next file");
         }
