@@ -79,11 +79,14 @@ async fn status_schema_and_values_describe_the_running_station() {
 
 /// The API as its users know it (the README's), independently of the router and the document
 /// that are generated together: each must be documented and served.
-const ROUTES: [(&str, &str); 13] = [
+const ROUTES: [(&str, &str); 16] = [
+    ("delete", "/api/recordings/{name}"),
     ("get", "/api/mode"),
     ("get", "/api/openapi.json"),
     ("get", "/api/params"),
     ("get", "/api/params/schema"),
+    ("get", "/api/recordings"),
+    ("get", "/api/recordings/{name}"),
     ("get", "/api/sim/mocap"),
     ("get", "/api/status"),
     ("get", "/api/trajectory"),
@@ -115,10 +118,18 @@ fn documented_routes(doc: &Value) -> Vec<(&str, &str)> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_documented_route_is_served() {
-    let station = start(&test_config(4.0)).await;
+    let dir = tests::scratch_dir("routes-recordings");
+    let mut config = test_config(4.0);
+    config.recording.enabled = true;
+    config.recording.dir = dir.clone();
+    let station = start(&config).await;
     let doc = request(&station, "GET", "/api/openapi.json", None, None).await;
     for (method, path) in documented_routes(&doc.json) {
-        let path = path.replace("{command}", "disarm");
+        // A recording to fetch or delete (a delete takes it away).
+        std::fs::write(dir.join("x.mcap"), b"").expect("a file");
+        let path = path
+            .replace("{command}", "disarm")
+            .replace("{name}", "x.mcap");
         let a = request(
             &station,
             &method.to_uppercase(),

@@ -36,9 +36,9 @@ async fn fly_until(c: &mut WsClient, t_s: f64) {
 #[expect(clippy::too_many_lines, reason = "one flight, told in order")]
 async fn a_websocket_operator_flies_the_whole_mission() {
     let station = start(&test_config(4.0)).await;
-    let mut op = WsClient::connect(&station, "?rate_hz=2000").await;
+    let mut op = WsClient::connect(&station, "?rate_hz=2000&history=false").await;
     let mut viewer = WsClient::connect(&station, "?rate_hz=10&format=json").await;
-    let _deaf = WsClient::connect(&station, "?rate_hz=2000").await; // never reads again
+    let _deaf = WsClient::connect(&station, "?rate_hz=2000&history=false").await; // never reads again
     let Some(ServerMessage::Hello {
         protocol_version,
         schema,
@@ -243,5 +243,65 @@ async fn a_websocket_operator_flies_the_whole_mission() {
     let span = viewer.samples.last().unwrap().time_s - viewer.samples[0].time_s;
     let rate = (viewer.samples.len() - 1) as f64 / span;
     assert!((rate - 10.0).abs() < 0.5, "viewer rate {rate} Hz");
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_joins_mid_flight_gets_the_last_minute_first_then_the_live_stream() {
+    // 20× real time: a minute of flight in three seconds.
+    let station = start(&test_config(20.0)).await;
+    let mut op = WsClient::connect(&station, "?rate_hz=10").await;
+    let (ok, _) = op.call(json!({"type": "auth", "token": TOKEN})).await;
+    assert!(ok);
+    loop {
+        let (ok, r) = op.call(json!({"type": "command", "command": "arm"})).await;
+        if ok {
+            break;
+        }
+        assert_eq!(r["code"], "not_ready", "{r}");
+        op.pump_for(Duration::from_millis(20)).await;
+    }
+    let (ok, r) = op
+        .call(json!({"type": "command", "command": "takeoff"}))
+        .await;
+    assert!(ok, "{r}");
+    assert!(
+        op.until(WAIT, |s| s.time_s > 70.0).await,
+        "a minute of flight"
+    );
+    let now_s = station.hub.status().time_s;
+
+    let mut late = WsClient::connect(&station, "?rate_hz=2000").await;
+    late.pump_for(Duration::from_millis(300)).await;
+    let first = late.samples.first().expect("samples at once");
+    assert!(
+        now_s - first.time_s >= 59.9,
+        "the history reaches back {} s",
+        now_s - first.time_s
+    );
+    assert!(
+        late.samples.windows(2).all(|w| w[1].tick > w[0].tick),
+        "each tick once, in order"
+    );
+    // The history at the plots' resolution (every 20th tick), then every tick.
+    let history = late
+        .samples
+        .windows(2)
+        .position(|w| w[1].tick == w[0].tick + 1)
+        .expect("the live stream follows");
+    assert!(
+        (5990..=6000).contains(&history),
+        "{history} history samples"
+    );
+    assert!(late.samples[..history].iter().all(|s| s.tick % 20 == 0));
+    let tail = &late.samples[late.samples.len() - 100..];
+    assert!(tail.windows(2).all(|w| w[1].tick == w[0].tick + 1), "live");
+    assert_eq!(late.skipped, 0, "what came before joining is not skipped");
+
+    // A client that asks for none starts with the live stream.
+    let mut live = WsClient::connect(&station, "?rate_hz=2000&history=false").await;
+    live.pump_for(Duration::from_millis(100)).await;
+    let first = live.samples.first().expect("samples");
+    assert!(station.hub.status().time_s - first.time_s < 5.0);
     station.stop().await;
 }

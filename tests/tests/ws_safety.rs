@@ -160,8 +160,8 @@ async fn bad_input_is_answered_and_changes_nothing() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_client_that_stops_reading_skips_telemetry_and_slows_nobody() {
     let station = start(&test_config(4.0)).await;
-    let mut watcher = WsClient::connect(&station, "?rate_hz=2000").await;
-    let mut slow = WsClient::connect(&station, "?rate_hz=2000").await;
+    let mut watcher = WsClient::connect(&station, "?rate_hz=2000&history=false").await;
+    let mut slow = WsClient::connect(&station, "?rate_hz=2000&history=false").await;
     watcher.pump_for(Duration::from_millis(300)).await;
     // `slow` reads nothing for 5 s (80 MB of full-rate telemetry would have been due)...
     let t_sleep = tokio::time::Instant::now();

@@ -59,6 +59,9 @@ pub struct WsQuery {
     rate_hz: Option<f64>,
     /// `binary` (default) or `json`.
     format: Option<TelemetryFormat>,
+    /// Send the flight so far first — every 20th tick of the last 60 s, at most at `rate_hz` —
+    /// so that a client joining mid-flight has full plots at once (default `true`).
+    history: Option<bool>,
 }
 
 fn bad(message: impl Into<String>) -> ErrorBody {
@@ -106,10 +109,11 @@ pub(crate) async fn upgrade(
         format: q.format.unwrap_or_default(),
     };
     let hub = Arc::clone(&app.hub);
+    let history = q.history.unwrap_or(true);
     Ok(ws
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
         .on_upgrade(move |socket| async move {
-            Box::pin(run_connection(hub, peer, subscription, socket)).await;
+            Box::pin(run_connection(hub, peer, (subscription, history), socket)).await;
         })
         .into_response())
 }
@@ -118,7 +122,7 @@ pub(crate) async fn upgrade(
 async fn run_connection(
     hub: Arc<Hub>,
     peer: Peer,
-    subscription: TelemetrySubscription,
+    (subscription, with_history): (TelemetrySubscription, bool),
     socket: WebSocket,
 ) {
     let (n, guard) = hub.client_connected();
@@ -128,6 +132,12 @@ async fn run_connection(
     let events = hub.subscribe_events();
     let telemetry = hub.subscribe_telemetry();
     let hello = hello(&hub, &who, subscription);
+    // The flight so far, taken after subscribing: what the queue also holds is sent once.
+    let history = if with_history {
+        hub.history()
+    } else {
+        Vec::new()
+    };
     let (replies_tx, replies_rx) = mpsc::channel(REPLY_QUEUE);
     let (requests_tx, requests_rx) = mpsc::channel(REQUEST_QUEUE);
     let (subscription_tx, subscription_rx) = watch::channel(subscription);
@@ -140,7 +150,8 @@ async fn run_connection(
         picked: Vec::new(),
         who: who.clone(),
     };
-    let mut writer = tokio::spawn(writer.run(sink, hello, replies_rx, events, telemetry));
+    let mut writer =
+        tokio::spawn(writer.run(sink, (hello, history), replies_rx, events, telemetry));
     let executor = tokio::spawn(execute_all(
         Arc::clone(&hub),
         who.clone(),
@@ -364,12 +375,16 @@ impl Writer {
     async fn run(
         mut self,
         mut sink: Sink,
-        hello: ServerMessage,
+        (hello, history): (ServerMessage, Vec<protocol::TelemetrySample>),
         mut replies: mpsc::Receiver<ServerMessage>,
         mut events: tokio::sync::broadcast::Receiver<Arc<protocol::Event>>,
         mut telemetry: tokio::sync::broadcast::Receiver<TelemetryBatch>,
     ) {
         if send_json(&mut sink, &hello).await.is_err() {
+            return;
+        }
+        self.pick_history(&history);
+        if self.flush(&mut sink).await.is_err() {
             return;
         }
         loop {
@@ -426,6 +441,23 @@ impl Writer {
             let p = (TICKS_PER_S / rate_hz).round() as u64;
             p.max(1)
         })
+    }
+
+    /// Adds the flight so far (every 20th tick of the last minute) at this client's rate, at
+    /// most the history's own; the live stream then goes on after its last tick.
+    fn pick_history(&mut self, history: &[protocol::TelemetrySample]) {
+        let (Some(period), Some(last)) = (self.period_ticks(), history.last()) else {
+            return;
+        };
+        for s in history {
+            if s.tick >= self.next_tick {
+                self.picked.push(*s);
+                self.next_tick = s.tick + period;
+            }
+        }
+        // Ticks up to the history's last are not sent again; the ones between its samples were
+        // before this client joined, and are not counted as skipped.
+        self.next_tick = self.next_tick.max(last.tick + 1);
     }
 
     /// Adds the samples of `batch` this client's rate asks for, counting the ones it missed.

@@ -113,7 +113,16 @@ pub struct Hub {
     telemetry: broadcast::Sender<TelemetryBatch>,
     clients: AtomicUsize,
     next_client: AtomicU64,
+    /// The flight so far for clients that join late: every [`HISTORY_EVERY_TICKS`]th tick of
+    /// the last [`HISTORY_LEN`] of them.
+    history: Mutex<std::collections::VecDeque<protocol::TelemetrySample>>,
 }
+
+/// A late joiner's history holds every this many ticks (100 Hz at the loop's 2 kHz: the
+/// dashboard's plot resolution).
+pub const HISTORY_EVERY_TICKS: u64 = 20;
+/// A late joiner's history holds this many samples (60 s at 100 Hz).
+pub const HISTORY_LEN: usize = 6000;
 
 fn invalid(message: &str, details: Vec<ParamError>) -> ErrorBody {
     ErrorBody {
@@ -168,7 +177,29 @@ impl Hub {
             telemetry: broadcast::channel(TELEMETRY_BACKLOG).0,
             clients: AtomicUsize::new(0),
             next_client: AtomicU64::new(1),
+            history: Mutex::new(std::collections::VecDeque::with_capacity(HISTORY_LEN)),
         }
+    }
+
+    /// Keeps the history's samples of a new telemetry batch (the pump calls it).
+    pub(crate) fn remember(&self, batch: &[protocol::TelemetrySample]) {
+        let mut h = lock(&self.history);
+        for s in batch
+            .iter()
+            .filter(|s| s.tick.is_multiple_of(HISTORY_EVERY_TICKS))
+        {
+            if h.len() == HISTORY_LEN {
+                h.pop_front();
+            }
+            h.push_back(*s);
+        }
+    }
+
+    /// The flight so far, oldest first: every [`HISTORY_EVERY_TICKS`]th tick of the last
+    /// [`HISTORY_LEN`], for a client that joins late.
+    #[must_use]
+    pub fn history(&self) -> Vec<protocol::TelemetrySample> {
+        lock(&self.history).iter().copied().collect()
     }
 
     /// True when `token` is the operator token (compared in constant time).

@@ -123,6 +123,9 @@ impl Pump {
         self.warn_overruns(&timings);
         if !batch.is_empty() {
             let shared: Arc<[TelemetrySample]> = Arc::from(batch.as_slice());
+            // Remembered before it is sent: a client that subscribes in between finds the
+            // batch both in the history and in its queue (it keeps one of each tick).
+            hub.remember(&shared);
             if let Some(recorder) = &hub.info.recorder {
                 recorder.offer_samples(&shared);
             }
