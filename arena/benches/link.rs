@@ -60,6 +60,7 @@ fn loop_step() {
                 received: Instant::now(),
                 #[expect(clippy::cast_precision_loss, reason = "seconds")]
                 sender_time_s: k as f64 * 5e-4,
+                transit_s: 0.0,
                 position_m: *position_m,
                 attitude: Quat::identity(),
             };

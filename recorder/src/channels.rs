@@ -9,6 +9,7 @@
 //! | `/beeline/reference` | `foxglove_msgs/msg/PoseInFrame` | the reference position and yaw in `world` |
 //! | `/tf` | `foxglove_msgs/msg/FrameTransform` | `world` → `body`, so the 3D panel follows the robot |
 //! | `/beeline/events` | `foxglove_msgs/msg/Log` | every event, its JSON as the message, who made it as the name |
+//! | `/beeline/mocap` | `beeline_msgs/msg/MocapReport` | every motion-capture report as received (a real vehicle's VRPN client): both times, the pose as reported and as mapped, the gate's verdict |
 //!
 //! The pose, reference and transform go at [`VIEWER_EVERY_TICKS`]-tick intervals (200 Hz): a
 //! viewer needs no more, and the record has every tick.
@@ -27,6 +28,10 @@ pub const REFERENCE_TOPIC: &str = "/beeline/reference";
 pub const TF_TOPIC: &str = "/tf";
 /// The events' topic.
 pub const EVENTS_TOPIC: &str = "/beeline/events";
+/// The motion-capture reports' topic.
+pub const MOCAP_TOPIC: &str = "/beeline/mocap";
+/// The motion-capture reports' schema name.
+pub const MOCAP_SCHEMA: &str = "beeline_msgs/msg/MocapReport";
 
 /// The record's schema name.
 pub const RECORD_SCHEMA: &str = "beeline_msgs/msg/Record";
@@ -96,6 +101,71 @@ pub fn log_definition() -> String {
          string name\nstring file\nuint32 line\n",
         &[TIME],
     )
+}
+
+/// One motion-capture report as the station received it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MocapReport {
+    /// When the station received it (its wall clock), ns since the Unix epoch.
+    pub received_unix_ns: u64,
+    /// The sender's time stamp, ns since the Unix epoch (the tracker's clock).
+    pub sender_unix_ns: u64,
+    /// The tracker's name.
+    pub tracker: String,
+    /// Position as reported, tracker units and axes.
+    pub reported_position: [f64; 3],
+    /// Orientation as reported, x, y, z, w.
+    pub reported_quaternion_xyzw: [f64; 4],
+    /// Position mapped into 𝒩, m.
+    pub position_m: [f64; 3],
+    /// Attitude mapped into 𝒩 (`q_NB`), w, x, y, z.
+    pub attitude_wxyz: [f64; 4],
+    /// `accepted`, or why the gate refused it (`non_finite`, `attitude_jump`, …).
+    pub verdict: String,
+}
+
+/// `beeline_msgs/msg/MocapReport`.
+#[must_use]
+pub fn mocap_definition() -> String {
+    with_nested(
+        "# One motion-capture report as the station received it, before the flight loop.
+         # Station wall clock at receipt
+builtin_interfaces/Time received
+         # The tracker's own time stamp
+builtin_interfaces/Time sent
+         string tracker
+         # As reported: the tracker's units and axes, quaternion x y z w
+         float64[3] reported_position
+float64[4] reported_quaternion_xyzw
+         # Mapped into the world frame by the configured convention: m, and q_NB w x y z
+         geometry_msgs/Point position
+float64[4] attitude_wxyz
+         # accepted, or the plausibility gate's reason for refusing it
+string verdict
+",
+        &[TIME, POINT],
+    )
+}
+
+/// The message of a motion-capture report.
+#[must_use]
+pub fn mocap_message(m: &MocapReport) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    time(&mut w, m.received_unix_ns);
+    time(&mut w, m.sender_unix_ns);
+    w.string(&m.tracker);
+    for x in m.reported_position {
+        w.f64(x);
+    }
+    for x in m.reported_quaternion_xyzw {
+        w.f64(x);
+    }
+    xyz(&mut w, m.position_m);
+    for x in m.attitude_wxyz {
+        w.f64(x);
+    }
+    w.string(&m.verdict);
+    w.finish()
 }
 
 /// `beeline_msgs/msg/Record`: the per-tick record's fields, from its declaration.

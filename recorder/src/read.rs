@@ -8,7 +8,7 @@ use mcap::read::Options;
 use protocol::TelemetrySample;
 use protocol::record::ros2;
 
-use crate::channels::{EVENTS_TOPIC, RECORD_TOPIC};
+use crate::channels::{EVENTS_TOPIC, MOCAP_TOPIC, RECORD_TOPIC};
 use crate::writer::{RecordError, Storage};
 
 /// Why a recording cannot be read.
@@ -34,6 +34,8 @@ pub struct Contents {
     pub samples: Vec<TelemetrySample>,
     /// Every event, as its JSON, in file order.
     pub events: Vec<String>,
+    /// Motion-capture reports (a real vehicle's).
+    pub mocap_reports: usize,
     /// Messages of every channel, in file order.
     pub messages: usize,
     /// True when the file ended before its end (a cut file: the reader stopped at the first
@@ -56,10 +58,13 @@ pub fn read(file: &[u8]) -> Result<Contents, ReadError> {
     let mut out = Contents::default();
     let mut samples = Vec::new();
     let mut events = Vec::new();
+    let mut mocap_reports = 0;
     let (messages, cut) = scan(file, |item| match item {
         Item::Sample(s) => samples.push(s),
         Item::Event(json) => events.push(json),
+        Item::Mocap => mocap_reports += 1,
     })?;
+    out.mocap_reports = mocap_reports;
     out.samples = samples;
     out.events = events;
     out.messages = messages;
@@ -78,6 +83,8 @@ pub enum Item {
     Sample(TelemetrySample),
     /// An event, as its JSON.
     Event(String),
+    /// A motion-capture report.
+    Mocap,
 }
 
 /// Goes through `file` front to back, handing each record and event to `each` as it is
@@ -102,6 +109,8 @@ pub fn scan(file: &[u8], mut each: impl FnMut(Item)) -> Result<(usize, bool), Re
             && let Some((_, json, _)) = crate::channels::log_from_cdr(&m.data)
         {
             each(Item::Event(json));
+        } else if m.channel.topic == MOCAP_TOPIC {
+            each(Item::Mocap);
         }
         messages += 1;
     }

@@ -110,6 +110,7 @@ pub struct RecordingCounts {
 }
 
 struct ChannelIds {
+    mocap: u16,
     record: u16,
     pose: u16,
     reference: u16,
@@ -201,6 +202,11 @@ impl<S: Storage> Recording<S> {
                 channels::log_definition(),
                 channels::EVENTS_TOPIC,
             )?,
+            mocap: channel(
+                channels::MOCAP_SCHEMA,
+                channels::mocap_definition(),
+                channels::MOCAP_TOPIC,
+            )?,
         };
         writer.write_metadata(&Metadata {
             name: "beeline.flight".to_owned(),
@@ -284,6 +290,18 @@ impl<S: Storage> Recording<S> {
         self.put(self.ids.events, unix_ns, &channels::log_message(e, unix_ns))?;
         self.counts.events += 1;
         Ok(())
+    }
+
+    /// Records one motion-capture report, logged at its receipt.
+    ///
+    /// # Errors
+    /// When the storage fails.
+    pub fn mocap(&mut self, m: &channels::MocapReport) -> Result<(), RecordError> {
+        self.put(
+            self.ids.mocap,
+            m.received_unix_ns,
+            &channels::mocap_message(m),
+        )
     }
 
     /// Closes the open chunk and syncs the file when the last time was a second ago or more

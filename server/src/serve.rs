@@ -80,7 +80,8 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
                 arena.drive,
                 resolved.flight_config.vehicle.voltage_max_v,
             )
-            .with_context(|| format!("drive link to {}", arena.drive))?;
+            .with_context(|| format!("drive link to {}", arena.drive))?
+            .with_capture_from_sender(arena.capture_from_sender);
             let controller = FlightController::new(
                 resolved.flight_config.clone(),
                 resolved.mode,
@@ -290,6 +291,7 @@ impl Station {
                     link.config,
                     link.poses,
                     link.health,
+                    hub.recorder().cloned(),
                     stopped.clone(),
                 ));
                 let acks = tokio::spawn(links::read_acks(acks, link.links.acks, stopped));

@@ -34,6 +34,10 @@ use sim::simulation::{FlightPlan, fly};
 use tests::{TOKEN, WsClient, start, test_config};
 
 const WAIT: Duration = Duration::from_secs(30);
+
+/// The tests of this file run one at a time: each paces two 2-kHz loops at real time, and on
+/// two cores three such pairs at once would measure the machine, not the link.
+static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 const SCENARIO: &str = "nominal";
 const SEED: u64 = 1;
 /// The hover measured, s.
@@ -116,9 +120,13 @@ async fn arm_and_take_off(op: &mut WsClient) {
 #[expect(clippy::too_many_lines, reason = "one flight, told in order")]
 async fn over_real_sockets_the_arena_hovers_as_well_as_the_embedded_simulation_flies_a_circle_and_fails_safe()
  {
+    let _one = ONE_AT_A_TIME.lock().await;
     let arena = arena_on(None);
-    let config = arena_station_config(&arena, false);
+    let mut config = arena_station_config(&arena, false);
     let sim_rms_m = embedded_hover_rms_m(&config);
+    let recordings = tests::scratch_dir("arena-recording");
+    config.recording.enabled = true;
+    config.recording.dir = recordings.clone();
     let station = start(&config).await;
     let mut op = WsClient::connect(&station, "?rate_hz=2000").await;
     arm_and_take_off(&mut op).await;
@@ -147,10 +155,15 @@ async fn over_real_sockets_the_arena_hovers_as_well_as_the_embedded_simulation_f
         op.pump_for(Duration::from_millis(5)).await;
     }
     let arena_rms_m = (sum_e2 / f64::from(n)).sqrt();
+    let a = arena.stats();
     eprintln!(
-        "hover RMS over {HOVER_S} s: arena {:.3} mm, embedded simulation {:.3} mm ({n} samples)",
+        "hover RMS over {HOVER_S} s: arena {:.3} mm, embedded simulation {:.3} mm ({n} samples; \
+         the arena's late ticks {}, resyncs {}; the station's overruns since start {})",
         arena_rms_m * 1e3,
-        sim_rms_m * 1e3
+        sim_rms_m * 1e3,
+        a.late_ticks,
+        a.resyncs,
+        station.hub.status().timing.overruns_total
     );
     assert!(
         arena_rms_m <= 1.5 * sim_rms_m,
@@ -246,13 +259,31 @@ async fn over_real_sockets_the_arena_hovers_as_well_as_the_embedded_simulation_f
         s.drive.timeouts, 0,
         "outputs were turned off, not timed out"
     );
+    let frames = station.hub.status().links.expect("links").mocap.accepted;
     station.stop().await;
     arena.stop();
+
+    // The flight's recording holds every report the VRPN client received from arming on.
+    let file = std::fs::read_dir(&recordings)
+        .expect("the recordings")
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .expect("a recording");
+    let contents = recorder::read(&std::fs::read(&file).expect("reads")).expect("decodes");
+    assert!(!contents.cut, "finished when the station stopped");
+    let reports = contents.mocap_reports as u64;
+    assert!(
+        reports > 5000 && reports <= frames,
+        "{reports} reports recorded of {frames} accepted"
+    );
+    let _ = std::fs::remove_dir_all(&recordings);
 }
 
 #[test]
 fn the_station_killed_with_sigkill_mid_flight_leaves_the_arena_zeroing_its_drive_within_the_timeout()
  {
+    let _one = ONE_AT_A_TIME.blocking_lock();
     let arena = arena_on(None);
     let dir = tests::scratch_dir("arena-sigkill");
     let config = dir.join("station.toml");
@@ -337,6 +368,7 @@ fn the_station_killed_with_sigkill_mid_flight_leaves_the_arena_zeroing_its_drive
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_tcp_client_sees_the_arena_go_away_and_flies_on_its_poses_again_when_it_restarts() {
+    let _one = ONE_AT_A_TIME.lock().await;
     let first = arena_on(None);
     let mocap = first.mocap_addr;
     let config = arena_station_config(&first, true);

@@ -42,6 +42,7 @@ fn each_tick_takes_the_newest_pose_that_arrived() {
         let _ = poses.push(ReceivedPose {
             received: Instant::now(),
             sender_time_s: 0.0,
+            transit_s: 0.0,
             position_m: Vec3::new(x, 0.0, 0.1),
             attitude: Quat::identity(),
         });

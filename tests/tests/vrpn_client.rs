@@ -54,7 +54,7 @@ fn start_client(address: &str) -> Client {
         backoff_min: Duration::from_millis(20),
         backoff_max: Duration::from_millis(200),
     };
-    let task = tokio::spawn(run(config, poses.clone(), health.clone(), stopped));
+    let task = tokio::spawn(run(config, poses.clone(), health.clone(), None, stopped));
     Client {
         poses,
         health,

@@ -38,6 +38,20 @@ pub struct ArenaSection {
     pub gate_max_speed_m_s: f64,
     /// Fastest plausible rotation for the gate, rad/s.
     pub gate_max_rate_rad_s: f64,
+    /// Where a frame's capture time comes from: `sender` (the tracker's time stamp, when it
+    /// is 0–50 ms before receipt: the clocks are synchronised) or `receipt`.
+    pub capture_time: CaptureTime,
+}
+
+/// Where a motion-capture frame's capture time comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CaptureTime {
+    /// The tracker's time stamp, when plausible (else the receipt).
+    #[default]
+    Sender,
+    /// The receipt (the MEKF's latency parameter covers the delay before it).
+    Receipt,
 }
 
 impl Default for ArenaSection {
@@ -51,6 +65,7 @@ impl Default for ArenaSection {
             body_offset_rpy_deg: [0.0; 3],
             gate_max_speed_m_s: gate.max_speed_m_s,
             gate_max_rate_rad_s: gate.max_rate_rad_s,
+            capture_time: CaptureTime::Sender,
         }
     }
 }
@@ -66,6 +81,8 @@ pub struct ArenaSettings {
     pub convention: FrameConvention,
     /// The gate's limits.
     pub gate: GateLimits,
+    /// Capture times from the sender's time stamps.
+    pub capture_from_sender: bool,
 }
 
 fn invalid(
@@ -145,6 +162,7 @@ impl ArenaSection {
             drive,
             convention,
             gate,
+            capture_from_sender: self.capture_time == CaptureTime::Sender,
         })
     }
 }

@@ -35,7 +35,12 @@ pub struct ArenaVehicle {
     counters: Arc<DriveCounters>,
     /// When the pose taken this tick was received (for the pose-to-drive latency).
     pose_received: Option<Instant>,
+    /// Take the capture time from the sender's time stamp when it is plausible.
+    capture_from_sender: bool,
 }
+
+/// A sender time stamp this far before receipt (or more) is not believed: the clocks differ.
+const MAX_TRANSIT_S: f64 = 0.05;
 
 /// True in the states in which the drive packets say *armed*.
 fn armed(state: FlightState) -> bool {
@@ -73,7 +78,17 @@ impl ArenaVehicle {
             was_armed: false,
             counters: Arc::new(DriveCounters::default()),
             pose_received: None,
+            capture_from_sender: false,
         })
+    }
+
+    /// Takes each frame's capture time from the sender's time stamp (receipt − transit) when
+    /// the transit is between 0 and 50 ms — the two clocks agree —, else from the receipt, so
+    /// that the MEKF's latency replay sees the tracker's own delay.
+    #[must_use]
+    pub fn with_capture_from_sender(mut self, on: bool) -> Self {
+        self.capture_from_sender = on;
+        self
     }
 
     /// The counts of packets sent and of those the socket would not take, shared.
@@ -130,12 +145,18 @@ impl Vehicle for ArenaVehicle {
         let pose = newest?;
         self.frames += 1;
         self.pose_received = Some(pose.received);
-        // The pose was captured before it was received; the receive time is what the station
-        // knows (the MEKF's latency parameter covers the capture-to-receive delay).
+        // The pose was captured before it was received: by the transit the time stamps say,
+        // when they can be believed; else the receipt is what the station knows.
         let age_s = pose.received.elapsed().as_secs_f64();
+        let transit_s =
+            if self.capture_from_sender && (0.0..=MAX_TRANSIT_S).contains(&pose.transit_s) {
+                pose.transit_s
+            } else {
+                0.0
+            };
         Some(MocapFrame {
             sequence: self.frames,
-            capture_time_s: time_s - age_s,
+            capture_time_s: time_s - age_s - transit_s,
             arrival_time_s: time_s,
             position_m: pose.position_m,
             attitude: pose.attitude,

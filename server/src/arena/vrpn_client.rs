@@ -21,6 +21,7 @@ use vrpn::message::Timestamp;
 use vrpn::{Address, Session, SessionEvent, Transport};
 
 use crate::lock::lock;
+use crate::recording::RecorderLink;
 use crate::wall_clock::unix_ns;
 
 /// How often a client in VRPN's default mode repeats its connection request (VRPN: 2 s).
@@ -33,6 +34,9 @@ pub struct ReceivedPose {
     pub received: Instant,
     /// The sender's time stamp, s (its clock).
     pub sender_time_s: f64,
+    /// Receipt minus the sender's time stamp, s, on the two wall clocks: the capture-to-receipt
+    /// delay when they are synchronised (the arena's are: one machine), nonsense otherwise.
+    pub transit_s: f64,
     /// Position in 𝒩, m.
     pub position_m: Vec3,
     /// Attitude `q_NB`.
@@ -74,11 +78,13 @@ pub struct VrpnClientConfig {
     pub backoff_max: Duration,
 }
 
-/// Runs the client until `stop` turns true: connect, read, reconnect.
+/// Runs the client until `stop` turns true: connect, read, reconnect. Every report, accepted
+/// or refused, also goes to `recorder` when there is one.
 pub async fn run(
     config: VrpnClientConfig,
     out: Arc<ArrayQueue<ReceivedPose>>,
     health: Arc<Mutex<LinkHealth>>,
+    recorder: Option<Arc<RecorderLink>>,
     mut stop: watch::Receiver<bool>,
 ) {
     // One gate for every connection: its counts are the link's; a reconnect forgets only the
@@ -92,6 +98,7 @@ pub async fn run(
             gate: &mut gate,
             out: &out,
             health: &health,
+            recorder: recorder.as_deref(),
         };
         let result = tokio::select! {
             r = link.serve() => r,
@@ -131,6 +138,7 @@ struct Link<'a> {
     gate: &'a mut MocapGate,
     out: &'a ArrayQueue<ReceivedPose>,
     health: &'a Mutex<LinkHealth>,
+    recorder: Option<&'a RecorderLink>,
 }
 
 impl Link<'_> {
@@ -212,9 +220,26 @@ impl Link<'_> {
             attitude_wxyz: [mapped.w, mapped.i, mapped.j, mapped.k],
         };
         let accepted = self.gate.check(&reported);
+        let transit_s = now_stamp().as_seconds() - time.as_seconds();
+        if let Some(recorder) = self.recorder {
+            recorder.offer_mocap(recorder::MocapReport {
+                received_unix_ns: unix_ns(),
+                sender_unix_ns: u64::try_from(time.seconds).unwrap_or(0) * 1_000_000_000
+                    + u64::try_from(time.microseconds).unwrap_or(0) * 1000,
+                tracker: self.config.address.tracker.clone(),
+                reported_position: pose.position,
+                reported_quaternion_xyzw: pose.quaternion_xyzw,
+                position_m: [position_m.x, position_m.y, position_m.z],
+                attitude_wxyz: reported.attitude_wxyz,
+                verdict: match &accepted {
+                    Ok(_) => "accepted".to_owned(),
+                    Err(r) => verdict(*r).to_owned(),
+                },
+            });
+        }
         let mut h = lock(self.health);
         h.gate = self.gate.counts();
-        h.latency_s = Some(now_stamp().as_seconds() - time.as_seconds());
+        h.latency_s = Some(transit_s);
         let Ok(attitude) = accepted else {
             return false;
         };
@@ -225,6 +250,7 @@ impl Link<'_> {
             .force_push(ReceivedPose {
                 received,
                 sender_time_s: time.as_seconds(),
+                transit_s,
                 position_m,
                 attitude,
             })
@@ -233,6 +259,19 @@ impl Link<'_> {
             h.queue_drops += 1;
         }
         true
+    }
+}
+
+/// The gate's reason, as the recording names it.
+fn verdict(r: controller::mocap::gate::Rejection) -> &'static str {
+    use controller::mocap::gate::Rejection;
+    match r {
+        Rejection::NonFinite => "non_finite",
+        Rejection::QuaternionNorm => "quaternion_norm",
+        Rejection::Duplicate => "duplicate",
+        Rejection::OutOfOrder => "out_of_order",
+        Rejection::PositionJump => "position_jump",
+        Rejection::AttitudeJump => "attitude_jump",
     }
 }
 

@@ -28,6 +28,8 @@ pub enum Input {
     Samples(TelemetryBatch),
     /// One event, as the hub numbered it.
     Event(Arc<Event>),
+    /// One motion-capture report as a real vehicle's VRPN client received it.
+    Mocap(Box<recorder::MocapReport>),
 }
 
 /// The queue to the recorder and what it shows.
@@ -77,6 +79,14 @@ impl RecorderLink {
     /// Offers an event; never waits (a full queue drops it, counted).
     pub fn offer_event(&self, event: &Arc<Event>) {
         if self.tx.try_send(Input::Event(Arc::clone(event))).is_err() {
+            self.dropped_events.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Offers a motion-capture report; never waits (a full queue drops it, counted with the
+    /// events).
+    pub fn offer_mocap(&self, report: recorder::MocapReport) {
+        if self.tx.try_send(Input::Mocap(Box::new(report))).is_err() {
             self.dropped_events.fetch_add(1, Ordering::Relaxed);
         }
     }

@@ -141,6 +141,13 @@ impl Writer {
                     }
                 }
                 Ok(Input::Event(e)) => self.event(e),
+                Ok(Input::Mocap(m)) => {
+                    if let Some(o) = &mut self.open
+                        && let Err(e) = o.rec.mocap(&m)
+                    {
+                        self.fail(&e);
+                    }
+                }
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => {
                     self.finish("the station stopped");
