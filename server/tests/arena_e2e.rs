@@ -19,11 +19,10 @@
 mod common;
 
 use std::net::SocketAddr;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use arena::{Arena, ArenaConfig};
-use common::{ChildStation, free_port, http, wait_until_answering};
+use common::start_station;
 use controller::flight::{CONTROL_PERIOD_S, FailsafeReason, FlightState};
 use controller::math::Vec3;
 use protocol::EventKind;
@@ -299,38 +298,9 @@ fn the_station_killed_with_sigkill_mid_flight_leaves_the_arena_zeroing_its_drive
         ),
     )
     .expect("writes the configuration");
-    let addr: SocketAddr = format!("127.0.0.1:{}", free_port())
-        .parse()
-        .expect("an address");
-    let child = Command::new(env!("CARGO_BIN_EXE_beeline"))
-        .args([
-            "serve",
-            "--addr",
-            &addr.to_string(),
-            "--token",
-            common::TOKEN,
-        ])
-        .arg("--config")
-        .arg(&config)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("starts beeline");
-    let mut station = ChildStation(child);
-    wait_until_answering(addr);
+    let (mut station, addr) = start_station(&config);
+    common::arm_and_take_off(addr);
     let started = Instant::now();
-    loop {
-        match http(addr, "POST", "/api/flight/arm", None) {
-            Some((200, _)) => break,
-            Some((409, body)) if body.contains("not_ready") => {}
-            other => panic!("arm: {other:?}"),
-        }
-        assert!(started.elapsed() < WAIT, "never ready");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let takeoff = http(addr, "POST", "/api/flight/takeoff", None);
-    assert!(matches!(takeoff, Some((200, _))), "{takeoff:?}");
     while !(arena.stats().drive_live && arena.stats().truth.position_m.z > 0.05) {
         assert!(
             started.elapsed() < WAIT,

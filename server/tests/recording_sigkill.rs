@@ -4,11 +4,10 @@
 
 mod common;
 
-use std::net::SocketAddr;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
-use common::{ChildStation, free_port, http, wait_until_answering};
+use common::{arm_and_take_off, http, start_station};
 
 #[test]
 fn a_recording_cut_by_sigkill_reads_up_to_its_last_second_and_recovers_complete() {
@@ -26,38 +25,8 @@ fn a_recording_cut_by_sigkill_reads_up_to_its_last_second_and_recovers_complete(
         ),
     )
     .expect("writes the configuration");
-    let addr: SocketAddr = format!("127.0.0.1:{}", free_port())
-        .parse()
-        .expect("an address");
-    let child = Command::new(env!("CARGO_BIN_EXE_beeline"))
-        .args([
-            "serve",
-            "--addr",
-            &addr.to_string(),
-            "--token",
-            common::TOKEN,
-        ])
-        .arg("--config")
-        .arg(&config)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("starts beeline");
-    let mut station = ChildStation(child);
-    wait_until_answering(addr);
-    let started = Instant::now();
-    loop {
-        match http(addr, "POST", "/api/flight/arm", None) {
-            Some((200, _)) => break,
-            Some((409, body)) if body.contains("not_ready") => {}
-            other => panic!("arm: {other:?}"),
-        }
-        assert!(started.elapsed() < Duration::from_secs(30), "never ready");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let takeoff = http(addr, "POST", "/api/flight/takeoff", None);
-    assert!(matches!(takeoff, Some((200, _))), "{takeoff:?}");
+    let (mut station, addr) = start_station(&config);
+    arm_and_take_off(addr);
     std::thread::sleep(Duration::from_secs(3));
     let (_, status) = http(addr, "GET", "/api/status", None).expect("status");
     let status: serde_json::Value = serde_json::from_str(&status).expect("JSON");

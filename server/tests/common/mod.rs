@@ -1,6 +1,9 @@
 //! What the tests that run the `beeline` binary as a process share: a guard that kills it,
 //! a free port, and one HTTP/1.1 request at a time over a plain TCP socket.
 
+// Each test file compiles this module on its own and uses a part of it.
+#![allow(dead_code, reason = "each test file uses some of these helpers")]
+
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::process::Child;
@@ -73,4 +76,47 @@ pub fn wait_until_answering(addr: SocketAddr) {
         );
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+/// Starts `beeline serve` with `config` on a free port, its output discarded, and waits until
+/// it answers.
+///
+/// # Panics
+/// When it cannot start or never answers.
+#[must_use]
+pub fn start_station(config: &std::path::Path) -> (ChildStation, SocketAddr) {
+    let addr: SocketAddr = format!("127.0.0.1:{}", free_port())
+        .parse()
+        .expect("an address");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_beeline"))
+        .args(["serve", "--addr", &addr.to_string(), "--token", TOKEN])
+        .arg("--config")
+        .arg(config)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("starts beeline");
+    let station = ChildStation(child);
+    wait_until_answering(addr);
+    (station, addr)
+}
+
+/// Arms as soon as the station is ready (refused as `not_ready` until then), then takes off.
+///
+/// # Panics
+/// When it is not ready within 30 s, or a command fails otherwise.
+pub fn arm_and_take_off(addr: SocketAddr) {
+    let started = Instant::now();
+    loop {
+        match http(addr, "POST", "/api/flight/arm", None) {
+            Some((200, _)) => break,
+            Some((409, body)) if body.contains("not_ready") => {}
+            other => panic!("arm: {other:?}"),
+        }
+        assert!(started.elapsed() < Duration::from_secs(30), "never ready");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let takeoff = http(addr, "POST", "/api/flight/takeoff", None);
+    assert!(matches!(takeoff, Some((200, _))), "{takeoff:?}");
 }
