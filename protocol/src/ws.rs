@@ -90,6 +90,8 @@ pub enum ClientRequest {
     },
     /// Ask for the status document.
     GetStatus {},
+    /// List the flight recordings, as `GET /api/recordings` does.
+    ListRecordings {},
 }
 
 /// A parsed client message.

@@ -143,6 +143,11 @@ async fn a_flight_is_recorded_tick_for_tick_from_arming_to_disarming_and_served_
     assert_eq!(entry["summary"]["ticks"], file.len());
     assert!(entry["summary"]["flying_s"].as_f64().expect("a number") > 1.0);
     assert!(entry["summary"]["rms_m"][2].as_f64().expect("a number") < 0.01);
+    // The same list over the WebSocket (the dashboard's), for anyone.
+    let mut viewer = WsClient::connect(&station, "?rate_hz=0").await;
+    let (ok, listed) = viewer.call(json!({"type": "list_recordings"})).await;
+    assert!(ok, "{listed}");
+    assert_eq!(listed, list.json);
     let got = request(
         &station,
         "GET",

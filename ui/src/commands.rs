@@ -24,6 +24,8 @@ pub enum Pending {
     Subscribe,
     /// A status refresh.
     Status,
+    /// The recordings' list.
+    Recordings,
 }
 
 /// Numbers outgoing messages and remembers what they were for.
@@ -47,6 +49,7 @@ impl Outbox {
             ClientRequest::SetMode { .. } => Pending::Mode,
             ClientRequest::Subscribe { .. } => Pending::Subscribe,
             ClientRequest::GetStatus {} | ClientRequest::SetMocapBlocked { .. } => Pending::Status,
+            ClientRequest::ListRecordings {} => Pending::Recordings,
         };
         self.pending.insert(self.next_id, kind);
         ClientMessage {

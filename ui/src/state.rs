@@ -8,6 +8,7 @@ use controller::math::Vec3;
 use controller::metrics::RmsAccumulator;
 use controller::vehicle::VehicleParams;
 use protocol::api::{ErrorBody, LoopHealth, Status};
+use protocol::recordings::RecordingEntry;
 use protocol::telemetry::decode_frame;
 use protocol::{
     Event, EventKind, FlightState, ParamSchemaEntry, ParamValue, ServerMessage, TelemetrySample,
@@ -98,6 +99,10 @@ pub struct DashState {
     pub loop_health: LoopHealth,
     /// The nominal vehicle the station flies with (from the hello).
     pub vehicle: Option<VehicleParams>,
+    /// The station's flight recordings, as last listed.
+    pub recordings: Vec<RecordingEntry>,
+    /// The list should be asked for again (on connecting, and when a recording ends).
+    pub recordings_stale: bool,
 }
 
 impl Default for DashState {
@@ -129,6 +134,8 @@ impl Default for DashState {
             bad_frames: 0,
             loop_health: LoopHealth::Running,
             vehicle: None,
+            recordings: Vec::new(),
+            recordings_stale: true,
         }
     }
 }
@@ -233,6 +240,7 @@ impl DashState {
             EventKind::Failsafe { reason, .. } => {
                 self.notice = Some(format!("FAILSAFE: {reason:?}"));
             }
+            EventKind::RecordingChanged { .. } => self.recordings_stale = true,
             EventKind::LoopStalled { .. } => self.loop_health = LoopHealth::Stalled,
             EventKind::LoopResumed { .. } => self.loop_health = LoopHealth::Running,
             EventKind::LoopEnded { panicked } => {
@@ -274,6 +282,13 @@ impl DashState {
             (Some(Pending::Trajectory), ok) => {
                 self.trajectory_error = (!ok).then_some(message);
             }
+            (Some(Pending::Recordings), true) => {
+                if let Some(list) =
+                    result.and_then(|v| serde_json::from_value::<Vec<RecordingEntry>>(v).ok())
+                {
+                    self.recordings = list;
+                }
+            }
             (Some(Pending::Status), true) => {
                 if let Some(status) = result.and_then(|v| serde_json::from_value::<Status>(v).ok())
                 {
@@ -290,6 +305,7 @@ impl DashState {
     pub fn disconnected(&mut self) {
         self.connection = Connection::Closed;
         self.outbox.clear();
+        self.recordings_stale = true;
     }
 }
 

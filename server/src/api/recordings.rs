@@ -15,6 +15,7 @@ use super::AppState;
 use super::auth::Operator;
 use super::error::ApiError;
 use super::openapi::WriteErrors;
+use crate::hub::Hub;
 use crate::recording::files;
 
 /// The recording `name` in the recorder's folder, if the name is one and recording is on.
@@ -53,8 +54,17 @@ fn path_of(app: &AppState, name: &str) -> Result<std::path::PathBuf, ApiError> {
 pub(crate) async fn list(
     State(app): State<Arc<AppState>>,
 ) -> Result<Json<Vec<RecordingEntry>>, ApiError> {
-    let Some(recorder) = app.hub.recorder() else {
-        return Ok(Json(Vec::new()));
+    listing(&app.hub).await.map(Json)
+}
+
+/// The recordings, newest first (empty when recording is off); the folder is read off the
+/// async workers.
+///
+/// # Errors
+/// When the folder cannot be read.
+pub(crate) async fn listing(hub: &Hub) -> Result<Vec<RecordingEntry>, ApiError> {
+    let Some(recorder) = hub.recorder() else {
+        return Ok(Vec::new());
     };
     let dir = recorder.settings.dir.clone();
     let live = recorder
@@ -64,9 +74,7 @@ pub(crate) async fn list(
     let listed = tokio::task::spawn_blocking(move || files::list(&dir, live.as_deref()))
         .await
         .map_err(|e| ApiError::new(ErrorCode::Internal, e.to_string()))?;
-    listed
-        .map(Json)
-        .map_err(|e| ApiError::new(ErrorCode::Internal, format!("reading the folder: {e}")))
+    listed.map_err(|e| ApiError::new(ErrorCode::Internal, format!("reading the folder: {e}")))
 }
 
 /// One recording's MCAP file (Foxglove, Lichtblick and the `mcap` readers open it).

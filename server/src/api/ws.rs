@@ -276,6 +276,18 @@ impl Reader {
                 Ok(to_json(&next))
             }
             ClientRequest::GetStatus {} => Ok(to_json(&hub.status())),
+            ClientRequest::ListRecordings {} => {
+                // The folder is read off this task; the reply follows.
+                let (hub, replies) = (Arc::clone(hub), self.replies.clone());
+                tokio::spawn(async move {
+                    let answer = super::recordings::listing(&hub)
+                        .await
+                        .map(|l| to_json(&l))
+                        .map_err(|e| e.0);
+                    let _ = replies.send(reply(id, answer)).await;
+                });
+                return None;
+            }
             _ if !self.operator => Err(ErrorBody::new(
                 ErrorCode::Unauthorized,
                 "writes need the operator token: send {\"type\": \"auth\", \"token\": …} first; nothing was changed",
@@ -334,7 +346,8 @@ async fn execute_all(
             // Answered by the reader.
             ClientRequest::Auth { .. }
             | ClientRequest::Subscribe { .. }
-            | ClientRequest::GetStatus {} => continue,
+            | ClientRequest::GetStatus {}
+            | ClientRequest::ListRecordings {} => continue,
         };
         if replies.send(reply(id, answer)).await.is_err() {
             return;

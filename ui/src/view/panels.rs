@@ -5,8 +5,8 @@
 use controller::flight::{PositionController, RateEstimator};
 use protocol::api::LoopHealth;
 use protocol::links::{DriveFault, Links};
-use protocol::recordings::{RecorderState, RecordingStatus};
-use protocol::{FlightState, Mode, ParamValue, StateCommand};
+use protocol::recordings::{RecorderState, RecordingEntry, RecordingFileState, RecordingStatus};
+use protocol::{ClientRequest, FlightState, Mode, ParamValue, StateCommand};
 
 use super::Actions;
 use crate::commands;
@@ -311,8 +311,55 @@ pub fn operator_panel(
                     ui.separator();
                     gains_editor(ui, state, actions);
                 });
+                ui.separator();
+                recordings_list(ui, state, actions);
             });
         });
+}
+
+/// The station's flight recordings: each with its state and summary, and a download link
+/// (the MCAP file opens in Foxglove, Lichtblick or `beeline export`).
+pub fn recordings_list(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
+    ui.horizontal(|ui| {
+        ui.label(egui::RichText::new("Recordings").strong());
+        if ui.button("Refresh").clicked() {
+            actions.requests.push(ClientRequest::ListRecordings {});
+        }
+    });
+    if state.recordings.is_empty() {
+        ui.label(egui::RichText::new("none yet (every flight is recorded from arming)").weak());
+    }
+    for r in &state.recordings {
+        ui.horizontal_wrapped(|ui| {
+            ui.label(egui::RichText::new(&r.name).monospace().small());
+            ui.label(recording_summary(r));
+            ui.hyperlink_to("download", format!("/api/recordings/{}", r.name));
+        });
+    }
+}
+
+/// One recording's state and summary, in words.
+#[must_use]
+pub fn recording_summary(r: &RecordingEntry) -> String {
+    #[expect(clippy::cast_precision_loss, reason = "megabytes for display")]
+    let mb = r.size_bytes as f64 / 1e6;
+    match (&r.state, &r.summary) {
+        (RecordingFileState::Recording, _) => format!("recording · {mb:.1} MB"),
+        (RecordingFileState::Cut, _) => format!("cut short ({mb:.1} MB): recover it"),
+        (RecordingFileState::Complete, Some(s)) => {
+            let [x, y, z] = s.rms_m.map(|v| v * 100.0);
+            let failsafes = if s.failsafes.is_empty() {
+                String::new()
+            } else {
+                format!(" · {} failsafe(s)", s.failsafes.len())
+            };
+            format!(
+                "{:.1} s · RMS {x:.2}/{y:.2}/{z:.2} cm{failsafes} · {mb:.1} MB",
+                s.duration_s
+            )
+        }
+        (RecordingFileState::Complete, None) => format!("{mb:.1} MB"),
+    }
 }
 
 fn mode_controls(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {

@@ -349,3 +349,42 @@ fn the_recording_line_says_what_is_recorded_and_turns_red_on_a_failure_or_drops(
     r.state = RecorderState::Off;
     assert_eq!(panels::recording_line(&r), None);
 }
+
+#[test]
+fn the_recordings_are_listed_with_their_summary_and_a_download_link_and_refresh_asks_again() {
+    use protocol::recordings::{FlightSummary, RecordingEntry, RecordingFileState};
+    let mut b = bench(false);
+    b.state.recordings = vec![
+        RecordingEntry {
+            name: "2026-12-17T22-14-05Z.mcap".to_owned(),
+            size_bytes: 31_500_000,
+            state: RecordingFileState::Complete,
+            summary: Some(FlightSummary {
+                started_unix_ms: 0,
+                duration_s: 61.25,
+                ticks: 122_500,
+                events: 9,
+                dropped_samples: 0,
+                flying_s: 55.0,
+                rms_m: [0.0035, 0.0037, 0.0001],
+                failsafes: vec![],
+            }),
+        },
+        RecordingEntry {
+            name: "2026-12-17T21-00-00Z.mcap".to_owned(),
+            size_bytes: 4_000_000,
+            state: RecordingFileState::Cut,
+            summary: None,
+        },
+    ];
+    let mut h = harness(b);
+    h.run();
+    h.get_by_label("2026-12-17T22-14-05Z.mcap");
+    h.get_by_label("61.2 s · RMS 0.35/0.37/0.01 cm · 31.5 MB");
+    h.get_by_label("cut short (4.0 MB): recover it");
+    // A read-only viewer may download and refresh.
+    assert_eq!(h.get_all_by_label("download").count(), 2);
+    h.get_by_label("Refresh").click();
+    h.run();
+    assert_eq!(h.state().asked, vec![ClientRequest::ListRecordings {}]);
+}

@@ -106,6 +106,10 @@ impl Dashboard {
                 Incoming::Closed => self.state.disconnected(),
             }
         }
+        if self.state.connection == Connection::Open && self.state.recordings_stale {
+            self.state.recordings_stale = false;
+            self.send(ClientRequest::ListRecordings {});
+        }
         if self.state.connection == Connection::Open && now - self.last_status_ms > STATUS_PERIOD_MS
         {
             self.last_status_ms = now;
