@@ -27,7 +27,7 @@ use controller::math::quat::euler_zyx;
 use controller::metrics::{EulerStdAccumulator, RmsAccumulator, TimeWindow};
 use controller::trajectory::Trajectory;
 use sim::scenario::Scenario;
-use sim::simulation::{FlightError, FlightPlan, PhaseTimes, fly};
+use sim::simulation::{FlightError, FlightPlan, PhaseTimes, SimSample, fly};
 use sim::trim::{HoverTrim, TrimPlan, calibrate_hover, trimmed};
 
 /// The four configurations of the paper's study, in report order.
@@ -212,10 +212,35 @@ pub struct RunError {
     pub source: FlightError,
 }
 
-/// Flies one run and measures it, with the seed's hover trim (`None`: untrimmed).
+/// Which flight of an experiment a [`FlightSink`] is asked for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightLabel {
+    /// The protocol's name (`hover`, `circle`).
+    pub protocol: &'static str,
+    /// The run's index within its protocol.
+    pub run: usize,
+    /// The configuration.
+    pub mode: Mode,
+    /// The seed.
+    pub seed: u64,
+}
+
+/// What sees every tick of a flight (a recorder, say), made for each flight by a
+/// [`FlightSinks`] on the thread that flies it; it only observes.
+pub type FlightSink = Box<dyn FnMut(&SimSample)>;
+
+/// Makes the [`FlightSink`] of each flight, or none.
+pub type FlightSinks<'a> = &'a (dyn Fn(&FlightLabel) -> Option<FlightSink> + Sync);
+
+/// Flies one run and measures it, with the seed's hover trim (`None`: untrimmed); `sink`, when
+/// given, sees every tick.
 ///
 /// # Errors
 /// When the flight aborts (failsafe, kill, timeout) or the scenario is invalid.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "one flight of the study, as it is named"
+)]
 pub fn measure(
     experiment: &Experiment,
     protocol_index: usize,
@@ -224,6 +249,7 @@ pub fn measure(
     seed: u64,
     trim: Option<HoverTrim>,
     keep_trace: bool,
+    mut sink: Option<FlightSink>,
 ) -> Result<RunOutcome, RunError> {
     let protocol = &experiment.protocols[protocol_index];
     let config = trimmed(experiment.config.clone(), trim.as_ref());
@@ -234,6 +260,9 @@ pub fn measure(
     // flight from the in-window samples, kept compactly.
     let mut in_flight: Vec<(f64, Vec3, controller::math::Quat)> = Vec::new();
     let times = fly(config, mode, &plan, &experiment.scenario, seed, |s| {
+        if let Some(sink) = sink.as_mut() {
+            sink(s);
+        }
         in_flight.push((s.flight.time_s, s.position_error_m(), s.truth.attitude));
         if keep_trace && s.flight.tick % decimation == 0 {
             trace.push(TracePoint {
@@ -331,6 +360,18 @@ pub fn run(
     jobs: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Outcomes {
+    run_with_sinks(experiment, jobs, progress, &|_| None)
+}
+
+/// As [`run`], with every flight's ticks also handed to the sink `sinks` makes for it (on the
+/// thread that flies it); the results are the same.
+#[must_use]
+pub fn run_with_sinks(
+    experiment: &Experiment,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    sinks: FlightSinks<'_>,
+) -> Outcomes {
     let work = experiment.jobs();
     let total = work.len();
     // Longest flights first, so that no core is left with a long flight at the end; within a
@@ -369,6 +410,12 @@ pub fn run(
     let fly = |i: usize| {
         let job = &work[i];
         let outcome = trim_of(i).and_then(|trim| {
+            let label = FlightLabel {
+                protocol: experiment.protocols[job.protocol].name,
+                run: job.run,
+                mode: job.mode,
+                seed: job.seed,
+            };
             measure(
                 experiment,
                 job.protocol,
@@ -377,6 +424,7 @@ pub fn run(
                 job.seed,
                 trim,
                 job.run == 0,
+                sinks(&label),
             )
             .map_err(|e| e.source.to_string())
         });

@@ -274,6 +274,10 @@ pub struct ExperimentArgs {
     /// repeatable).
     #[arg(long = "param", value_name = "KEY=VALUE")]
     pub params: Vec<String>,
+    /// Also write every flight as an MCAP recording into `OUT/recordings/`
+    /// (`PROTOCOL-RUN-CONTROLLER_ESTIMATOR.mcap`, logged at flight time).
+    #[arg(long)]
+    pub mcap: bool,
 }
 
 fn mode(controller: ControllerArg, estimator: EstimatorArg) -> Mode {
@@ -310,6 +314,64 @@ pub fn main() -> ExitCode {
         Err(e) => {
             eprintln!("beeline: {e:#}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+/// One experiment flight's recording, finished when the flight ends (its sink is dropped).
+struct FlightMcap {
+    rec: Option<recorder::Recording<recorder::SyncFile>>,
+}
+
+impl FlightMcap {
+    fn create(
+        path: &Path,
+        args: &ExperimentArgs,
+        label: &experiment::FlightLabel,
+    ) -> anyhow::Result<Self> {
+        let mut info = recorder::FlightInfo::default();
+        for (k, v) in [
+            ("software", "beeline experiment".to_owned()),
+            ("software_version", env!("CARGO_PKG_VERSION").to_owned()),
+            ("git_commit", env!("BEELINE_GIT_COMMIT").to_owned()),
+            ("vehicle", "sim".to_owned()),
+            ("scenario", args.scenario.clone()),
+            ("seed", label.seed.to_string()),
+            ("mode", label.mode.key().to_owned()),
+            ("protocol", label.protocol.to_owned()),
+            ("run", label.run.to_string()),
+            ("started_unix_ns", "0".to_owned()),
+        ] {
+            info.fields.insert(k.to_owned(), v);
+        }
+        let file = recorder::SyncFile::create(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(Self {
+            rec: Some(recorder::Recording::start(file, &info)?),
+        })
+    }
+
+    /// The sink that records every tick; the first error is kept in `errors`.
+    fn into_sink(
+        mut self,
+        name: String,
+        errors: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+    ) -> impl FnMut(&sim::simulation::SimSample) {
+        move |s| {
+            let Some(rec) = self.rec.as_mut() else { return };
+            let record = TelemetrySample::from_flight(&s.flight, 0, Some(&s.truth));
+            if let Err(e) = rec.sample_at(&record, s.flight.tick * 500_000) {
+                crate::lock::lock(&errors).push(format!("{name}: {e}"));
+                self.rec = None;
+            }
+        }
+    }
+}
+
+impl Drop for FlightMcap {
+    fn drop(&mut self) {
+        if let Some(rec) = self.rec.take() {
+            let _ = rec.finish(&std::collections::BTreeMap::new());
         }
     }
 }
@@ -478,10 +540,43 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     create_dir(&args.out)?;
     let bar = flights_progress();
     // Flights finish on several threads, so their counts may arrive out of order: count them.
-    let outcomes = experiment::run(&exp, jobs, &|_done, total| {
-        bar.set_length(total as u64);
-        bar.inc(1);
-    });
+    let recordings = args.out.join("recordings");
+    if args.mcap {
+        create_dir(&recordings)?;
+    }
+    let mcap_errors = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let sinks = |label: &experiment::FlightLabel| -> Option<experiment::FlightSink> {
+        if !args.mcap {
+            return None;
+        }
+        let name = format!(
+            "{}-{}-{}.mcap",
+            label.protocol,
+            label.run,
+            label.mode.key().replace('+', "_")
+        );
+        match FlightMcap::create(&recordings.join(&name), args, label) {
+            Ok(sink) => Some(Box::new(
+                sink.into_sink(name, std::sync::Arc::clone(&mcap_errors)),
+            )),
+            Err(e) => {
+                crate::lock::lock(&mcap_errors).push(format!("{name}: {e:#}"));
+                None
+            }
+        }
+    };
+    let outcomes = experiment::run_with_sinks(
+        &exp,
+        jobs,
+        &|_done, total| {
+            bar.set_length(total as u64);
+            bar.inc(1);
+        },
+        &sinks,
+    );
+    if let Some(e) = crate::lock::lock(&mcap_errors).first() {
+        bail!("writing the recordings: {e}");
+    }
     bar.finish_and_clear();
     let flights_s = started.elapsed().as_secs_f64();
     let mut results = experiment::results::tabulate(&exp, &outcomes, 0.0);

@@ -22,6 +22,7 @@ fn experiment(out: &Path) -> Value {
         seconds: Some(SECONDS),
         params: Vec::new(),
         trim: TrimArg::Hover,
+        mcap: false,
     })
     .expect("the shortened experiment runs");
     for file in ["results.json", "report.md"] {
@@ -310,4 +311,58 @@ fn fly_csv_agrees_with(run0: &Value, fly_out: &Path) {
             reported[axis]
         );
     }
+}
+
+#[test]
+fn with_mcap_the_experiment_writes_every_flight_as_a_complete_recording() {
+    let out = scratch_dir("experiment-mcap");
+    server::cli::run_experiment(&ExperimentArgs {
+        protocol: ProtocolArg::Paper,
+        out: out.clone(),
+        scenario: "paper".into(),
+        seed: 5,
+        jobs: Some(2),
+        runs: Some(1),
+        seconds: Some(1.0),
+        params: Vec::new(),
+        trim: TrimArg::None,
+        mcap: true,
+    })
+    .expect("the shortened experiment runs");
+    let mut names: Vec<String> = std::fs::read_dir(out.join("recordings"))
+        .expect("the recordings folder")
+        .map(|e| {
+            e.expect("an entry")
+                .file_name()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    names.sort();
+    // Two protocols, one run each, four configurations.
+    assert_eq!(
+        names,
+        [
+            "circle-0-benchmark_ekf.mcap",
+            "circle-0-benchmark_lpf.mcap",
+            "circle-0-mrac_ekf.mcap",
+            "circle-0-mrac_lpf.mcap",
+            "hover-0-benchmark_ekf.mcap",
+            "hover-0-benchmark_lpf.mcap",
+            "hover-0-mrac_ekf.mcap",
+            "hover-0-mrac_lpf.mcap",
+        ]
+    );
+    let bytes = std::fs::read(out.join("recordings/hover-0-mrac_ekf.mcap")).expect("reads");
+    let c = recorder::read(&bytes).expect("decodes");
+    assert!(!c.cut, "finished when the flight ended");
+    assert!(
+        c.samples.windows(2).all(|w| w[1].tick == w[0].tick + 1),
+        "every tick"
+    );
+    assert_eq!(c.samples[0].tick, 0);
+    let meta = recorder::read::metadata(&bytes);
+    assert_eq!(meta["beeline.flight"]["protocol"], "hover");
+    assert_eq!(meta["beeline.flight"]["mode"], "mrac+ekf");
+    let _ = std::fs::remove_dir_all(&out);
 }
