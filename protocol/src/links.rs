@@ -61,6 +61,20 @@ pub struct MocapRejections {
     pub attitude_jump: u64,
 }
 
+impl From<&controller::mocap::gate::GateCounts> for MocapRejections {
+    /// The gate's refusals (its `accepted` is reported beside them).
+    fn from(g: &controller::mocap::gate::GateCounts) -> Self {
+        Self {
+            non_finite: g.non_finite,
+            quaternion_norm: g.quaternion_norm,
+            duplicate: g.duplicate,
+            out_of_order: g.out_of_order,
+            position_jump: g.position_jump,
+            attitude_jump: g.attitude_jump,
+        }
+    }
+}
+
 impl MocapRejections {
     /// Every refusal.
     #[must_use]

@@ -25,4 +25,4 @@ pub mod writer;
 
 pub use channels::MocapReport;
 pub use read::{Contents, ReadError, read, recover};
-pub use writer::{FlightInfo, RecordError, Recording, RecordingCounts, Storage, SyncFile};
+pub use writer::{FlightInfo, RecordError, Recording, Storage, SyncFile};

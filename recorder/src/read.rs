@@ -9,7 +9,7 @@ use protocol::TelemetrySample;
 use protocol::record::ros2;
 
 use crate::channels::{EVENTS_TOPIC, MOCAP_TOPIC, RECORD_TOPIC};
-use crate::writer::{RecordError, Storage};
+use crate::writer::Storage;
 
 /// Why a recording cannot be read.
 #[derive(Debug, thiserror::Error)]
@@ -56,17 +56,11 @@ fn sample(index: usize, data: &[u8]) -> Result<TelemetrySample, ReadError> {
 /// [`ReadError`] when the file is not MCAP, or a record message does not decode.
 pub fn read(file: &[u8]) -> Result<Contents, ReadError> {
     let mut out = Contents::default();
-    let mut samples = Vec::new();
-    let mut events = Vec::new();
-    let mut mocap_reports = 0;
     let (messages, cut) = scan(file, |item| match item {
-        Item::Sample(s) => samples.push(s),
-        Item::Event(json) => events.push(json),
-        Item::Mocap => mocap_reports += 1,
+        Item::Sample(s) => out.samples.push(s),
+        Item::Event(json) => out.events.push(json),
+        Item::Mocap => out.mocap_reports += 1,
     })?;
-    out.mocap_reports = mocap_reports;
-    out.samples = samples;
-    out.events = events;
     out.messages = messages;
     out.cut = cut;
     Ok(out)
@@ -181,14 +175,6 @@ pub enum RecoverError {
     /// The input is not MCAP, or the output failed.
     #[error(transparent)]
     Mcap(#[from] mcap::McapError),
-}
-
-impl From<RecoverError> for RecordError {
-    fn from(e: RecoverError) -> Self {
-        match e {
-            RecoverError::Mcap(m) => Self::Mcap(m),
-        }
-    }
 }
 
 /// The metadata records of a file (name → its map), as far as the file reaches.

@@ -30,7 +30,7 @@ pub trait Storage: Write + Seek + Send {
 
 /// A file on disk, synced with `sync_data`.
 #[derive(Debug)]
-pub struct SyncFile(Arc<File>);
+pub struct SyncFile(File);
 
 impl SyncFile {
     /// Creates (or truncates) `path`.
@@ -38,22 +38,22 @@ impl SyncFile {
     /// # Errors
     /// When the file cannot be created.
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        File::create(path).map(|f| Self(Arc::new(f)))
+        File::create(path).map(Self)
     }
 }
 
 impl Write for SyncFile {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        (&*self.0).write(buf)
+        self.0.write(buf)
     }
     fn flush(&mut self) -> std::io::Result<()> {
-        (&*self.0).flush()
+        self.0.flush()
     }
 }
 
 impl Seek for SyncFile {
     fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
-        (&*self.0).seek(pos)
+        self.0.seek(pos)
     }
 }
 
@@ -96,19 +96,6 @@ pub struct FlightInfo {
     pub attachments: Vec<(String, String, Vec<u8>)>,
 }
 
-/// What a recording counted.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct RecordingCounts {
-    /// Ticks recorded.
-    pub ticks: u64,
-    /// Events recorded.
-    pub events: u64,
-    /// The first and the newest tick's flight time, s.
-    pub first_time_s: Option<f64>,
-    /// The newest tick's flight time, s.
-    pub last_time_s: Option<f64>,
-}
-
 struct ChannelIds {
     mocap: u16,
     record: u16,
@@ -125,7 +112,6 @@ pub struct Recording<S: Storage> {
     shared: Arc<Mutex<S>>,
     ids: ChannelIds,
     sequence: u32,
-    counts: RecordingCounts,
     last_safe: Instant,
 }
 
@@ -235,7 +221,6 @@ impl<S: Storage> Recording<S> {
             shared,
             ids,
             sequence: 0,
-            counts: RecordingCounts::default(),
             last_safe: Instant::now(),
         })
     }
@@ -274,10 +259,6 @@ impl<S: Storage> Recording<S> {
             self.put(self.ids.reference, t, &channels::reference_message(s))?;
             self.put(self.ids.tf, t, &channels::tf_message(s))?;
         }
-        let c = &mut self.counts;
-        c.ticks += 1;
-        c.first_time_s.get_or_insert(s.time_s);
-        c.last_time_s = Some(s.time_s);
         Ok(())
     }
 
@@ -287,9 +268,7 @@ impl<S: Storage> Recording<S> {
     /// When the storage fails.
     pub fn event(&mut self, e: &Event) -> Result<(), RecordError> {
         let unix_ns = e.unix_ms.saturating_mul(1_000_000);
-        self.put(self.ids.events, unix_ns, &channels::log_message(e, unix_ns))?;
-        self.counts.events += 1;
-        Ok(())
+        self.put(self.ids.events, unix_ns, &channels::log_message(e, unix_ns))
     }
 
     /// Records one motion-capture report, logged at its receipt.
@@ -325,12 +304,6 @@ impl<S: Storage> Recording<S> {
             .ok()
             .and_then(|mut s| s.stream_position().ok())
             .unwrap_or(0)
-    }
-
-    /// What was recorded so far.
-    #[must_use]
-    pub fn counts(&self) -> RecordingCounts {
-        self.counts
     }
 
     /// Ends the recording: `summary` as metadata `beeline.summary`, then MCAP's summary

@@ -159,29 +159,20 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
 /// What every recording of this station says about it: software version and commit, vehicle,
 /// scenario, seed, and as attachments the configuration in force and the parameter schema.
 fn station_info(resolved: &Resolved, hub: &Hub) -> recorder::FlightInfo {
-    let mut info = recorder::FlightInfo::default();
-    let f = &mut info.fields;
-    f.insert("software".to_owned(), "beeline".to_owned());
-    f.insert(
-        "software_version".to_owned(),
-        env!("CARGO_PKG_VERSION").to_owned(),
+    let vehicle = if resolved.arena.is_some() {
+        "arena"
+    } else {
+        "sim"
+    };
+    let mut info = recording::flight_info(
+        "beeline",
+        [
+            ("vehicle", vehicle.to_owned()),
+            ("scenario", resolved.scenario_name.clone()),
+            ("seed", resolved.seed.to_string()),
+            ("trimmed", resolved.trim.is_some().to_string()),
+        ],
     );
-    f.insert(
-        "git_commit".to_owned(),
-        env!("BEELINE_GIT_COMMIT").to_owned(),
-    );
-    f.insert(
-        "vehicle".to_owned(),
-        if resolved.arena.is_some() {
-            "arena"
-        } else {
-            "sim"
-        }
-        .to_owned(),
-    );
-    f.insert("scenario".to_owned(), resolved.scenario_name.clone());
-    f.insert("seed".to_owned(), resolved.seed.to_string());
-    f.insert("trimmed".to_owned(), resolved.trim.is_some().to_string());
     let configuration = serde_json::json!({
         "addr": resolved.addr.to_string(),
         "paced": resolved.pacing.paced,

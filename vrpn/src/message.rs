@@ -41,6 +41,15 @@ impl Timestamp {
         }
     }
 
+    /// Nanoseconds after the Unix epoch (0 for a time before it), the inverse of
+    /// [`Timestamp::from_unix_ns`] to the microsecond.
+    #[must_use]
+    pub fn as_unix_ns(self) -> u64 {
+        let s = u64::try_from(self.seconds).unwrap_or(0);
+        let us = u64::try_from(self.microseconds).unwrap_or(0);
+        s * 1_000_000_000 + us * 1000
+    }
+
     /// Seconds as a float.
     #[must_use]
     pub fn as_seconds(self) -> f64 {

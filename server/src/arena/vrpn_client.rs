@@ -224,8 +224,7 @@ impl Link<'_> {
         if let Some(recorder) = self.recorder {
             recorder.offer_mocap(recorder::MocapReport {
                 received_unix_ns: unix_ns(),
-                sender_unix_ns: u64::try_from(time.seconds).unwrap_or(0) * 1_000_000_000
-                    + u64::try_from(time.microseconds).unwrap_or(0) * 1000,
+                sender_unix_ns: time.as_unix_ns(),
                 tracker: self.config.address.tracker.clone(),
                 reported_position: pose.position,
                 reported_quaternion_xyzw: pose.quaternion_xyzw,

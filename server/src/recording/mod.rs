@@ -126,6 +126,25 @@ impl RecorderLink {
     }
 }
 
+/// What every recording says about itself first: the software that wrote it (`beeline`,
+/// `beeline fly`, …), its version and the git commit it was built from, then `fields`.
+#[must_use]
+pub fn flight_info<const N: usize>(
+    software: &str,
+    fields: [(&str, String); N],
+) -> recorder::FlightInfo {
+    let mut info = recorder::FlightInfo::default();
+    let built = [
+        ("software", software.to_owned()),
+        ("software_version", env!("CARGO_PKG_VERSION").to_owned()),
+        ("git_commit", env!("BEELINE_GIT_COMMIT").to_owned()),
+    ];
+    for (k, v) in built.into_iter().chain(fields) {
+        info.fields.insert(k.to_owned(), v);
+    }
+    info
+}
+
 /// The status of a station that does not record.
 #[must_use]
 pub fn off_status() -> RecordingStatus {
