@@ -251,6 +251,7 @@ mod tests {
         let path = dir.join("bad.toml");
         std::fs::write(&path, "[wind]\nenabled = true\ngustiness = 3\n").unwrap();
         let e = scenario(path.to_str().unwrap()).unwrap_err().to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
         assert!(e.contains("gustiness"), "{e}");
     }
 
@@ -267,6 +268,7 @@ mod tests {
         let e = trajectory(path.to_str().unwrap(), &TrajectoryLimits::default())
             .unwrap_err()
             .to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
         assert!(
             e.contains("radius") || e.contains("geofence") || e.contains("outside"),
             "{e}"

@@ -3,7 +3,7 @@
 
 pub mod browser;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use axum::body::Body;
@@ -42,18 +42,53 @@ pub fn queue_command(
 /// The operator token of test stations.
 pub const TOKEN: &str = "test-operator-token";
 
-/// A fresh, empty folder under the system's temporary directory for one test.
+/// A fresh, empty folder under the system's temporary directory for one test, removed with
+/// everything in it when the value is dropped (also when the test fails), so that test runs
+/// do not fill the disk.
+#[derive(Debug)]
+pub struct ScratchDir(PathBuf);
+
+impl ScratchDir {
+    /// The folder's path.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl std::ops::Deref for ScratchDir {
+    type Target = Path;
+
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for ScratchDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        // Best effort: a file still open elsewhere must not turn a passing test into a panic.
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A fresh, empty [`ScratchDir`] named for one test (and this process).
 ///
 /// # Panics
 /// When the folder cannot be created.
 #[must_use]
-pub fn scratch_dir(name: &str) -> PathBuf {
+pub fn scratch_dir(name: &str) -> ScratchDir {
     let dir = std::env::temp_dir().join(format!("beeline-{name}-{}", std::process::id()));
     if dir.exists() {
         std::fs::remove_dir_all(&dir).expect("clear the scratch folder");
     }
     std::fs::create_dir_all(&dir).expect("create the scratch folder");
-    dir
+    ScratchDir(dir)
 }
 
 /// A dashboard folder that does not exist (the station then serves its "not built" page).

@@ -90,13 +90,8 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
     }
     let _one = ONE_BROWSER.lock().await;
     let station = start(&test_config(1.0)).await;
-    let mut browser = Browser::launch(
-        &chromium,
-        &scratch_dir(&format!("chromium-profile-{name}")),
-        flags,
-    )
-    .await
-    .unwrap();
+    let profile = scratch_dir(&format!("chromium-profile-{name}"));
+    let mut browser = Browser::launch(&chromium, &profile, flags).await.unwrap();
     let opened = Instant::now();
     browser
         .open(&format!("http://{}/?token={TOKEN}", station.addr))
