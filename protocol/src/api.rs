@@ -28,6 +28,8 @@ pub enum ErrorCode {
     UnsupportedMediaType,
     /// Well-formed, but a value is out of bounds, not finite or not certifiable (422).
     Invalid,
+    /// A flight command or change sent to a replay, which flies nothing (409).
+    Replaying,
     /// The flight loop did not answer in time (503).
     Unavailable,
     /// A bug in the server (500); the loop is unaffected.
@@ -71,7 +73,7 @@ impl ErrorBody {
             ErrorCode::Unauthorized => 401,
             ErrorCode::NotFound => 404,
             ErrorCode::MethodNotAllowed => 405,
-            ErrorCode::InvalidTransition | ErrorCode::NotReady => 409,
+            ErrorCode::InvalidTransition | ErrorCode::NotReady | ErrorCode::Replaying => 409,
             ErrorCode::PayloadTooLarge => 413,
             ErrorCode::UnsupportedMediaType => 415,
             ErrorCode::Invalid => 422,

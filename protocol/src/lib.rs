@@ -15,6 +15,7 @@ pub mod links;
 pub mod nullable;
 pub mod record;
 pub mod recordings;
+pub mod replay;
 pub mod telemetry;
 pub mod ws;
 

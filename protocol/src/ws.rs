@@ -11,7 +11,10 @@
 //! * `{"type": "set_trajectory", "trajectory": {"kind": "circle", …}}`;
 //! * `{"type": "set_mode", "mode": {"controller": "mrac", "estimator": "ekf"}}`;
 //! * `{"type": "set_mocap_blocked", "blocked": true}` (simulator only);
-//! * `{"type": "get_status"}`.
+//! * `{"type": "get_status"}`, `{"type": "list_recordings"}`;
+//! * on a replay connection ([`crate::replay`]): `{"type": "replay_play"}`, `replay_pause`,
+//!   `{"type": "replay_speed", "speed": 2}`, `{"type": "replay_step", "ticks": -20}`,
+//!   `{"type": "replay_seek", "time_s": 12.5}`.
 //!
 //! Every client message gets exactly one `reply` with its `id`, `ok` and either `result` (the same
 //! body the matching REST route answers) or `error` (the REST error shape).
@@ -26,6 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::api::{ErrorBody, ErrorCode, ParamSchemaEntry, Status};
 use crate::events::Event;
+use crate::replay::{ReplayInfo, ReplayState};
 use crate::telemetry::TelemetrySample;
 
 /// Highest telemetry rate a client may ask for, Hz (every tick).
@@ -92,6 +96,25 @@ pub enum ClientRequest {
     GetStatus {},
     /// List the flight recordings, as `GET /api/recordings` does.
     ListRecordings {},
+    /// A replay: play on (from the start again when it has ended).
+    ReplayPlay {},
+    /// A replay: pause.
+    ReplayPause {},
+    /// A replay: play at `speed` × real time.
+    ReplaySpeed {
+        /// [`crate::replay::MIN_REPLAY_SPEED`] to [`crate::replay::MAX_REPLAY_SPEED`].
+        speed: f64,
+    },
+    /// A replay: pause, and move by `ticks` (negative: back).
+    ReplayStep {
+        /// Non-zero, at most [`crate::replay::MAX_REPLAY_STEP_TICKS`] either way.
+        ticks: i64,
+    },
+    /// A replay: go to flight time `time_s` (a time outside the recording's span is refused).
+    ReplaySeek {
+        /// Flight time, s, within the recording's span.
+        time_s: f64,
+    },
 }
 
 /// A parsed client message.
@@ -201,6 +224,16 @@ pub enum ServerMessage {
         skipped: u64,
         /// Samples, oldest first.
         samples: Vec<TelemetrySample>,
+    },
+    /// A replay connection's recording (once, after the hello).
+    ReplayOpened {
+        /// The recording.
+        replay: Box<ReplayInfo>,
+    },
+    /// A replay connection's playback changed.
+    ReplayState {
+        /// Where it is and how it plays.
+        replay: ReplayState,
     },
 }
 

@@ -13,6 +13,8 @@
 //!   second; a clean finish writes MCAP's summary and indexes.
 //! * [`read`]: the records of a file back (complete or cut), and [`read::recover`], a complete,
 //!   indexed copy of a cut file.
+//! * [`replay`]: a finished file read through its index, one chunk at a time, from any flight
+//!   time on — for replays of hour-long flights in bounded memory.
 //!
 //! Written with the `mcap` crate (the format's reference Rust implementation, reader and
 //! writer, small): the Foxglove SDK would bring protobuf schemas and its own WebSocket server
@@ -21,8 +23,10 @@
 
 pub mod channels;
 pub mod read;
+pub mod replay;
 pub mod writer;
 
 pub use channels::MocapReport;
 pub use read::{Contents, ReadError, read, recover};
+pub use replay::{Cursor, ReplayError, ReplayFile};
 pub use writer::{FlightInfo, RecordError, Recording, Storage, SyncFile};

@@ -9,7 +9,7 @@ use protocol::TelemetrySample;
 use protocol::record::ros2;
 
 use crate::channels::{EVENTS_TOPIC, MOCAP_TOPIC, RECORD_TOPIC};
-use crate::writer::Storage;
+use crate::writer::{EVENTS_ATTACHMENT, Storage};
 
 /// Why a recording cannot be read.
 #[derive(Debug, thiserror::Error)]
@@ -138,6 +138,7 @@ pub fn recover<S: Storage>(file: &[u8], out: S) -> Result<Recovered, RecoverErro
         ))
         .create(out)?;
     let mut done = Recovered::default();
+    let mut listed = false;
     let reader = mcap::read::LinearReader::new_with_options(file, Options::IgnoreEndMagic.into())?;
     for record in reader {
         let Ok(record) = record else { break };
@@ -147,6 +148,7 @@ pub fn recover<S: Storage>(file: &[u8], out: S) -> Result<Recovered, RecoverErro
                 done.metadata += 1;
             }
             mcap::records::Record::Attachment { header, data, .. } => {
+                listed |= header.name == EVENTS_ATTACHMENT;
                 writer.attach(&mcap::Attachment {
                     log_time: header.log_time,
                     create_time: header.create_time,
@@ -159,11 +161,31 @@ pub fn recover<S: Storage>(file: &[u8], out: S) -> Result<Recovered, RecoverErro
             _ => {}
         }
     }
+    // A cut file never got its event list (it is written at the end): it is made from the
+    // event messages.
+    let mut event_lines = (!listed).then(Vec::new);
     let stream = mcap::MessageStream::new_with_options(file, Options::IgnoreEndMagic.into())?;
     for message in stream {
         let Ok(m) = message else { break };
+        if let Some(lines) = event_lines.as_mut()
+            && m.channel.topic == EVENTS_TOPIC
+            && let Some((_, json, _)) = crate::channels::log_from_cdr(&m.data)
+        {
+            lines.extend_from_slice(json.as_bytes());
+            lines.push(b'\n');
+        }
         writer.write(&m)?;
         done.messages += 1;
+    }
+    if let Some(lines) = event_lines {
+        writer.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: EVENTS_ATTACHMENT.to_owned(),
+            media_type: "application/jsonl".to_owned(),
+            data: Cow::Owned(lines),
+        })?;
+        done.attachments += 1;
     }
     writer.finish()?;
     Ok(done)

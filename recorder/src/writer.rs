@@ -19,6 +19,12 @@ use crate::channels::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
 /// How often the open chunk is closed and the file synced, at most.
 pub const SAFE_EVERY: Duration = Duration::from_secs(1);
 
+/// The attachment a finished recording lists its events in (one JSON object per line, in
+/// order), so that a replay marks them on its timeline without reading the whole file.
+pub const EVENTS_ATTACHMENT: &str = "events.jsonl";
+/// Most events [`EVENTS_ATTACHMENT`] lists (the file's event channel has every one).
+pub const EVENTS_ATTACHMENT_MAX: usize = 50_000;
+
 /// Where a recording's bytes go: a file, or (in tests) anything that can also fail.
 pub trait Storage: Write + Seek + Send {
     /// Makes what was written durable (`fsync`-like).
@@ -113,6 +119,11 @@ pub struct Recording<S: Storage> {
     ids: ChannelIds,
     sequence: u32,
     last_safe: Instant,
+    /// The events so far as JSON lines, for [`EVENTS_ATTACHMENT`].
+    event_lines: Vec<u8>,
+    events: usize,
+    /// When the recording started, ns since the Unix epoch (the attachments' time).
+    created_unix_ns: u64,
 }
 
 /// The storage as the MCAP writer sees it; the recording keeps another handle to sync it.
@@ -222,6 +233,9 @@ impl<S: Storage> Recording<S> {
             ids,
             sequence: 0,
             last_safe: Instant::now(),
+            event_lines: Vec::new(),
+            events: 0,
+            created_unix_ns: created,
         })
     }
 
@@ -268,7 +282,14 @@ impl<S: Storage> Recording<S> {
     /// When the storage fails.
     pub fn event(&mut self, e: &Event) -> Result<(), RecordError> {
         let unix_ns = e.unix_ms.saturating_mul(1_000_000);
-        self.put(self.ids.events, unix_ns, &channels::log_message(e, unix_ns))
+        let message = channels::log_message(e, unix_ns);
+        if self.events < EVENTS_ATTACHMENT_MAX
+            && serde_json::to_writer(&mut self.event_lines, e).is_ok()
+        {
+            self.event_lines.push(b'\n');
+            self.events += 1;
+        }
+        self.put(self.ids.events, unix_ns, &message)
     }
 
     /// Records one motion-capture report, logged at its receipt.
@@ -306,12 +327,19 @@ impl<S: Storage> Recording<S> {
             .unwrap_or(0)
     }
 
-    /// Ends the recording: `summary` as metadata `beeline.summary`, then MCAP's summary
-    /// section and indexes, then a sync.
+    /// Ends the recording: the events as attachment [`EVENTS_ATTACHMENT`], `summary` as
+    /// metadata `beeline.summary`, then MCAP's summary section and indexes, then a sync.
     ///
     /// # Errors
     /// When the storage fails.
     pub fn finish(mut self, summary: &BTreeMap<String, String>) -> Result<(), RecordError> {
+        self.writer.attach(&mcap::Attachment {
+            log_time: self.created_unix_ns,
+            create_time: self.created_unix_ns,
+            name: EVENTS_ATTACHMENT.to_owned(),
+            media_type: "application/jsonl".to_owned(),
+            data: std::borrow::Cow::Borrowed(&self.event_lines),
+        })?;
         self.writer.write_metadata(&Metadata {
             name: "beeline.summary".to_owned(),
             metadata: summary.clone(),

@@ -143,7 +143,8 @@ fn a_file_cut_after_a_safe_point_reads_up_to_it_and_recovers_complete() {
     let out = Memory::default();
     let recovered = recover(&cut, out.clone()).expect("recovers");
     assert_eq!(recovered.messages, 3000 + 3 * 300);
-    assert_eq!(recovered.attachments, 1);
+    // The configuration, and the event list a cut file never got (made from its messages).
+    assert_eq!(recovered.attachments, 2);
     let fixed = out.contents();
     assert!(
         mcap::Summary::read(&fixed).expect("reads").is_some(),

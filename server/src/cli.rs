@@ -44,6 +44,9 @@ pub enum Command {
     /// Run the ground station: the 2 kHz flight loop with the simulated Bee++, the REST and
     /// WebSocket API, and the dashboard (the default).
     Serve(crate::serve::ServeArgs),
+    /// Replay a recording in the dashboard: play, pause, speed, step and seek on a timeline
+    /// with the events marked (a station that flies nothing).
+    Replay(crate::serve::ReplayArgs),
     /// Export a recording's per-tick records as CSV (the columns of `fly`'s `flight.csv`).
     Export(ExportArgs),
     /// Work on flight recordings (MCAP files).
@@ -176,6 +179,7 @@ pub fn main() -> ExitCode {
         Command::Fly(args) => run_fly(&args),
         Command::Experiment(args) => run_experiment(&args),
         Command::Serve(args) => crate::serve::run_serve(&args),
+        Command::Replay(args) => crate::serve::run_replay(&args),
         Command::Export(args) => run_export(&args),
         Command::Recordings(RecordingsCommand::Recover { file, out }) => {
             run_recover(&file, out.as_deref())

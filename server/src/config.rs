@@ -302,6 +302,9 @@ pub struct Resolved {
     pub arena: Option<crate::arena::config::ArenaSettings>,
     /// The flight recorder (`None`: off).
     pub recording: Option<crate::recording::RecordingSettings>,
+    /// The recording a replay station plays (`beeline replay FILE`; `None`: a station that
+    /// flies). Not part of the configuration file.
+    pub replay: Option<std::path::PathBuf>,
 }
 
 impl ServerConfig {
@@ -455,6 +458,7 @@ impl ServerConfig {
                 VehicleKind::Arena => Some(self.arena.resolve()?),
             },
             recording: self.recording.resolve()?,
+            replay: None,
         })
     }
 }
@@ -629,6 +633,7 @@ mod tests {
             trim: r.trim,
             links: None,
             recorder: None,
+            replay: None,
         };
         let (patched, _) = r
             .params

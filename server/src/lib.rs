@@ -15,5 +15,6 @@ pub mod flight_setup;
 pub mod hub;
 pub mod lock;
 pub mod recording;
+pub mod replay;
 pub mod serve;
 pub mod wall_clock;

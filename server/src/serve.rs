@@ -29,7 +29,8 @@ pub struct Station {
     /// The hub (for in-process tests and tools).
     pub hub: Arc<Hub>,
     flight_loop: Option<LoopHandle>,
-    pump: JoinHandle<()>,
+    /// The hub's pump (`None` on a replay station, which has no loop).
+    pump: Option<JoinHandle<()>>,
     server: JoinHandle<()>,
     shutdown: Option<tokio::sync::oneshot::Sender<()>>,
     /// The VRPN client and the acknowledgement reader, for the arena's vehicle.
@@ -135,12 +136,13 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
         HubInit {
             token: resolved.token.clone(),
             info: StationInfo {
-                vehicle: if mocap.is_some() { "arena" } else { "sim" }.to_owned(),
+                vehicle: vehicle_kind(resolved).to_owned(),
                 scenario: resolved.scenario_name.clone(),
                 nominal_vehicle: resolved.flight_config.vehicle,
                 trim: resolved.trim,
                 links: mocap.as_ref().map(|m: &MocapLink| m.links.clone()),
                 recorder: recorder.as_ref().map(|(link, _)| Arc::clone(link)),
+                replay: resolved.replay.clone(),
             },
             params: resolved.params.clone(),
             config: resolved.flight_config.clone(),
@@ -154,6 +156,17 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
         mocap,
         recorder,
     })
+}
+
+/// What the station flies: `sim`, `arena`, or `replay` (nothing).
+fn vehicle_kind(resolved: &Resolved) -> &'static str {
+    if resolved.replay.is_some() {
+        "replay"
+    } else if resolved.arena.is_some() {
+        "arena"
+    } else {
+        "sim"
+    }
 }
 
 /// What every recording of this station says about it: software version and commit, vehicle,
@@ -234,12 +247,40 @@ pub struct MocapLink {
     pub ack_socket: std::net::UdpSocket,
 }
 
+/// A file that cannot be replayed fails here, by name, before anything listens.
+async fn check_replayable(path: &std::path::Path) -> anyhow::Result<()> {
+    let (file, shown) = (path.to_path_buf(), path.display().to_string());
+    let opened =
+        tokio::task::spawn_blocking(move || crate::replay::Player::open(&file, &shown)).await?;
+    opened.with_context(|| format!("{} cannot be replayed", path.display()))?;
+    Ok(())
+}
+
+fn log_started(resolved: &Resolved, addr: SocketAddr) {
+    if let Some(file) = &resolved.replay {
+        tracing::info!(
+            "Beeline replay of {} on http://{addr}/ (no flight loop)",
+            file.display()
+        );
+    } else {
+        tracing::info!(
+            "Beeline ground station on http://{addr}/ (paced: {}, speed {}×, scenario {})",
+            resolved.pacing.paced,
+            resolved.pacing.speed,
+            resolved.scenario_name
+        );
+    }
+}
+
 impl Station {
     /// Starts the loop, the hub and the server on `resolved.addr` (port 0 picks a free port).
     ///
     /// # Errors
     /// An invalid scenario, a thread that cannot start, an address that cannot be bound.
     pub async fn start(resolved: &Resolved) -> anyhow::Result<Self> {
+        if let Some(path) = &resolved.replay {
+            check_replayable(path).await?;
+        }
         // Bind first: a taken port must fail before any thread or task starts.
         let listener = tokio::net::TcpListener::bind(resolved.addr)
             .await
@@ -289,10 +330,18 @@ impl Station {
                 Some((stop, [client, acks]))
             }
         };
-        let handle = flight_loop::spawn(core, resolved.pacing, resolved.placement)
-            .context("cannot start the flight-loop thread")?;
-        log_realtime(&handle.realtime);
-        let pump = tokio::spawn(hub::run_pump(Arc::clone(&hub)));
+        let (flight_loop, pump) = if resolved.replay.is_some() {
+            // A replay station flies nothing: no loop, no pump.
+            (None, None)
+        } else {
+            let handle = flight_loop::spawn(core, resolved.pacing, resolved.placement)
+                .context("cannot start the flight-loop thread")?;
+            log_realtime(&handle.realtime);
+            (
+                Some(handle),
+                Some(tokio::spawn(hub::run_pump(Arc::clone(&hub)))),
+            )
+        };
         let addr = listener.local_addr()?;
         // Telemetry frames are small and latency-bound: no Nagle coalescing.
         let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
@@ -316,16 +365,11 @@ impl Station {
                 tracing::error!("HTTP server stopped: {e}");
             }
         });
-        tracing::info!(
-            "Beeline ground station on http://{addr}/ (paced: {}, speed {}×, scenario {})",
-            resolved.pacing.paced,
-            resolved.pacing.speed,
-            resolved.scenario_name
-        );
+        log_started(resolved, addr);
         Ok(Self {
             addr,
             hub,
-            flight_loop: Some(handle),
+            flight_loop,
             pump,
             server,
             shutdown: Some(tx),
@@ -346,7 +390,9 @@ impl Station {
         {
             server.abort();
         }
-        self.pump.abort();
+        if let Some(pump) = &self.pump {
+            pump.abort();
+        }
         if let Some((stop, tasks)) = self.arena_tasks.take() {
             let _ = stop.send(true);
             for task in tasks {
@@ -379,11 +425,35 @@ pub struct ServeArgs {
     pub config: Option<PathBuf>,
 }
 
+/// `beeline replay` flags.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ReplayArgs {
+    /// The recording to replay (a complete `.mcap`; a cut one needs `beeline recordings
+    /// recover` first).
+    pub file: PathBuf,
+    /// The station's flags (its address, token and configuration; it flies nothing).
+    #[command(flatten)]
+    pub station: ServeArgs,
+}
+
 /// Runs the station until Ctrl-C.
 ///
 /// # Errors
 /// Bad configuration, or a station that cannot start.
 pub fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
+    run_station(args, None)
+}
+
+/// Runs a replay station for `args.file` until Ctrl-C: the dashboard and the WebSocket API
+/// play the recording; nothing flies.
+///
+/// # Errors
+/// Bad configuration, a file that cannot be replayed, or a station that cannot start.
+pub fn run_replay(args: &ReplayArgs) -> anyhow::Result<()> {
+    run_station(&args.station, Some(args.file.clone()))
+}
+
+fn run_station(args: &ServeArgs, replay: Option<PathBuf>) -> anyhow::Result<()> {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     // Lossy: when stdout is not read, lines are dropped instead of holding up whoever logs.
@@ -400,7 +470,13 @@ pub fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         addr: args.addr.clone(),
         token: args.token.clone(),
     });
-    let resolved = config.resolve(&overrides)?;
+    let mut resolved = config.resolve(&overrides)?;
+    if replay.is_some() {
+        // A replay station records nothing and drives nothing.
+        resolved.replay = replay;
+        resolved.recording = None;
+        resolved.arena = None;
+    }
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .thread_name("beeline-io")
@@ -408,7 +484,13 @@ pub fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         .context("cannot start the async runtime")?;
     runtime.block_on(async {
         let station = Station::start(&resolved).await?;
-        if resolved.token_generated {
+        if let Some(file) = &resolved.replay {
+            println!(
+                "\n    Beeline replay of {} — open the dashboard:\n        http://{}/\n",
+                file.display(),
+                station.addr
+            );
+        } else if resolved.token_generated {
             println!(
                 "\n    Beeline ground station — open the dashboard as the operator:\n        http://{}/?token={}\n    (the operator token is printed once; set BEELINE_TOKEN to choose it)\n",
                 station.addr, resolved.token
@@ -416,13 +498,17 @@ pub fn run_serve(args: &ServeArgs) -> anyhow::Result<()> {
         }
         let signalled = kill_on_signal(Arc::clone(&station.hub))?;
         let signal = signalled.await.unwrap_or("signal");
-        // The signal thread has killed already; disarm, then stop.
-        let who = format!("signal {signal}");
-        let disarm = station.hub.flight_command(StateCommand::Reset, &who).await;
-        tracing::info!(
-            "{signal}: killed{}; shutting down",
-            if disarm.is_ok() { " and disarmed" } else { "" }
-        );
+        if resolved.replay.is_some() {
+            tracing::info!("{signal}: shutting down");
+        } else {
+            // The signal thread has killed already; disarm, then stop.
+            let who = format!("signal {signal}");
+            let disarm = station.hub.flight_command(StateCommand::Reset, &who).await;
+            tracing::info!(
+                "{signal}: killed{}; shutting down",
+                if disarm.is_ok() { " and disarmed" } else { "" }
+            );
+        }
         station.stop().await;
         Ok(())
     })

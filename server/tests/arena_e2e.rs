@@ -125,7 +125,7 @@ async fn over_real_sockets_the_arena_hovers_as_well_as_the_embedded_simulation_f
     let sim_rms_m = embedded_hover_rms_m(&config);
     let recordings = tests::scratch_dir("arena-recording");
     config.recording.enabled = true;
-    config.recording.dir = recordings.clone();
+    config.recording.dir = recordings.to_path_buf();
     let station = start(&config).await;
     let mut op = WsClient::connect(&station, "?rate_hz=2000").await;
     arm_and_take_off(&mut op).await;

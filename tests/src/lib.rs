@@ -8,6 +8,7 @@ use std::time::Duration;
 
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
+use controller::flight::FlightState;
 use futures_util::{SinkExt, StreamExt};
 use protocol::telemetry::decode_frame;
 use protocol::{ServerMessage, TelemetrySample};
@@ -228,6 +229,10 @@ pub struct WsClient {
     pub skipped: u64,
     /// The hello.
     pub hello: Option<ServerMessage>,
+    /// A replay connection's recording (`replay_opened`).
+    pub replay: Option<protocol::replay::ReplayInfo>,
+    /// A replay connection's states, each with how many samples had arrived before it.
+    pub replay_states: Vec<(protocol::replay::ReplayState, usize)>,
 }
 
 impl WsClient {
@@ -247,6 +252,8 @@ impl WsClient {
             samples: Vec::new(),
             skipped: 0,
             hello: None,
+            replay: None,
+            replay_states: Vec::new(),
         };
         match c.next_message().await {
             Some(m @ ServerMessage::Hello { .. }) => c.hello = Some(m),
@@ -292,6 +299,10 @@ impl WsClient {
                     ServerMessage::Telemetry { skipped, samples } => {
                         self.skipped += skipped;
                         self.samples.extend(samples);
+                    }
+                    ServerMessage::ReplayOpened { replay } => self.replay = Some(*replay),
+                    ServerMessage::ReplayState { replay } => {
+                        self.replay_states.push((replay, self.samples.len()));
                     }
                     other => return Some(Some(other)),
                 }
@@ -379,6 +390,40 @@ impl WsClient {
     /// Keeps receiving for `d`.
     pub async fn pump_for(&mut self, d: Duration) {
         let _ = self.until(d, |_| false).await;
+    }
+
+    /// Sends a flight command; `(ok, result or error)`.
+    pub async fn command(&mut self, command: &str) -> (bool, serde_json::Value) {
+        self.call(serde_json::json!({"type": "command", "command": command}))
+            .await
+    }
+
+    /// Authenticates as the operator, arms once the estimator is warm, takes off and waits
+    /// until the vehicle flies.
+    ///
+    /// # Panics
+    /// When the token is refused, the vehicle never gets ready or never flies.
+    pub async fn take_off(&mut self) {
+        const WAIT: Duration = Duration::from_secs(30);
+        let (ok, _) = self
+            .call(serde_json::json!({"type": "auth", "token": TOKEN}))
+            .await;
+        assert!(ok, "the operator token is accepted");
+        for _ in 0..500 {
+            let (ok, r) = self.command("arm").await;
+            if ok {
+                let (ok, r) = self.command("takeoff").await;
+                assert!(ok, "{r}");
+                assert!(
+                    self.until(WAIT, |s| s.state == FlightState::Flying).await,
+                    "never flying"
+                );
+                return;
+            }
+            assert_eq!(r["code"], "not_ready", "{r}");
+            self.pump_for(Duration::from_millis(20)).await;
+        }
+        panic!("never ready to arm");
     }
 }
 

@@ -318,7 +318,7 @@ fn with_mcap_the_experiment_writes_every_flight_as_a_complete_recording() {
     let out = scratch_dir("experiment-mcap");
     server::cli::run_experiment(&ExperimentArgs {
         protocol: ProtocolArg::Paper,
-        out: out.clone(),
+        out: out.to_path_buf(),
         scenario: "paper".into(),
         seed: 5,
         jobs: Some(2),

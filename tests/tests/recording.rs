@@ -13,32 +13,6 @@ use tests::{TOKEN, WsClient, request, scratch_dir, start, test_config};
 
 const WAIT: Duration = Duration::from_secs(30);
 
-async fn command(op: &mut WsClient, command: &str) -> (bool, serde_json::Value) {
-    op.call(json!({"type": "command", "command": command}))
-        .await
-}
-
-/// Authenticates, arms once the estimator is warm, takes off and waits for flying.
-async fn take_off(op: &mut WsClient) {
-    let (ok, _) = op.call(json!({"type": "auth", "token": TOKEN})).await;
-    assert!(ok);
-    for _ in 0..500 {
-        let (ok, r) = command(op, "arm").await;
-        if ok {
-            let (ok, r) = command(op, "takeoff").await;
-            assert!(ok, "{r}");
-            assert!(
-                op.until(WAIT, |s| s.state == FlightState::Flying).await,
-                "never flying"
-            );
-            return;
-        }
-        assert_eq!(r["code"], "not_ready", "{r}");
-        op.pump_for(Duration::from_millis(20)).await;
-    }
-    panic!("never ready");
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[expect(
     clippy::too_many_lines,
@@ -48,20 +22,20 @@ async fn a_flight_is_recorded_tick_for_tick_from_arming_to_disarming_and_served_
     let dir = scratch_dir("recording-flight");
     let mut config = test_config(4.0);
     config.recording.enabled = true;
-    config.recording.dir = dir.clone();
+    config.recording.dir = dir.to_path_buf();
     let station = start(&config).await;
     let mut op = WsClient::connect(&station, "?rate_hz=2000").await;
-    take_off(&mut op).await;
+    op.take_off().await;
     let t = op.samples.last().expect("samples").time_s;
     assert!(op.until(WAIT, |s| s.time_s > t + 1.0).await);
     assert_eq!(
         station.hub.status().recording.state,
         RecorderState::Recording
     );
-    let (ok, r) = command(&mut op, "land").await;
+    let (ok, r) = op.command("land").await;
     assert!(ok, "{r}");
     assert!(op.until(WAIT, |s| s.state == FlightState::Landed).await);
-    let (ok, r) = command(&mut op, "disarm").await;
+    let (ok, r) = op.command("disarm").await;
     assert!(ok, "{r}");
     assert!(op.until(WAIT, |s| s.state == FlightState::Disarmed).await);
     for _ in 0..300 {
@@ -189,7 +163,7 @@ async fn a_recorder_that_cannot_write_stops_with_an_event_and_the_flight_goes_on
     config.recording.dir = blocked;
     let station = start(&config).await;
     let mut op = WsClient::connect(&station, "?rate_hz=200").await;
-    take_off(&mut op).await;
+    op.take_off().await;
     let t = op.samples.last().expect("samples").time_s;
     assert!(
         op.until(WAIT, |s| s.time_s > t + 1.0).await,
@@ -224,17 +198,17 @@ async fn a_long_flight_rotates_into_files_that_continue_tick_for_tick() {
     let dir = scratch_dir("recording-rotate");
     let mut config = test_config(4.0);
     config.recording.enabled = true;
-    config.recording.dir = dir.clone();
+    config.recording.dir = dir.to_path_buf();
     config.recording.rotate_mib = 1;
     let station = start(&config).await;
     let mut op = WsClient::connect(&station, "?rate_hz=10").await;
-    take_off(&mut op).await;
+    op.take_off().await;
     // About 0.5 MB per second of flight: a 1-MiB file holds two seconds or so.
     let t = op.samples.last().expect("samples").time_s;
     assert!(op.until(WAIT, |s| s.time_s > t + 5.0).await);
-    let (ok, _) = command(&mut op, "kill").await;
+    let (ok, _) = op.command("kill").await;
     assert!(ok);
-    let (ok, _) = command(&mut op, "reset").await;
+    let (ok, _) = op.command("reset").await;
     assert!(ok);
     for _ in 0..300 {
         if station.hub.status().recording.state == RecorderState::Idle {

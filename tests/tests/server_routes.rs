@@ -121,7 +121,7 @@ async fn every_documented_route_is_served() {
     let dir = tests::scratch_dir("routes-recordings");
     let mut config = test_config(4.0);
     config.recording.enabled = true;
-    config.recording.dir = dir.clone();
+    config.recording.dir = dir.to_path_buf();
     let station = start(&config).await;
     let doc = request(&station, "GET", "/api/openapi.json", None, None).await;
     for (method, path) in documented_routes(&doc.json) {

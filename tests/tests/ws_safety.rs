@@ -7,31 +7,10 @@ use std::time::Duration;
 use controller::flight::{FailsafeReason, FlightState};
 use protocol::EventKind;
 use serde_json::json;
-use tests::{TOKEN, WsClient, request, start, test_config};
+use tests::{WsClient, request, start, test_config};
 use tokio::io::AsyncWriteExt;
 
 const WAIT: Duration = Duration::from_secs(30);
-
-/// Authenticates, arms when ready, takes off and waits until flying.
-async fn take_off(op: &mut WsClient) {
-    let (ok, _) = op.call(json!({"type": "auth", "token": TOKEN})).await;
-    assert!(ok);
-    for _ in 0..200 {
-        if op
-            .call(json!({"type": "command", "command": "arm"}))
-            .await
-            .0
-        {
-            break;
-        }
-        op.pump_for(Duration::from_millis(20)).await;
-    }
-    let (ok, r) = op
-        .call(json!({"type": "command", "command": "takeoff"}))
-        .await;
-    assert!(ok, "{r}");
-    assert!(op.until(WAIT, |s| s.state == FlightState::Flying).await);
-}
 
 /// A key given twice is refused by name (serde alone would keep the last, valid one).
 async fn a_key_given_twice_is_refused_by_name(op: &mut WsClient) {
@@ -54,7 +33,7 @@ async fn a_key_given_twice_is_refused_by_name(op: &mut WsClient) {
 async fn bad_input_is_answered_and_changes_nothing() {
     let station = start(&test_config(4.0)).await;
     let mut op = WsClient::connect(&station, "?rate_hz=200").await;
-    take_off(&mut op).await;
+    op.take_off().await;
     let params_before = request(&station, "GET", "/api/params", None, None)
         .await
         .json;
@@ -200,7 +179,7 @@ async fn state_changes_and_failsafes_reach_a_client_whose_telemetry_is_skipped()
     // JSON at the full rate: about 12 MB/s at 4× real time, more than the socket buffers hold.
     let mut slow = WsClient::connect(&station, "?rate_hz=2000&format=json").await;
     // `slow` reads nothing while the vehicle takes off, flies and loses its motion capture.
-    take_off(&mut op).await;
+    op.take_off().await;
     let (ok, _) = op
         .call(json!({"type": "set_mocap_blocked", "blocked": true}))
         .await;
@@ -238,7 +217,7 @@ async fn state_changes_and_failsafes_reach_a_client_whose_telemetry_is_skipped()
 async fn the_failsafe_fires_when_the_simulated_mocap_stops() {
     let station = start(&test_config(4.0)).await;
     let mut op = WsClient::connect(&station, "?rate_hz=2000").await;
-    take_off(&mut op).await;
+    op.take_off().await;
     let t = op.samples.last().unwrap().time_s;
     assert!(op.until(WAIT, |s| s.time_s > t + 1.0).await);
     let (ok, _) = op
@@ -294,7 +273,7 @@ async fn the_failsafe_fires_when_the_simulated_mocap_stops() {
 async fn kill_takes_effect_at_once_in_flight_and_latches() {
     let station = start(&test_config(4.0)).await;
     let mut op = WsClient::connect(&station, "?rate_hz=2000").await;
-    take_off(&mut op).await;
+    op.take_off().await;
     let before = op.samples.last().unwrap().tick;
     let (ok, r) = op.call(json!({"type": "command", "command": "kill"})).await;
     assert!(ok && r["state"] == "killed", "{r}");

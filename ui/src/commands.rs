@@ -26,6 +26,8 @@ pub enum Pending {
     Status,
     /// The recordings' list.
     Recordings,
+    /// A replay control (play, pause, speed, step, seek).
+    Replay,
 }
 
 /// Numbers outgoing messages and remembers what they were for.
@@ -50,6 +52,11 @@ impl Outbox {
             ClientRequest::Subscribe { .. } => Pending::Subscribe,
             ClientRequest::GetStatus {} | ClientRequest::SetMocapBlocked { .. } => Pending::Status,
             ClientRequest::ListRecordings {} => Pending::Recordings,
+            ClientRequest::ReplayPlay {}
+            | ClientRequest::ReplayPause {}
+            | ClientRequest::ReplaySpeed { .. }
+            | ClientRequest::ReplayStep { .. }
+            | ClientRequest::ReplaySeek { .. } => Pending::Replay,
         };
         self.pending.insert(self.next_id, kind);
         ClientMessage {

@@ -9,6 +9,7 @@ use controller::metrics::RmsAccumulator;
 use controller::vehicle::VehicleParams;
 use protocol::api::{ErrorBody, LoopHealth, Status};
 use protocol::recordings::RecordingEntry;
+use protocol::replay::{ReplayInfo, ReplayState};
 use protocol::telemetry::decode_frame;
 use protocol::{
     Event, EventKind, FlightState, ParamSchemaEntry, ParamValue, ServerMessage, TelemetrySample,
@@ -103,6 +104,20 @@ pub struct DashState {
     pub recordings: Vec<RecordingEntry>,
     /// The list should be asked for again (on connecting, and when a recording ends).
     pub recordings_stale: bool,
+    /// The recording this page replays (`None`: the live flight).
+    pub replay: Option<Replay>,
+    /// Times the telemetry started afresh (a replay's seek): views that cache what they drew
+    /// from the samples rebuild when it changes.
+    pub restarts: u64,
+}
+
+/// A replay the page shows: the recording, and where its playback is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replay {
+    /// The recording's span, events and description.
+    pub info: ReplayInfo,
+    /// The playback, as last told (`None` before the first `replay_state`).
+    pub state: Option<ReplayState>,
 }
 
 impl Default for DashState {
@@ -136,6 +151,8 @@ impl Default for DashState {
             vehicle: None,
             recordings: Vec::new(),
             recordings_stale: true,
+            replay: None,
+            restarts: 0,
         }
     }
 }
@@ -220,6 +237,13 @@ impl DashState {
                 }
             }
             ServerMessage::Event { event } => self.apply_event(event),
+            ServerMessage::ReplayOpened { replay } => {
+                self.replay = Some(Replay {
+                    info: *replay,
+                    state: None,
+                });
+            }
+            ServerMessage::ReplayState { replay } => self.apply_replay_state(replay),
             ServerMessage::Reply {
                 id,
                 ok,
@@ -227,6 +251,30 @@ impl DashState {
                 error,
             } => self.apply_reply(id, ok, result, error),
         }
+    }
+
+    /// A replay's new state; after a seek, what the page shows starts afresh (the samples and
+    /// events that follow are the new position's).
+    fn apply_replay_state(&mut self, state: ReplayState) {
+        let Some(replay) = &mut self.replay else {
+            return;
+        };
+        if replay.state.is_some_and(|old| old.seeks != state.seeks) {
+            self.samples.clear();
+            self.events.clear();
+            self.event_lines.clear();
+            self.rms = RunningRms::default();
+            self.skipped = 0;
+            self.notice = None;
+            self.restarts += 1;
+        }
+        replay.state = Some(state);
+    }
+
+    /// True when the page replays a recording (flight controls are off).
+    #[must_use]
+    pub fn replaying(&self) -> bool {
+        self.replay.is_some()
     }
 
     fn apply_event(&mut self, event: Event) {

@@ -19,7 +19,10 @@ use crate::hub::Hub;
 use crate::recording::files;
 
 /// The recording `name` in the recorder's folder, if the name is one and recording is on.
-fn path_of(app: &AppState, name: &str) -> Result<std::path::PathBuf, ApiError> {
+///
+/// # Errors
+/// 404 with the reason.
+pub(crate) fn path_of(app: &AppState, name: &str) -> Result<std::path::PathBuf, ApiError> {
     let Some(recorder) = app.hub.recorder() else {
         return Err(ApiError::new(
             ErrorCode::NotFound,
@@ -75,6 +78,15 @@ pub(crate) async fn listing(hub: &Hub) -> Result<Vec<RecordingEntry>, ApiError> 
         .await
         .map_err(|e| ApiError::new(ErrorCode::Internal, e.to_string()))?;
     listed.map_err(|e| ApiError::new(ErrorCode::Internal, format!("reading the folder: {e}")))
+}
+
+/// Whether `name` is the recording being written now.
+pub(crate) fn is_live(hub: &Hub, name: &str) -> bool {
+    hub.recorder().is_some_and(|r| {
+        let st = r.status();
+        st.state == protocol::recordings::RecorderState::Recording
+            && st.file.as_deref() == Some(name)
+    })
 }
 
 /// One recording's MCAP file (Foxglove, Lichtblick and the `mcap` readers open it).
@@ -133,16 +145,11 @@ pub(crate) async fn delete(
     Path(name): Path<String>,
 ) -> Result<Json<String>, ApiError> {
     let path = path_of(&app, &name)?;
-    if let Some(recorder) = app.hub.recorder() {
-        let st = recorder.status();
-        if st.state == protocol::recordings::RecorderState::Recording
-            && st.file.as_deref() == Some(name.as_str())
-        {
-            return Err(ApiError::new(
-                ErrorCode::InvalidTransition,
-                format!("{name} is being recorded; it can be deleted once the flight ends"),
-            ));
-        }
+    if is_live(&app.hub, &name) {
+        return Err(ApiError::new(
+            ErrorCode::InvalidTransition,
+            format!("{name} is being recorded; it can be deleted once the flight ends"),
+        ));
     }
     tokio::fs::remove_file(&path)
         .await

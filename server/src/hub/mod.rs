@@ -74,6 +74,9 @@ pub struct StationInfo {
     pub links: Option<crate::arena::links::ArenaLinks>,
     /// The flight recorder's queue (`None`: recording is off).
     pub recorder: Option<Arc<crate::recording::RecorderLink>>,
+    /// The recording this station replays (`beeline replay FILE`): it then flies nothing,
+    /// refuses every flight command and change, and every WebSocket connection replays it.
+    pub replay: Option<std::path::PathBuf>,
 }
 
 impl StationInfo {
@@ -113,10 +116,16 @@ pub struct Hub {
     telemetry: broadcast::Sender<TelemetryBatch>,
     clients: AtomicUsize,
     next_client: AtomicU64,
+    /// Replay connections open.
+    replays: AtomicUsize,
     /// The flight so far for clients that join late: every [`HISTORY_EVERY_TICKS`]th tick of
     /// the last [`HISTORY_LEN`] of them.
     history: Mutex<std::collections::VecDeque<protocol::TelemetrySample>>,
 }
+
+/// Replay connections a station serves at once (each holds a decoded chunk of its file, a few
+/// MB).
+pub const MAX_REPLAYS: usize = 8;
 
 /// A late joiner's history holds every this many ticks (100 Hz at the loop's 2 kHz: the
 /// dashboard's plot resolution).
@@ -177,6 +186,7 @@ impl Hub {
             telemetry: broadcast::channel(TELEMETRY_BACKLOG).0,
             clients: AtomicUsize::new(0),
             next_client: AtomicU64::new(1),
+            replays: AtomicUsize::new(0),
             history: Mutex::new(std::collections::VecDeque::with_capacity(HISTORY_LEN)),
         }
     }
@@ -229,7 +239,24 @@ impl Hub {
         (n, ClientGuard(Arc::clone(self)))
     }
 
-    /// Records and broadcasts an event.
+    /// Counts a replay connection in, unless [`MAX_REPLAYS`] are open; the guard counts it
+    /// out.
+    #[must_use]
+    pub fn replay_started(self: &Arc<Self>) -> Option<ReplayGuard> {
+        self.replays
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
+                (n < MAX_REPLAYS).then_some(n + 1)
+            })
+            .ok()
+            .map(|_| ReplayGuard(Arc::clone(self)))
+    }
+
+    /// The recording this station replays, on `beeline replay FILE`.
+    #[must_use]
+    pub fn replay_source(&self) -> Option<&std::path::Path> {
+        self.info.replay.as_deref()
+    }
+
     /// An event from the station's own side (the recorder, say), stamped with the newest
     /// tick.
     pub fn emit_now(&self, who: &str, kind: EventKind) {
@@ -261,6 +288,16 @@ impl Hub {
         };
         // Logged after the lock: a slow log never holds anyone up (and it drops when full).
         tracing::info!(target: "beeline::events", seq = event.seq, who, "{:?}", event.kind);
+    }
+}
+
+/// Counts a replay connection out when dropped.
+#[derive(Debug)]
+pub struct ReplayGuard(Arc<Hub>);
+
+impl Drop for ReplayGuard {
+    fn drop(&mut self) {
+        self.0.replays.fetch_sub(1, Ordering::AcqRel);
     }
 }
 

@@ -211,6 +211,7 @@ fn mismatched() -> ErrorBody {
 impl Hub {
     /// Waits for the write lock: one command is with the loop at a time.
     pub(super) async fn writer(&self) -> Result<OwnedMutexGuard<()>, ErrorBody> {
+        self.refuse_on_replay()?;
         tokio::time::timeout(WRITER_WAIT, Arc::clone(&self.write_lock).lock_owned())
             .await
             .map_err(|_| unavailable("another change is still waiting for the flight loop"))
@@ -309,12 +310,28 @@ impl Hub {
         self.channels.request_kill(newest)
     }
 
+    /// A replay station (`beeline replay FILE`) flies nothing: every command and change is
+    /// refused, naming the file.
+    fn refuse_on_replay(&self) -> Result<(), ErrorBody> {
+        match self.replay_source() {
+            None => Ok(()),
+            Some(path) => Err(ErrorBody::new(
+                ErrorCode::Replaying,
+                format!(
+                    "this station replays {} and flies nothing; nothing was changed",
+                    path.display()
+                ),
+            )),
+        }
+    }
+
     /// Waits until the loop has applied the kill of `ticket`.
     ///
     /// # Errors
     /// 503 when the loop has not confirmed within 2 s (it applies the kill at its next tick) or
     /// has ended.
     pub async fn confirm_kill(&self, ticket: u64) -> Result<FlightCommandReply, ErrorBody> {
+        self.refuse_on_replay()?;
         let deadline = tokio::time::Instant::now() + KILL_CONFIRM_WAIT;
         loop {
             if self.channels.kill_confirmed(ticket) {

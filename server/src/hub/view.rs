@@ -59,6 +59,10 @@ impl Hub {
     /// Whether the loop ticks, read from the loop's own heartbeat and thread state.
     #[must_use]
     pub fn loop_health(&self) -> LoopHealth {
+        if self.info.replay.is_some() {
+            // A replay station has no loop.
+            return LoopHealth::Stopped;
+        }
         match self.channels.life() {
             LoopLife::Stopped => LoopHealth::Stopped,
             LoopLife::Panicked => LoopHealth::Panicked,

@@ -5,6 +5,7 @@
 
 pub mod panels;
 pub mod plots;
+pub mod replay_bar;
 
 #[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;

@@ -32,25 +32,37 @@ pub fn geofence(state: &DashState) -> Option<([f32; 3], [f32; 3])> {
     Some((fence.min_m.map(|x| x as f32), fence.max_m.map(|x| x as f32)))
 }
 
+/// The KILL button; on a replay, which flies nothing, a chip that says what is shown instead.
+fn kill_or_replay(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
+    if let Some(replay) = &state.replay {
+        ui.label(
+            egui::RichText::new(format!("  REPLAY {}  ", replay.info.name))
+                .strong()
+                .color(egui::Color32::BLACK)
+                .background_color(egui::Color32::from_rgb(120, 200, 255)),
+        );
+        return;
+    }
+    let kill = egui::Button::new(
+        egui::RichText::new("  KILL (K)  ")
+            .strong()
+            .color(egui::Color32::WHITE),
+    )
+    .fill(egui::Color32::from_rgb(200, 30, 30));
+    if ui
+        .add(kill)
+        .on_hover_text("cuts the actuators at once; latched until reset (shortcut K or Esc)")
+        .clicked()
+    {
+        actions.command(StateCommand::Kill);
+    }
+}
+
 /// Connection, state, mode, flight time, RMS, loop health, notices — and KILL.
 pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
     egui::Panel::top("status").show(ui, |ui| {
         ui.horizontal_wrapped(|ui| {
-            let kill = egui::Button::new(
-                egui::RichText::new("  KILL (K)  ")
-                    .strong()
-                    .color(egui::Color32::WHITE),
-            )
-            .fill(egui::Color32::from_rgb(200, 30, 30));
-            if ui
-                .add(kill)
-                .on_hover_text(
-                    "cuts the actuators at once; latched until reset (shortcut K or Esc)",
-                )
-                .clicked()
-            {
-                actions.command(StateCommand::Kill);
-            }
+            kill_or_replay(ui, state, actions);
             let s = state;
             let (text, color) = match s.connection {
                 Connection::Open => ("connected", egui::Color32::from_rgb(90, 220, 120)),
@@ -262,6 +274,12 @@ pub fn operator_panel(
         .default_size(330.0)
         .show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
+                if let Some(replay) = &state.replay {
+                    replay_description(ui, &replay.info);
+                    ui.separator();
+                    recordings_list(ui, state, actions);
+                    return;
+                }
                 ui.heading("Operator");
                 ui.horizontal(|ui| {
                     let label = ui.label("token");
@@ -317,8 +335,33 @@ pub fn operator_panel(
         });
 }
 
-/// The station's flight recordings: each with its state and summary, and a download link
-/// (the MCAP file opens in Foxglove, Lichtblick or `beeline export`).
+/// What a replay plays: the recording's own description (software, commit, vehicle, scenario,
+/// mode, trajectory), in place of the operator's controls.
+fn replay_description(ui: &mut egui::Ui, info: &protocol::replay::ReplayInfo) {
+    ui.heading("Replay");
+    ui.label(format!(
+        "{} — {:.1} s of flight, {} events; flight controls are off",
+        info.name,
+        info.end_time_s - info.start_time_s,
+        info.events.len()
+    ));
+    egui::Grid::new("replay_flight")
+        .striped(true)
+        .show(ui, |ui| {
+            for (k, v) in &info.flight {
+                if k == "trajectory" {
+                    continue; // its kind is listed; the JSON is long
+                }
+                ui.label(egui::RichText::new(k).small());
+                ui.label(egui::RichText::new(v).small().monospace());
+                ui.end_row();
+            }
+        });
+}
+
+/// The station's flight recordings: each with its state and summary, a download link (the
+/// MCAP file opens in Foxglove, Lichtblick or `beeline export`) and, for a complete one, a
+/// link that replays it in a new tab.
 pub fn recordings_list(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
     ui.horizontal(|ui| {
         ui.label(egui::RichText::new("Recordings").strong());
@@ -334,8 +377,21 @@ pub fn recordings_list(ui: &mut egui::Ui, state: &DashState, actions: &mut Actio
             ui.label(egui::RichText::new(&r.name).monospace().small());
             ui.label(recording_summary(r));
             ui.hyperlink_to("download", format!("/api/recordings/{}", r.name));
+            if r.state == RecordingFileState::Complete {
+                ui.add(
+                    egui::Hyperlink::from_label_and_url("replay", replay_url(&r.name))
+                        .open_in_new_tab(true),
+                );
+            }
         });
     }
+}
+
+/// The dashboard's address that replays recording `name` (names are letters, digits and
+/// `-_.`, as the station lists them).
+#[must_use]
+pub fn replay_url(name: &str) -> String {
+    format!("/?replay={name}")
 }
 
 /// One recording's state and summary, in words.

@@ -35,6 +35,8 @@ pub struct Plots {
     pub timing: Ring<(f64, LoopTiming)>,
     /// The decimated telemetry channels.
     pub columns: ColumnCache,
+    /// The state's restarts the caches were built for.
+    restarts: u64,
 }
 
 impl Default for Plots {
@@ -53,6 +55,7 @@ impl Plots {
             end_s: 0.0,
             timing: Ring::new(600),
             columns: ColumnCache::new(),
+            restarts: 0,
         }
     }
 }
@@ -189,6 +192,12 @@ impl Plots {
             reason = "pixel columns"
         )]
         let columns = (ui.available_width() / 2.0).max(50.0) as usize;
+        if state.restarts != self.restarts {
+            // The telemetry started afresh (a replay's seek): so do the caches.
+            self.restarts = state.restarts;
+            self.columns = ColumnCache::new();
+            self.timing.clear();
+        }
         self.columns.update(&state.samples, self.window_s, columns);
         // Only the plots in view are built: one scrolled out of sight costs nothing.
         let row = PLOT_HEIGHT + 24.0;

@@ -11,7 +11,7 @@ use super::viewer3d::Viewer;
 use crate::commands;
 use crate::state::{Connection, DashState, TELEMETRY_RATE_HZ};
 use crate::view::plots::Plots;
-use crate::view::{Actions, panels};
+use crate::view::{Actions, panels, replay_bar};
 
 /// How often the status document is refreshed (loop timing history), ms.
 const STATUS_PERIOD_MS: f64 = 1000.0;
@@ -141,6 +141,26 @@ impl Dashboard {
             return;
         }
         let pressed = |k| ctx.input(|i| i.key_pressed(k));
+        if let Some(replay) = &self.state.replay {
+            // A replay flies nothing: its keys drive the playback.
+            let playing = replay.state.is_some_and(|s| s.playing);
+            if pressed(egui::Key::Space) {
+                self.send(if playing {
+                    ClientRequest::ReplayPause {}
+                } else {
+                    ClientRequest::ReplayPlay {}
+                });
+            }
+            for (key, ticks) in [
+                (egui::Key::ArrowLeft, -replay_bar::STEP_TICKS),
+                (egui::Key::ArrowRight, replay_bar::STEP_TICKS),
+            ] {
+                if pressed(key) {
+                    self.send(ClientRequest::ReplayStep { ticks });
+                }
+            }
+            return;
+        }
         // Kill first, so it is never behind another shortcut of the same frame.
         if pressed(egui::Key::K) || pressed(egui::Key::Escape) {
             self.command(StateCommand::Kill);
@@ -207,6 +227,11 @@ impl Dashboard {
             "fps": self.perf.fps(),
             "backend": self.backend,
             "notice": s.notice,
+            "replay": s.replay.as_ref().map(|r| serde_json::json!({
+                "name": r.info.name,
+                "events": r.info.events.len(),
+                "state": r.state,
+            })),
         });
         let _ = js_sys::Reflect::set(&window, &"beelineStatus".into(), &status.to_string().into());
     }
@@ -224,6 +249,7 @@ impl eframe::App for Dashboard {
         panels::top_bar(ui, &self.state, &mut actions);
         panels::operator_panel(ui, &mut self.state, &mut self.token, &mut actions);
         panels::event_panel(ui, &self.state);
+        replay_bar::replay_bar(ui, &self.state, &mut actions);
         self.act(actions);
         let panels_done = now_ms();
         self.perf.section(0, panels_done - start);

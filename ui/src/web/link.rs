@@ -46,7 +46,24 @@ pub fn station_url() -> String {
     let secure = location
         .and_then(|l| l.protocol().ok())
         .is_some_and(|p| p == "https:");
-    format!("{}://{host}/api/ws", if secure { "wss" } else { "ws" })
+    let scheme = if secure { "wss" } else { "ws" };
+    match replay_from_url() {
+        // The name is passed on encoded, whatever it holds (the station checks it).
+        Some(name) => format!(
+            "{scheme}://{host}/api/ws?replay={}",
+            String::from(js_sys::encode_uri_component(&name))
+        ),
+        None => format!("{scheme}://{host}/api/ws"),
+    }
+}
+
+/// The recording the page was asked to replay (`?replay=NAME`), if any.
+fn replay_from_url() -> Option<String> {
+    let search = web_sys::window()?.location().search().ok()?;
+    web_sys::UrlSearchParams::new_with_str(&search)
+        .ok()?
+        .get("replay")
+        .filter(|n| !n.is_empty())
 }
 
 impl Link {

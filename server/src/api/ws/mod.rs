@@ -1,5 +1,7 @@
 //! `GET /api/ws`: hello, telemetry decimated to the client's rate (binary frames or JSON),
-//! events, and commands with replies correlated by id (DESIGN §5).
+//! events, and commands with replies correlated by id (DESIGN §5). With `?replay=NAME` (and on
+//! every connection of `beeline replay FILE`) the same protocol plays a recording instead
+//! ([`replay`], `protocol::replay`).
 //!
 //! Each connection is three tasks, so that nothing the client does or fails to do on one side
 //! holds up the other:
@@ -30,6 +32,8 @@ use serde::Deserialize;
 use tokio::sync::broadcast::error::{RecvError, TryRecvError};
 use tokio::sync::{mpsc, watch};
 
+mod replay;
+
 use super::AppState;
 use super::auth::Peer;
 use super::error::ApiError;
@@ -50,7 +54,7 @@ const MAX_CLIENT_MESSAGE_BYTES: usize = 64 * 1024;
 const TICKS_PER_S: f64 = 2000.0;
 
 /// Optional query of `GET /api/ws`: the initial telemetry subscription.
-#[derive(Debug, Clone, Copy, Default, Deserialize, utoipa::IntoParams)]
+#[derive(Debug, Clone, Default, Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct WsQuery {
@@ -62,6 +66,9 @@ pub struct WsQuery {
     /// Send the flight so far first — every 20th tick of the last 60 s, at most at `rate_hz` —
     /// so that a client joining mid-flight has full plots at once (default `true`).
     history: Option<bool>,
+    /// Replay this recording (a name from `GET /api/recordings`) instead of the live flight;
+    /// flight commands are refused on the connection.
+    replay: Option<String>,
 }
 
 fn bad(message: impl Into<String>) -> ErrorBody {
@@ -92,7 +99,10 @@ fn checked_rate(rate_hz: f64) -> Result<f64, ErrorBody> {
     responses(
         (status = 101, description = "Switching protocols"),
         (status = 400, description = "Not a WebSocket upgrade, or a bad query", body = ErrorBody),
-        (status = 422, description = "rate_hz out of range", body = ErrorBody),
+        (status = 404, description = "No such recording to replay", body = ErrorBody),
+        (status = 409, description = "The recording to replay is still being written", body = ErrorBody),
+        (status = 422, description = "rate_hz out of range, or a recording that cannot be replayed (no index: recover it first)", body = ErrorBody),
+        (status = 503, description = "Too many replays open", body = ErrorBody),
     ))]
 pub(crate) async fn upgrade(
     State(app): State<Arc<AppState>>,
@@ -110,10 +120,28 @@ pub(crate) async fn upgrade(
     };
     let hub = Arc::clone(&app.hub);
     let history = q.history.unwrap_or(true);
+    let replay = match replay::source(&app, q.replay.as_deref())? {
+        Some((path, name)) => Some(replay::open(&hub, path, name).await?),
+        None => None,
+    };
     Ok(ws
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
         .on_upgrade(move |socket| async move {
-            Box::pin(run_connection(hub, peer, (subscription, history), socket)).await;
+            match replay {
+                None => {
+                    Box::pin(run_connection(hub, peer, (subscription, history), socket)).await;
+                }
+                Some(replay) => {
+                    Box::pin(replay::run_connection(
+                        hub,
+                        peer,
+                        subscription,
+                        replay,
+                        socket,
+                    ))
+                    .await;
+                }
+            }
         })
         .into_response())
 }
@@ -162,6 +190,7 @@ async fn run_connection(
         hub,
         who: who.clone(),
         operator: false,
+        replay: None,
         subscription: subscription_tx,
         replies: replies_tx,
         requests: requests_tx,
@@ -214,6 +243,9 @@ struct Reader {
     hub: Arc<Hub>,
     who: String,
     operator: bool,
+    /// The recording this connection replays: its controls and status requests go to the
+    /// player (through `requests`), and flight commands are refused.
+    replay: Option<String>,
     subscription: watch::Sender<TelemetrySubscription>,
     replies: mpsc::Sender<ServerMessage>,
     requests: mpsc::Sender<(Option<u64>, ClientRequest)>,
@@ -249,6 +281,11 @@ impl Reader {
             Err((id, e)) => return Some(reply(id, Err(e))),
         };
         let hub = &self.hub;
+        match self.replay_answer(id, &request) {
+            ReplayAnswer::Now(m) => return Some(*m),
+            ReplayAnswer::Later => return None,
+            ReplayAnswer::NotAffected => {}
+        }
         let answer = match request {
             ClientRequest::Auth { token } => {
                 self.operator = hub.is_operator_token(&token);
@@ -317,6 +354,73 @@ impl Reader {
         };
         Some(reply(id, answer))
     }
+
+    /// How a request is answered because this connection replays, or does not.
+    fn replay_answer(&self, id: Option<u64>, request: &ClientRequest) -> ReplayAnswer {
+        let control = matches!(
+            request,
+            ClientRequest::ReplayPlay {}
+                | ClientRequest::ReplayPause {}
+                | ClientRequest::ReplaySpeed { .. }
+                | ClientRequest::ReplayStep { .. }
+                | ClientRequest::ReplaySeek { .. }
+        );
+        let write = matches!(
+            request,
+            ClientRequest::Command { .. }
+                | ClientRequest::SetParams { .. }
+                | ClientRequest::SetTrajectory { .. }
+                | ClientRequest::SetMode { .. }
+                | ClientRequest::SetMocapBlocked { .. }
+        );
+        let Some(name) = &self.replay else {
+            return if control {
+                ReplayAnswer::Now(Box::new(reply(
+                    id,
+                    Err(bad(
+                        "replay controls work on a replay connection (GET /api/ws?replay=NAME); this one is live",
+                    )),
+                )))
+            } else {
+                ReplayAnswer::NotAffected
+            };
+        };
+        if write {
+            return ReplayAnswer::Now(Box::new(reply(
+                id,
+                Err(ErrorBody::new(
+                    ErrorCode::Replaying,
+                    format!(
+                        "this connection replays {name}: it flies nothing, and flight commands go to a live connection; nothing was changed"
+                    ),
+                )),
+            )));
+        }
+        if control || matches!(request, ClientRequest::GetStatus {}) {
+            return if self.requests.try_send((id, request.clone())).is_err() {
+                ReplayAnswer::Now(Box::new(reply(
+                    id,
+                    Err(ErrorBody::new(
+                        ErrorCode::Unavailable,
+                        "too many replay controls waiting on this connection; nothing was changed",
+                    )),
+                )))
+            } else {
+                ReplayAnswer::Later
+            };
+        }
+        ReplayAnswer::NotAffected
+    }
+}
+
+/// How the reader answers a request because the connection replays (or does not).
+enum ReplayAnswer {
+    /// With this reply, now.
+    Now(Box<ServerMessage>),
+    /// Later: the player answers it.
+    Later,
+    /// As a live connection would.
+    NotAffected,
 }
 
 /// Carries a connection's writes to the hub, one after another, and queues their replies.
@@ -343,11 +447,16 @@ async fn execute_all(
                 .set_mocap_blocked(MocapBlock { blocked }, &who)
                 .await
                 .map(|r| to_json(&r)),
-            // Answered by the reader.
+            // Answered by the reader (replay controls too, on a live connection).
             ClientRequest::Auth { .. }
             | ClientRequest::Subscribe { .. }
             | ClientRequest::GetStatus {}
-            | ClientRequest::ListRecordings {} => continue,
+            | ClientRequest::ListRecordings {}
+            | ClientRequest::ReplayPlay {}
+            | ClientRequest::ReplayPause {}
+            | ClientRequest::ReplaySpeed { .. }
+            | ClientRequest::ReplayStep { .. }
+            | ClientRequest::ReplaySeek { .. } => continue,
         };
         if replies.send(reply(id, answer)).await.is_err() {
             return;
@@ -500,6 +609,14 @@ impl Writer {
                 self.next_tick = s.tick + period;
             }
         }
+    }
+
+    /// Forgets what was sent: the samples that follow start afresh (a replay's seek).
+    fn restart(&mut self) {
+        self.next_tick = 0;
+        self.last_seen = None;
+        self.skipped = 0;
+        self.picked.clear();
     }
 
     /// Sends the picked samples (in frames of at most [`FRAME_SAMPLES`]).
