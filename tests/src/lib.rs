@@ -241,7 +241,16 @@ impl WsClient {
     /// # Panics
     /// When the connection fails or the first message is not a hello.
     pub async fn connect(station: &Station, query: &str) -> Self {
-        let url = format!("ws://{}/api/ws{query}", station.addr);
+        Self::connect_to(station.addr, query).await
+    }
+
+    /// Connects to `ws://addr/api/ws?query` (a station in another process) and reads the
+    /// hello.
+    ///
+    /// # Panics
+    /// When the connection fails or the first message is not a hello.
+    pub async fn connect_to(addr: std::net::SocketAddr, query: &str) -> Self {
+        let url = format!("ws://{addr}/api/ws{query}");
         let (socket, _) = tokio_tungstenite::connect_async(url)
             .await
             .expect("WebSocket connects");
@@ -424,6 +433,17 @@ impl WsClient {
             self.pump_for(Duration::from_millis(20)).await;
         }
         panic!("never ready to arm");
+    }
+}
+
+/// The HTTP status with which the station at `addr` refuses the WebSocket upgrade of
+/// `/api/ws{query}`; `None` when it accepts it (or cannot be reached).
+pub async fn ws_refusal(addr: std::net::SocketAddr, query: &str) -> Option<u16> {
+    match tokio_tungstenite::connect_async(format!("ws://{addr}/api/ws{query}")).await {
+        Err(tokio_tungstenite::tungstenite::Error::Http(response)) => {
+            Some(response.status().as_u16())
+        }
+        _ => None,
     }
 }
 

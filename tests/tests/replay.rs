@@ -237,12 +237,10 @@ async fn a_recorded_flight_replays_with_seek_and_speed_and_refuses_flight_comman
     let mut live = WsClient::connect(&station, "?rate_hz=0").await;
     let (ok, e) = live.call(json!({"type": "replay_play"})).await;
     assert!(!ok && e["code"] == "bad_request", "{e}");
-    let missing = format!("ws://{}/api/ws?replay=nope.mcap", station.addr);
-    match tokio_tungstenite::connect_async(missing).await {
-        Err(tokio_tungstenite::tungstenite::Error::Http(response)) => {
-            assert_eq!(response.status(), 404);
-        }
-        other => panic!("a replay of a missing file is refused: {other:?}"),
-    }
+    assert_eq!(
+        tests::ws_refusal(station.addr, "?replay=nope.mcap").await,
+        Some(404),
+        "a replay of a missing file is refused"
+    );
     station.stop().await;
 }

@@ -86,9 +86,9 @@ pub fn replay_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
                     .color(Color32::from_rgb(120, 200, 255)),
             );
             let label = if playing {
-                "⏸ pause (space)"
+                "Pause (space)"
             } else {
-                "▶ play (space)"
+                "Play (space)"
             };
             if ui.button(label).clicked() {
                 actions.requests.push(if playing {
@@ -98,8 +98,8 @@ pub fn replay_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
                 });
             }
             if ui
-                .button("◀ step")
-                .on_hover_text("back 10 ms (20 ticks), paused — key ←")
+                .button("<< 10 ms")
+                .on_hover_text("back 20 ticks, paused (key Left)")
                 .clicked()
             {
                 actions
@@ -107,8 +107,8 @@ pub fn replay_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
                     .push(ClientRequest::ReplayStep { ticks: -STEP_TICKS });
             }
             if ui
-                .button("step ▶")
-                .on_hover_text("on 10 ms (20 ticks), paused — key →")
+                .button("10 ms >>")
+                .on_hover_text("on 20 ticks, paused (key Right)")
                 .clicked()
             {
                 actions

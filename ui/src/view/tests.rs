@@ -388,3 +388,164 @@ fn the_recordings_are_listed_with_their_summary_and_a_download_link_and_refresh_
     h.run();
     assert_eq!(h.state().asked, vec![ClientRequest::ListRecordings {}]);
 }
+
+fn replay_info() -> protocol::replay::ReplayInfo {
+    let event = |seq, tick: u64, to| protocol::Event {
+        seq,
+        tick,
+        time_s: tick as f64 * 5e-4,
+        unix_ms: 0,
+        who: "loop".to_owned(),
+        kind: protocol::EventKind::StateChanged {
+            from: FlightState::Armed,
+            to,
+        },
+    };
+    protocol::replay::ReplayInfo {
+        name: "2026-12-17T22-14-05Z.mcap".to_owned(),
+        start_time_s: 0.0,
+        end_time_s: 20.0,
+        start_tick: 0,
+        end_tick: 40_000,
+        events: vec![
+            event(1, 2000, FlightState::TakingOff),
+            event(2, 30_000, FlightState::Killed),
+        ],
+        flight: BTreeMap::from([("vehicle".to_owned(), "sim".to_owned())]),
+    }
+}
+
+fn replaying(playing: bool) -> Bench {
+    let mut b = bench(false);
+    b.state.apply(protocol::ServerMessage::ReplayOpened {
+        replay: Box::new(replay_info()),
+    });
+    b.state.apply(protocol::ServerMessage::ReplayState {
+        replay: protocol::replay::ReplayState {
+            position_s: 5.0,
+            tick: 10_000,
+            playing,
+            speed: 1.0,
+            seeks: 0,
+            ended: false,
+        },
+    });
+    b
+}
+
+/// The app's layout with the replay bar (at the bottom, before the central panel).
+fn replay_harness(b: Bench) -> Harness<'static, Bench> {
+    Harness::builder()
+        .with_size(egui::vec2(1280.0, 900.0))
+        .build_ui_state(
+            |ui, b: &mut Bench| {
+                let mut a = Actions::default();
+                panels::top_bar(ui, &b.state, &mut a);
+                panels::operator_panel(ui, &mut b.state, &mut b.token, &mut a);
+                super::replay_bar::replay_bar(ui, &b.state, &mut a);
+                keep(b, a);
+            },
+            b,
+        )
+}
+
+#[test]
+fn a_replay_shows_what_it_plays_instead_of_kill_and_flight_controls() {
+    let mut h = replay_harness(replaying(true));
+    h.run();
+    assert!(
+        h.query_by_label("  KILL (K)  ").is_none(),
+        "no KILL in a replay"
+    );
+    assert!(
+        h.query_by_label("Take off (T)").is_none(),
+        "no flight controls"
+    );
+    h.get_by_label("  REPLAY 2026-12-17T22-14-05Z.mcap  ");
+    h.get_by_label("flight controls are off in a replay");
+    h.get_by_label("t = 5.00 s of 0.00–20.00 s");
+}
+
+#[test]
+fn the_replay_bar_sends_play_pause_steps_and_speed() {
+    let mut h = replay_harness(replaying(false));
+    h.run();
+    h.get_by_label("Play (space)").click();
+    h.run();
+    h.get_by_label("10 ms >>").click();
+    h.run();
+    h.get_by_label("<< 10 ms").click();
+    h.run();
+    assert_eq!(
+        h.state().asked,
+        vec![
+            ClientRequest::ReplayPlay {},
+            ClientRequest::ReplayStep { ticks: 20 },
+            ClientRequest::ReplayStep { ticks: -20 },
+        ]
+    );
+    let mut h = replay_harness(replaying(true));
+    h.run();
+    h.get_by_label("Pause (space)").click();
+    h.run();
+    assert_eq!(h.state().asked, vec![ClientRequest::ReplayPause {}]);
+}
+
+#[test]
+fn the_timeline_maps_flight_time_to_its_width_and_back() {
+    use super::replay_bar::{time_at, x_of};
+    let info = replay_info();
+    let span = (100.0, 500.0);
+    assert!((x_of(&info, span, 0.0) - 100.0).abs() < 1e-3);
+    assert!((x_of(&info, span, 20.0) - 500.0).abs() < 1e-3);
+    assert!((x_of(&info, span, 5.0) - 200.0).abs() < 1e-3);
+    assert!((time_at(&info, span, 300.0) - 10.0).abs() < 1e-6);
+    // Beyond either end: the recording's own ends.
+    assert!(time_at(&info, span, 0.0).abs() < 1e-9);
+    assert!((time_at(&info, span, 900.0) - 20.0).abs() < 1e-9);
+}
+
+#[test]
+fn a_seek_starts_the_page_afresh_and_a_new_state_alone_does_not() {
+    let mut b = replaying(true);
+    let st = &mut b.state;
+    st.apply(protocol::ServerMessage::Telemetry {
+        skipped: 0,
+        samples: vec![sample(10_000, 5.0, FlightState::Flying, 0.01, 0.0)],
+    });
+    st.apply(protocol::ServerMessage::Event {
+        event: replay_info().events[0].clone(),
+    });
+    let mut state = st.replay.as_ref().and_then(|r| r.state).expect("a state");
+    state.speed = 2.0;
+    st.apply(protocol::ServerMessage::ReplayState { replay: state });
+    assert_eq!((st.samples.len(), st.events.len(), st.restarts), (1, 1, 0));
+    state.seeks = 1;
+    st.apply(protocol::ServerMessage::ReplayState { replay: state });
+    assert_eq!((st.samples.len(), st.events.len(), st.restarts), (0, 0, 1));
+    assert_eq!(st.replay.as_ref().and_then(|r| r.state), Some(state));
+}
+
+#[test]
+fn a_complete_recording_has_a_replay_link_and_a_cut_one_does_not() {
+    use protocol::recordings::{RecordingEntry, RecordingFileState};
+    let mut b = bench(false);
+    b.state.recordings = vec![
+        RecordingEntry {
+            name: "a.mcap".to_owned(),
+            size_bytes: 1_000_000,
+            state: RecordingFileState::Complete,
+            summary: None,
+        },
+        RecordingEntry {
+            name: "b.mcap".to_owned(),
+            size_bytes: 1_000_000,
+            state: RecordingFileState::Cut,
+            summary: None,
+        },
+    ];
+    let mut h = harness(b);
+    h.run();
+    assert_eq!(h.get_all_by_label("replay").count(), 1);
+    assert_eq!(panels::replay_url("a.mcap"), "/?replay=a.mcap");
+}
