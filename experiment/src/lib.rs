@@ -9,12 +9,16 @@
 //! and landing — and the vibration metric ν, the per-run sample standard deviation of each true
 //! Euler angle over the same window, averaged over the runs.
 //!
+//! The same study of recorded flights, real or simulated ([`recorded`]), is measured from the
+//! motion-capture measurements, as the paper measured its own.
+//!
 //! Pure computation and drawing: [`run`] flies the study, [`results::tabulate`] makes
 //! `results.json` (with the paper's numbers from `assets/paper_results.toml` beside Beeline's),
 //! [`figures::write_all`] draws the figures and [`report::render`] fills the report's template.
 //! `beeline experiment paper` (the `server` crate's CLI) parses the arguments and writes the files.
 
 pub mod figures;
+pub mod recorded;
 pub mod report;
 pub mod results;
 
@@ -84,6 +88,18 @@ pub struct Experiment {
     /// The hover trim flown on each seed's vehicle before its runs (SPEC §1.3 step 5); `None`
     /// flies the untrimmed vehicle with the nominal lift gains.
     pub trim: Option<TrimPlan>,
+    /// The study is of recorded flights ([`recorded::study`]), not flown here: what it was
+    /// made from (`None`: the simulated study).
+    pub recorded: Option<RecordedFrom>,
+}
+
+/// What a study of recorded flights was made of.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct RecordedFrom {
+    /// The recordings read.
+    pub files: usize,
+    /// The recordings that are not runs of the study, each with why.
+    pub skipped: Vec<String>,
 }
 
 impl Experiment {
@@ -117,6 +133,7 @@ impl Experiment {
             param_overrides: Vec::new(),
             trace_decimation: 20,
             trim: Some(TrimPlan::default()),
+            recorded: None,
         }
     }
 

@@ -123,6 +123,8 @@ struct Stiffness {
 
 #[derive(Serialize)]
 struct Report<'a> {
+    /// A study of recorded flights: how many, and the ones that are not runs.
+    recorded: Option<&'a crate::RecordedFrom>,
     scenario: &'a str,
     seed: u64,
     wall_time_s: String,
@@ -150,7 +152,11 @@ pub fn render(
 ) -> Result<String, minijinja::Error> {
     let hover = results.protocols.get("hover");
     let paper_hover = results.paper.get("hover");
+    // The discussion explains the simulation; a study of recorded flights has only its numbers
+    // and the comparisons with the paper's.
+    let simulated = experiment.recorded.is_none();
     let report = Report {
+        recorded: experiment.recorded.as_ref(),
         scenario: &results.scenario,
         seed: results.seed,
         wall_time_s: format!("{:.2}", results.wall_time_s),
@@ -165,7 +171,13 @@ pub fn render(
         windows: experiment
             .protocols
             .iter()
-            .map(|p| format!("{} s of {} ({} runs)", p.mission_s, p.name, p.runs))
+            .map(|p| {
+                if simulated {
+                    format!("{} s of {} ({} runs)", p.mission_s, p.name, p.runs)
+                } else {
+                    format!("{:.1} s of {} ({} runs)", p.mission_s, p.name, p.runs)
+                }
+            })
             .collect::<Vec<_>>()
             .join(" and "),
         trim: trim_section(experiment, trims),
@@ -184,9 +196,13 @@ pub fn render(
             .collect(),
         calibration: hover.and_then(|h| calibration(h, paper_hover?)),
         mrac: hover.and_then(|h| mrac_effect(h, paper_hover?)),
-        ekf: hover.and_then(|h| ekf_effect(h, paper_hover?)),
-        failed: failed(results, &experiment.config.vehicle),
-        stiffness: hover.and_then(|h| stiffness(h, paper_hover?)),
+        ekf: hover
+            .filter(|_| simulated)
+            .and_then(|h| ekf_effect(h, paper_hover?)),
+        failed: failed(results, &experiment.config.vehicle).filter(|_| simulated),
+        stiffness: hover
+            .filter(|_| simulated)
+            .and_then(|h| stiffness(h, paper_hover?)),
     };
     let mut env = minijinja::Environment::new();
     // A name the template uses and the context lacks is an error, not an empty string.
@@ -228,7 +244,12 @@ fn protocol_section<'a>(
     sim: &'a Table,
     paper: Option<&'a Table>,
 ) -> ProtocolSection<'a> {
-    let sources = [("Beeline", Some(sim)), ("paper", paper)];
+    let ours = if experiment.recorded.is_some() {
+        "recorded"
+    } else {
+        "Beeline"
+    };
+    let sources = [(ours, Some(sim)), ("paper", paper)];
     let mut rms = Vec::new();
     let mut nu = Vec::new();
     for mode in &experiment.modes {

@@ -163,3 +163,35 @@ fn without_a_hover_the_discussion_is_empty_and_the_report_still_renders() {
     );
     assert!(report.trim_end().ends_with("## Discussion"), "{report}");
 }
+
+#[test]
+fn a_report_of_recorded_flights_says_so_names_what_it_skipped_and_keeps_to_its_numbers() {
+    let mut recorded = study();
+    recorded.recorded = Some(experiment::RecordedFrom {
+        files: 6,
+        skipped: vec!["f8.mcap: its trajectory is \"figure_eight\"".to_owned()],
+    });
+    let report = render(&recorded, &results(), &[]).expect("the template renders");
+    assert!(
+        report.starts_with("# Beeline: the reference paper's experiments from recorded flights"),
+        "{report}"
+    );
+    assert!(report.contains("6 recordings read"), "{report}");
+    assert!(
+        report.contains("Not a run of the study: f8.mcap"),
+        "{report}"
+    );
+    assert!(report.contains("*measured* position error"), "{report}");
+    assert!(report.contains("| mrac+ekf | recorded |"), "{report}");
+    assert!(!report.contains("*true* position error"), "{report}");
+    assert!(
+        !report.contains("simulated Bee++"),
+        "the simulation's discussion: {report}"
+    );
+    // The simulated study's report is unchanged.
+    let simulated = render(&study(), &results(), &[]).expect("renders");
+    assert!(
+        simulated.contains("on the simulated Bee++")
+            && simulated.contains("| mrac+ekf | Beeline |")
+    );
+}

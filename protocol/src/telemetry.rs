@@ -4,9 +4,9 @@
 //!
 //! | offset | size | field |
 //! |---|---|---|
-//! | 0 | 4 | magic `BLT2` (the `2` is the record layout version) |
+//! | 0 | 4 | magic `BLT3` (the `3` is the record layout version) |
 //! | 4 | 2 | `u16` number of samples N |
-//! | 6 | 2 | `u16` record size R ([`TelemetrySample::BYTES`] in version 2; a reader skips bytes past the fields it knows, so that a later version may append fields) |
+//! | 6 | 2 | `u16` record size R ([`TelemetrySample::BYTES`] in version 3; a reader skips bytes past the fields it knows, so that a later version may append fields) |
 //! | 8 | 8 | `u64` samples this client skipped since its previous frame (slow client) |
 //! | 16 | N·R | the records |
 //!
@@ -27,7 +27,7 @@ use crate::record::parts::{MODE, RPY, SCALAR, WINGS, WXYZ, XYZ};
 use crate::record::{BadCode, Code, Unit};
 
 /// Magic bytes opening a binary telemetry frame: `BLT` and the record layout version.
-pub const FRAME_MAGIC: [u8; 4] = *b"BLT2";
+pub const FRAME_MAGIC: [u8; 4] = *b"BLT3";
 /// Bytes of the frame header.
 pub const FRAME_HEADER_BYTES: usize = 16;
 /// Bytes of one record in this layout version.
@@ -99,6 +99,8 @@ crate::record! {
         ekf_reinitialisations: u64 => Unit::None, SCALAR,
             "MEKF re-seeds after repeated gate rejections, since start.";
         position_m: [f32; 3] => Unit::Metre, XYZ, "Measured position (newest mocap frame), 𝒩.";
+        mocap_attitude_wxyz: Option<[f32; 4]> => Unit::None, WXYZ,
+            "Measured attitude q_NB of the newest mocap frame, as reported, scalar first (NaN, null, empty: no frame yet).";
         velocity_m_s: [f32; 3] => Unit::MetrePerSecond, XYZ, "Estimated velocity, 𝒩.";
         reference_m: [f32; 3] => Unit::Metre, XYZ, "Reference position, 𝒩.";
         reference_velocity_m_s: [f32; 3] => Unit::MetrePerSecond, XYZ, "Reference velocity, 𝒩.";
@@ -229,6 +231,7 @@ impl TelemetrySample {
             ekf_covariance_resets: health.covariance_resets,
             ekf_reinitialisations: health.reinitialisations,
             position_m: vec3(&s.position_m),
+            mocap_attitude_wxyz: s.mocap_attitude.as_ref().map(wxyz),
             velocity_m_s: vec3(&s.velocity_m_s),
             reference_m: vec3(&s.setpoint.position_m),
             reference_velocity_m_s: vec3(&s.setpoint.velocity_m_s),
@@ -267,6 +270,7 @@ impl TelemetrySample {
             attitude_wxyz: LEVEL,
             desired_attitude_wxyz: LEVEL,
             mocap_age_s: None,
+            mocap_attitude_wxyz: None,
             true_position_m: None,
             true_velocity_m_s: None,
             true_attitude_wxyz: None,
@@ -476,7 +480,7 @@ mod tests {
         assert_eq!(out[0], 0xAA);
         let sum: usize = TelemetrySample::FIELDS.iter().map(|f| f.bytes).sum();
         assert_eq!(sum, RECORD_BYTES);
-        assert_eq!(RECORD_BYTES, 342, "layout version 2 is 342 bytes");
+        assert_eq!(RECORD_BYTES, 358, "layout version 3 is 358 bytes");
     }
 
     #[test]
@@ -541,7 +545,8 @@ mod tests {
         assert_eq!(TelemetrySample::offset(F::position_m), 62);
         assert!((f32_at(62 + 8) - 0.1).abs() < 1e-7, "position z");
         let thrust = TelemetrySample::offset(F::thrust_n);
-        assert_eq!(thrust, 62 + 4 * 48);
+        // 48 f32s after the position, the measured attitude's four among them.
+        assert_eq!(thrust, 62 + 4 * 52);
         assert!((f32_at(thrust) - 9.3e-4).abs() < 1e-10);
         assert!(
             (f32_at(thrust + 16) - 180.0).abs() < 1e-6,

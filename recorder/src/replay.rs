@@ -179,8 +179,8 @@ impl ReplayFile {
         let (Some(&head), Some(&tail)) = (chunks.first(), chunks.last()) else {
             return Err(ReplayError::Empty);
         };
-        let first_chunk = load_chunk(&mut file, head, record_channel)?;
-        let last_chunk = load_chunk(&mut file, tail, record_channel)?;
+        let first_chunk = load_chunk(&mut file, head, record_channel, Pick::First)?;
+        let last_chunk = load_chunk(&mut file, tail, record_channel, Pick::All)?;
         let (Some(&first), Some(&last)) = (first_chunk.first(), last_chunk.last()) else {
             return Err(ReplayError::Empty);
         };
@@ -246,10 +246,10 @@ impl ReplayFile {
         self.chunks.len()
     }
 
-    /// Every record of chunk `i`, in order.
-    fn load(&mut self, i: usize) -> Result<Vec<TelemetrySample>, ReplayError> {
-        let out = load_chunk(&mut self.file, self.chunks[i], self.record_channel)?;
-        if let Some(s) = out.first() {
+    /// The records of chunk `i` that `pick` asks for, in order.
+    fn load(&mut self, i: usize, pick: Pick) -> Result<Vec<TelemetrySample>, ReplayError> {
+        let out = load_chunk(&mut self.file, self.chunks[i], self.record_channel, pick)?;
+        if let (Some(s), Pick::All | Pick::First) = (out.first(), pick) {
             self.firsts[i] = Some(s.time_s);
         }
         Ok(out)
@@ -285,7 +285,7 @@ impl ReplayFile {
         if let Some(t) = self.firsts[i] {
             return Ok(t);
         }
-        let samples = self.load(i)?;
+        let samples = self.load(i, Pick::First)?;
         Ok(samples.first().map_or(f64::INFINITY, |s| s.time_s))
     }
 
@@ -295,20 +295,11 @@ impl ReplayFile {
     /// # Errors
     /// When a chunk cannot be read or decoded.
     pub fn seek(&mut self, time_s: f64) -> Result<Cursor, ReplayError> {
-        // The last chunk whose first record is at or before `time_s`.
-        let (mut lo, mut hi) = (0, self.chunks.len());
-        while hi - lo > 1 {
-            let mid = lo + (hi - lo) / 2;
-            if self.first_time(mid)? <= time_s {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        let samples = self.load(lo)?;
+        let chunk = self.chunk_of(time_s)?;
+        let samples = self.load(chunk, Pick::All)?;
         let next = samples.partition_point(|s| s.time_s < time_s);
         let mut cursor = Cursor {
-            chunk: lo,
+            chunk,
             samples,
             next,
         };
@@ -318,11 +309,57 @@ impl ReplayFile {
         Ok(cursor)
     }
 
+    /// The last chunk whose first record is at or before `time_s` (the first chunk for a time
+    /// before it), by binary search over the chunks' first records.
+    fn chunk_of(&mut self, time_s: f64) -> Result<usize, ReplayError> {
+        let (mut lo, mut hi) = (0, self.chunks.len());
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if self.first_time(mid)? <= time_s {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Ok(lo)
+    }
+
+    /// The records from flight time `from_s` until before `to_s` whose tick is a multiple of
+    /// `every` (the others are not decoded): the history before a position, cheaply.
+    ///
+    /// # Errors
+    /// When a chunk cannot be read or decoded.
+    pub fn every(
+        &mut self,
+        from_s: f64,
+        to_s: f64,
+        every: u64,
+    ) -> Result<Vec<TelemetrySample>, ReplayError> {
+        let mut out = Vec::new();
+        let mut chunk = self.chunk_of(from_s)?;
+        while chunk < self.chunks.len() {
+            let samples = self.load(chunk, Pick::Every(every.max(1)))?;
+            let done = samples.last().is_some_and(|s| s.time_s >= to_s);
+            out.extend(
+                samples
+                    .into_iter()
+                    .filter(|s| (from_s..to_s).contains(&s.time_s)),
+            );
+            // A chunk's first record may not be a multiple: the next chunk's first time says
+            // whether this one reached `to_s`.
+            if done || chunk + 1 >= self.chunks.len() || self.first_time(chunk + 1)? >= to_s {
+                break;
+            }
+            chunk += 1;
+        }
+        Ok(out)
+    }
+
     /// Loads the chunk after the cursor's when its own is used up.
     fn advance(&mut self, cursor: &mut Cursor) -> Result<(), ReplayError> {
         while cursor.next >= cursor.samples.len() && cursor.chunk + 1 < self.chunks.len() {
             cursor.chunk += 1;
-            cursor.samples = self.load(cursor.chunk)?;
+            cursor.samples = self.load(cursor.chunk, Pick::All)?;
             cursor.next = 0;
         }
         Ok(())
@@ -352,11 +389,29 @@ impl ReplayFile {
     }
 }
 
-/// Every record of the chunk at `span` (messages of `channel`), in order.
+/// Which records of a chunk to decode.
+#[derive(Debug, Clone, Copy)]
+enum Pick {
+    /// Every one.
+    All,
+    /// The first only.
+    First,
+    /// Those whose tick is a multiple of this (the others are skipped undecoded).
+    Every(u64),
+}
+
+/// The tick of a record message, read from its CDR bytes without decoding the rest (the tick
+/// is the record's first field, right after the 4-byte CDR header).
+fn cdr_tick(data: &[u8]) -> Option<u64> {
+    Some(u64::from_le_bytes(data.get(4..12)?.try_into().ok()?))
+}
+
+/// The records of the chunk at `span` (messages of `channel`) that `pick` asks for, in order.
 fn load_chunk(
     file: &mut File,
     span: ChunkSpan,
     channel: u16,
+    pick: Pick,
 ) -> Result<Vec<TelemetrySample>, ReplayError> {
     let bad = |why: String| ReplayError::Record {
         offset: span.offset,
@@ -367,12 +422,22 @@ fn load_chunk(
     };
     let mut out = Vec::new();
     for record in mcap::read::ChunkReader::new(header, &data)? {
-        if let Record::Message { header, data } = record?
-            && header.channel_id == channel
+        let Record::Message { header, data } = record? else {
+            continue;
+        };
+        if header.channel_id != channel {
+            continue;
+        }
+        if let Pick::Every(n) = pick
+            && !cdr_tick(&data).is_some_and(|t| t.is_multiple_of(n))
         {
-            let bytes = ros2::record_from_cdr(TelemetrySample::FIELDS, &data)
-                .map_err(|e| bad(e.to_string()))?;
-            out.push(TelemetrySample::read_record(&bytes).map_err(|e| bad(e.to_string()))?);
+            continue;
+        }
+        let bytes = ros2::record_from_cdr(TelemetrySample::FIELDS, &data)
+            .map_err(|e| bad(e.to_string()))?;
+        out.push(TelemetrySample::read_record(&bytes).map_err(|e| bad(e.to_string()))?);
+        if matches!(pick, Pick::First) {
+            break;
         }
     }
     Ok(out)

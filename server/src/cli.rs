@@ -18,12 +18,14 @@ use sim::trim::{calibrate_hover, trimmed};
 use crate::flight_csv::CsvWriter;
 
 mod recordings;
+mod report;
 
 use crate::flight_setup;
 pub use crate::flight_setup::TrimArg;
 use experiment::{Experiment, window_metrics};
 pub use recordings::{ExportArgs, RecordingsCommand, run_export, run_recover};
 use recordings::{FlightMcap, fly_recording};
+pub use report::{ReportArgs, run_report};
 
 /// Beeline: ground station and flight control for insect-scale flapping-wing robots.
 #[derive(Debug, Parser)]
@@ -39,8 +41,10 @@ pub struct Cli {
 pub enum Command {
     /// Fly one headless flight, unpaced, and write its per-tick CSV.
     Fly(FlyArgs),
-    /// Run an experiment protocol (several flights per configuration, metrics, report).
-    Experiment(ExperimentArgs),
+    /// The reference paper's study: flown on the simulated Bee++ (`paper`), or measured from
+    /// recorded flights (`report`); results.json, report.md and figures either way.
+    #[command(subcommand)]
+    Experiment(ExperimentCommand),
     /// Run the ground station: the 2 kHz flight loop with the simulated Bee++, the REST and
     /// WebSocket API, and the dashboard (the default).
     Serve(crate::serve::ServeArgs),
@@ -110,19 +114,20 @@ pub struct FlyArgs {
     pub mcap: bool,
 }
 
-/// Experiment protocols.
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum ProtocolArg {
-    /// The reference paper's hover and circle study (SPEC §6).
-    Paper,
+/// `beeline experiment …`.
+#[derive(Debug, Subcommand)]
+pub enum ExperimentCommand {
+    /// The reference paper's hover and circle study (SPEC §6), flown on the simulated Bee++:
+    /// several flights per configuration, metrics, figures, report.
+    Paper(ExperimentArgs),
+    /// The same study from recorded flights, real or simulated (MCAP files, or folders of
+    /// them), measured from the motion capture as the paper measured its flights.
+    Report(report::ReportArgs),
 }
 
-/// `beeline experiment`.
+/// `beeline experiment paper`.
 #[derive(Debug, clap::Args)]
 pub struct ExperimentArgs {
-    /// Which protocol.
-    #[arg(value_enum)]
-    pub protocol: ProtocolArg,
     /// Output folder (created).
     #[arg(long)]
     pub out: PathBuf,
@@ -177,7 +182,8 @@ pub fn main() -> ExitCode {
         .unwrap_or_else(|| Command::Serve(crate::serve::ServeArgs::default()))
     {
         Command::Fly(args) => run_fly(&args),
-        Command::Experiment(args) => run_experiment(&args),
+        Command::Experiment(ExperimentCommand::Paper(args)) => run_experiment(&args),
+        Command::Experiment(ExperimentCommand::Report(args)) => report::run_report(&args),
         Command::Serve(args) => crate::serve::run_serve(&args),
         Command::Replay(args) => crate::serve::run_replay(&args),
         Command::Export(args) => run_export(&args),
@@ -289,6 +295,30 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
 }
 
 /// The experiment's progress on stderr (drawn only on a terminal; a pipe or CI log gets none).
+/// Writes a study's files into `out`: `figures/`, `report.md` and `results.json` (its wall
+/// time counted from `started`); returns the results.
+fn write_study(
+    out: &Path,
+    exp: &Experiment,
+    outcomes: &experiment::Outcomes,
+    started: Instant,
+) -> anyhow::Result<experiment::results::Results> {
+    let mut results = experiment::results::tabulate(exp, outcomes, 0.0);
+    let figures = out.join("figures");
+    create_dir(&figures)?;
+    experiment::figures::write_all(&figures, exp, outcomes, &results)
+        .map_err(|e| anyhow::anyhow!("drawing the figures: {e}"))?;
+    results.wall_time_s = started.elapsed().as_secs_f64();
+    let report = experiment::report::render(exp, &results, &experiment::trims(outcomes))
+        .map_err(|e| anyhow::anyhow!("rendering report.md: {e}"))?;
+    fs::write(out.join("report.md"), report)?;
+    fs::write(
+        out.join("results.json"),
+        serde_json::to_string_pretty(&results)?,
+    )?;
+    Ok(results)
+}
+
 fn flights_progress() -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(0);
     if let Ok(style) =
@@ -306,7 +336,6 @@ fn flights_progress() -> indicatif::ProgressBar {
 pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     let scenario = flight_setup::scenario(&args.scenario)?;
-    let ProtocolArg::Paper = args.protocol;
     let mut exp = Experiment::paper(&args.scenario, scenario, args.seed);
     exp.config = flight_setup::flight_config(&args.params)?;
     exp.param_overrides.clone_from(&args.params);
@@ -370,19 +399,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     }
     bar.finish_and_clear();
     let flights_s = started.elapsed().as_secs_f64();
-    let mut results = experiment::results::tabulate(&exp, &outcomes, 0.0);
-    let figures = args.out.join("figures");
-    create_dir(&figures)?;
-    experiment::figures::write_all(&figures, &exp, &outcomes, &results)
-        .map_err(|e| anyhow::anyhow!("drawing the figures: {e}"))?;
-    results.wall_time_s = started.elapsed().as_secs_f64();
-    let report = experiment::report::render(&exp, &results, &experiment::trims(&outcomes))
-        .map_err(|e| anyhow::anyhow!("rendering report.md: {e}"))?;
-    fs::write(args.out.join("report.md"), report)?;
-    fs::write(
-        args.out.join("results.json"),
-        serde_json::to_string_pretty(&results)?,
-    )?;
+    let results = write_study(&args.out, &exp, &outcomes, started)?;
     for f in &outcomes.failures {
         eprintln!(
             "beeline: {} run {} ({}, seed {}) did not complete: {}",

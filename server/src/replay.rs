@@ -320,22 +320,20 @@ impl Player {
     /// events up to it.
     fn seek_to(&mut self, time_s: f64, now: Instant, played: &mut Played) -> Result<(), ErrorBody> {
         let start = self.file.first().time_s;
-        let mut cursor = self
+        let history = self
             .file
-            .seek((time_s - REPLAY_HISTORY_S).max(start))
+            .every(
+                (time_s - REPLAY_HISTORY_S).max(start),
+                time_s,
+                HISTORY_EVERY_TICKS,
+            )
             .map_err(|e| failed(&e))?;
-        let mut history = Vec::new();
-        let mut landed = None;
-        while let Some(s) = self.file.next(&mut cursor).map_err(|e| failed(&e))? {
-            if s.time_s >= time_s {
-                landed = Some(s);
-                break;
-            }
-            if s.tick.is_multiple_of(HISTORY_EVERY_TICKS) {
-                history.push(s);
-            }
-        }
-        let landed = landed.unwrap_or(*self.file.last());
+        let mut cursor = self.file.seek(time_s).map_err(|e| failed(&e))?;
+        let landed = self
+            .file
+            .next(&mut cursor)
+            .map_err(|e| failed(&e))?
+            .unwrap_or(*self.file.last());
         self.cursor = cursor;
         self.current = landed;
         self.state.ended = self

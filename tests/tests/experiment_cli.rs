@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use serde_json::Value;
-use server::cli::{ControllerArg, EstimatorArg, ExperimentArgs, FlyArgs, ProtocolArg, TrimArg};
+use server::cli::{ControllerArg, EstimatorArg, ExperimentArgs, FlyArgs, TrimArg};
 use tests::scratch_dir;
 
 const RUNS: usize = 2;
@@ -13,7 +13,6 @@ const SECONDS: f64 = 3.0;
 
 fn experiment(out: &Path) -> Value {
     server::cli::run_experiment(&ExperimentArgs {
-        protocol: ProtocolArg::Paper,
         out: out.to_path_buf(),
         scenario: "paper".into(),
         seed: 5,
@@ -317,7 +316,6 @@ fn fly_csv_agrees_with(run0: &Value, fly_out: &Path) {
 fn with_mcap_the_experiment_writes_every_flight_as_a_complete_recording() {
     let out = scratch_dir("experiment-mcap");
     server::cli::run_experiment(&ExperimentArgs {
-        protocol: ProtocolArg::Paper,
         out: out.to_path_buf(),
         scenario: "paper".into(),
         seed: 5,
@@ -364,5 +362,52 @@ fn with_mcap_the_experiment_writes_every_flight_as_a_complete_recording() {
     let meta = recorder::read::metadata(&bytes);
     assert_eq!(meta["beeline.flight"]["protocol"], "hover");
     assert_eq!(meta["beeline.flight"]["mode"], "mrac+ekf");
+
+    // The study again, from its recordings and the motion capture alone.
+    let text = std::fs::read_to_string(out.join("results.json")).expect("results.json");
+    let flown: Value = serde_json::from_str(&text).expect("JSON");
+    let from = out.join("report");
+    server::cli::run_report(&server::cli::ReportArgs {
+        files: vec![out.join("recordings")],
+        out: from.clone(),
+    })
+    .expect("the report from the recordings");
+    let text = std::fs::read_to_string(from.join("results.json")).expect("results.json");
+    let recorded: Value = serde_json::from_str(&text).expect("JSON");
+    let report = std::fs::read_to_string(from.join("report.md")).expect("report.md");
+    assert!(report.contains("from recorded flights"), "{report}");
+    assert!(report.contains("8 recordings read"), "{report}");
+    assert!(from.join("figures/hover_top.png").is_file(), "the figures");
+    for protocol in ["hover", "circle"] {
+        for (key, sim) in flown["protocols"][protocol]
+            .as_object()
+            .expect("configurations")
+        {
+            let rec = &recorded["protocols"][protocol][key];
+            let (sim_run, rec_run) = (&sim["runs"][0], &rec["runs"][0]);
+            assert_eq!(rec_run["seed"], sim_run["seed"], "{protocol} {key}");
+            // Measured against true position error: the motion capture's noise and latency
+            // apart, the same flight.
+            let (a, b) = (triple(&sim_run["rms_cm"]), triple(&rec_run["rms_cm"]));
+            for axis in 0..3 {
+                assert!(
+                    (a[axis] - b[axis]).abs() <= 0.2 * a[axis] + 0.02,
+                    "{protocol} {key} axis {axis}: true {a:?} cm, measured {b:?} cm"
+                );
+            }
+            // ν: the true spread with the motion capture's white attitude noise added in
+            // quadrature (σ_m = 0.3°, SPEC D7).
+            let (a, b) = (triple(&sim_run["nu_deg"]), triple(&rec_run["nu_deg"]));
+            for axis in 0..3 {
+                let noise_deg = 0.45;
+                assert!(
+                    b[axis] >= 0.8 * a[axis] - 0.02
+                        && b[axis].powi(2)
+                            <= (1.2 * a[axis] + 0.02).powi(2) + noise_deg * noise_deg,
+                    "{protocol} {key} axis {axis}: true ν {a:?}°, measured {b:?}°"
+                );
+            }
+        }
+    }
     let _ = std::fs::remove_dir_all(&out);
 }

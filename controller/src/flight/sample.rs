@@ -61,6 +61,9 @@ pub struct FlightSample {
     pub mocap_age_s: f64,
     /// Measured position (newest mocap frame), 𝒩, m.
     pub position_m: Vec3,
+    /// Measured attitude q_NB of the newest mocap frame, as reported (`None` before the
+    /// first): what the paper's vibration metric is computed from.
+    pub mocap_attitude: Option<Quat>,
     /// Estimated velocity (D(s) on the mocap position), 𝒩, m/s.
     pub velocity_m_s: Vec3,
     /// Attitude estimate used by the attitude law, q_NB.

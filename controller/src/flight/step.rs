@@ -267,6 +267,7 @@ impl FlightController {
             new_frame: est.new_frame,
             mocap_age_s: self.mocap_age_s(t),
             position_m: est.position_m,
+            mocap_attitude: self.last_frame.map(|f| f.attitude),
             velocity_m_s: est.velocity_m_s,
             attitude: est.attitude,
             rate_rad_s: est.rate_rad_s,
