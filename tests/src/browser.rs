@@ -240,17 +240,26 @@ impl Browser {
     /// As [`Browser::call`].
     pub async fn press(&mut self, key: char) -> Result<(), String> {
         let upper = key.to_ascii_uppercase();
-        let code = format!("Key{upper}");
-        let vk = u32::from(upper);
-        let text = key.to_string();
+        self.press_key(&key.to_string(), &format!("Key{upper}"), u32::from(upper))
+            .await
+    }
+
+    /// Presses and releases the key named `key` (DOM `KeyboardEvent.key`: `" "`,
+    /// `"ArrowRight"`, …) with DOM `code` and Windows virtual key code `vk`.
+    ///
+    /// # Errors
+    /// As [`Browser::call`].
+    pub async fn press_key(&mut self, key: &str, code: &str, vk: u32) -> Result<(), String> {
+        // A printable key carries its text, as a real keyboard's does.
+        let text = if key.chars().count() == 1 { key } else { "" };
         self.call(
             "Input.dispatchKeyEvent",
-            json!({"type": "keyDown", "key": text, "code": code, "windowsVirtualKeyCode": vk, "text": text}),
+            json!({"type": "keyDown", "key": key, "code": code, "windowsVirtualKeyCode": vk, "text": text}),
         )
         .await?;
         self.call(
             "Input.dispatchKeyEvent",
-            json!({"type": "keyUp", "key": text, "code": code, "windowsVirtualKeyCode": vk}),
+            json!({"type": "keyUp", "key": key, "code": code, "windowsVirtualKeyCode": vk}),
         )
         .await?;
         Ok(())

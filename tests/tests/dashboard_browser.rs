@@ -67,14 +67,9 @@ async fn through_webgpu_when_the_browser_offers_it_the_dashboard_renders_with_we
     }
 }
 
-/// Loads the dashboard in Chromium started with `flags`, checks it, flies from the keyboard and
-/// returns the page's final status (`None` when Chromium is missing outside CI).
-#[expect(
-    clippy::unwrap_used,
-    clippy::too_many_lines,
-    reason = "the body of both tests"
-)]
-async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
+/// Chromium, when it is installed and the dashboard embedded (`None` outside CI otherwise,
+/// saying why; under CI a missing one fails the test).
+fn chromium_for(name: &str) -> Option<std::path::PathBuf> {
     let Some(chromium) = find_chromium() else {
         assert!(
             std::env::var_os("CI").is_none(),
@@ -85,9 +80,113 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
         );
         return None;
     };
-    if !tests::dashboard_embedded(&format!("the dashboard in Chromium ({name})")) {
-        return None;
+    tests::dashboard_embedded(&format!("the dashboard in Chromium ({name})")).then_some(chromium)
+}
+
+/// Polls the page's status until `done` holds for it (two minutes at most); the last status.
+async fn page_until(browser: &mut Browser, done: impl Fn(&Value) -> bool) -> Value {
+    let started = Instant::now();
+    let mut s = status(browser).await;
+    while !done(&s) && started.elapsed() < Duration::from_mins(2) {
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        s = status(browser).await;
     }
+    s
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_recording_replays_in_the_dashboard_and_its_keys_drive_the_playback() {
+    let Some(chromium) = chromium_for("replay") else {
+        return;
+    };
+    // A 20-s hover recorded by `beeline fly --mcap`, among the station's recordings.
+    let dir = scratch_dir("browser-replay");
+    server::cli::run_fly(&server::cli::FlyArgs {
+        trajectory: "hover".into(),
+        controller: server::cli::ControllerArg::Mrac,
+        estimator: server::cli::EstimatorArg::Ekf,
+        scenario: "paper".into(),
+        seed: 2,
+        duration: 20.0,
+        out: dir.join("fly"),
+        mcap: true,
+        params: Vec::new(),
+        trim: server::cli::TrimArg::None,
+    })
+    .unwrap();
+    std::fs::create_dir_all(dir.join("recordings")).unwrap();
+    std::fs::rename(
+        dir.join("fly/flight.mcap"),
+        dir.join("recordings/flight.mcap"),
+    )
+    .unwrap();
+    let _one = ONE_BROWSER.lock().await;
+    let mut config = test_config(1.0);
+    config.recording.enabled = true;
+    config.recording.dir = dir.join("recordings");
+    let station = start(&config).await;
+    let profile = scratch_dir("chromium-profile-replay");
+    let mut browser = Browser::launch(&chromium, &profile, &[]).await.unwrap();
+    browser
+        .open(&format!("http://{}/?replay=flight.mcap", station.addr))
+        .await
+        .unwrap();
+    let s = page_until(&mut browser, |s| {
+        s["connected"] == true
+            && s["replay"]["name"] == "flight.mcap"
+            && s["samples"].as_u64().unwrap_or(0) > 200
+    })
+    .await;
+    assert!(
+        s["replay"]["name"] == "flight.mcap" && s["samples"].as_u64().unwrap_or(0) > 200,
+        "the page replays the recording: {s}; errors: {:?}",
+        browser.errors
+    );
+    let png = browser.screenshot().await.unwrap();
+    let artefacts =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/test-artifacts");
+    std::fs::create_dir_all(&artefacts).unwrap();
+    std::fs::write(artefacts.join("dashboard-replay.png"), &png).unwrap();
+    let colours = distinct_colours(&png, (360, 60, 1100, 420));
+    assert!(colours > 20, "the 3D view looks blank ({colours} colours)");
+
+    // Space pauses (or plays), → steps 20 ticks while paused.
+    browser.click(700.0, 250.0).await.unwrap();
+    let playing = |s: &Value| s["replay"]["state"]["playing"] == true;
+    if playing(&s) {
+        browser.press_key(" ", "Space", 32).await.unwrap();
+        let s = page_until(&mut browser, |s| !playing(s)).await;
+        assert!(!playing(&s), "space pauses: {s}");
+    }
+    let tick = |s: &Value| s["replay"]["state"]["tick"].as_u64().unwrap_or(0);
+    let before = tick(&status(&mut browser).await);
+    browser
+        .press_key("ArrowRight", "ArrowRight", 39)
+        .await
+        .unwrap();
+    let s = page_until(&mut browser, |s| tick(s) == before + 20).await;
+    assert_eq!(tick(&s), before + 20, "→ steps 20 ticks: {s}");
+    browser.press_key(" ", "Space", 32).await.unwrap();
+    let s = page_until(&mut browser, playing).await;
+    assert!(playing(&s), "space plays again: {s}");
+    // The live station was never touched.
+    let live = request(&station, "GET", "/api/status", None, None).await;
+    assert_eq!(live.json["state"], "disarmed");
+    assert_eq!(s["bad_frames"], 0);
+    assert!(
+        browser.errors.is_empty(),
+        "console errors: {:?}",
+        browser.errors
+    );
+    browser.close().await;
+    station.stop().await;
+}
+
+/// Loads the dashboard in Chromium started with `flags`, checks it, flies from the keyboard and
+/// returns the page's final status (`None` when Chromium is missing outside CI).
+#[expect(clippy::unwrap_used, reason = "the body of both tests")]
+async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
+    let chromium = chromium_for(name)?;
     let _one = ONE_BROWSER.lock().await;
     let station = start(&test_config(1.0)).await;
     let profile = scratch_dir(&format!("chromium-profile-{name}"));

@@ -67,6 +67,21 @@ pub fn valid_name(name: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
 }
 
+/// Whether the file at `path` ends with MCAP's closing magic (a finished file; a cut one ends
+/// inside a record).
+fn finished(path: &Path) -> bool {
+    use std::io::{Read, Seek, SeekFrom};
+    const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+    let mut tail = [0_u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| {
+            f.seek(SeekFrom::End(-8))?;
+            f.read_exact(&mut tail)
+        })
+        .is_ok()
+        && &tail == MAGIC
+}
+
 /// The recordings in `dir`, newest first; `live` is the file being written.
 ///
 /// # Errors
@@ -91,7 +106,9 @@ pub fn list(dir: &Path, live: Option<&str>) -> std::io::Result<Vec<RecordingEntr
             .and_then(|b| serde_json::from_slice(&b).ok());
         let state = if live == Some(name.as_str()) {
             RecordingFileState::Recording
-        } else if summary.is_some() {
+        } else if summary.is_some() || finished(&path) {
+            // A file without the station's summary (a headless flight's, one copied in) is
+            // complete when it ends as a finished MCAP file does.
             RecordingFileState::Complete
         } else {
             RecordingFileState::Cut
@@ -134,5 +151,32 @@ mod tests {
         ] {
             assert!(!valid_name(bad), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_finished_file_without_a_summary_is_complete_and_a_cut_one_is_cut() {
+        let dir = std::env::temp_dir().join(format!("beeline-files-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("a folder");
+        let whole = dir.join("whole.mcap");
+        let file = recorder::SyncFile::create(&whole).expect("creates");
+        let mut r =
+            recorder::Recording::start(file, &recorder::FlightInfo::default()).expect("starts");
+        for tick in 0..100 {
+            let s = protocol::TelemetrySample::resting(
+                tick,
+                0.0,
+                controller::flight::FlightState::Armed,
+            );
+            r.sample(&s).expect("records");
+        }
+        r.finish(&std::collections::BTreeMap::new())
+            .expect("finishes");
+        let bytes = std::fs::read(&whole).expect("reads");
+        std::fs::write(dir.join("cut.mcap"), &bytes[..bytes.len() / 2]).expect("writes");
+        let listed = list(&dir, None).expect("lists");
+        let state = |name: &str| listed.iter().find(|e| e.name == name).map(|e| e.state);
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(state("whole.mcap"), Some(RecordingFileState::Complete));
+        assert_eq!(state("cut.mcap"), Some(RecordingFileState::Cut));
     }
 }

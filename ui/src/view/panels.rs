@@ -82,8 +82,13 @@ pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
             if let Some(l) = s.latest() {
                 ui.label(format!("{} t = {:.1} s", l.mode.key(), l.time_s));
             }
+            // A replay shows the recorded flight; the station's own loop and recorder are not
+            // part of it.
+            let live = !s.replaying();
             if let Some(st) = &s.status {
                 ui.label(format!("flight {:.1} s", st.flight_time_s));
+            }
+            if let Some(st) = s.status.as_ref().filter(|_| live) {
                 ui.separator();
                 let t = &st.timing;
                 let health = if t.overruns == 0 {
@@ -115,6 +120,7 @@ pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
             if let Some((text, ok)) = s
                 .status
                 .as_ref()
+                .filter(|_| live)
                 .and_then(|st| recording_line(&st.recording))
             {
                 ui.separator();
@@ -136,7 +142,7 @@ pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
             if s.skipped > 0 {
                 ui.label(format!("skipped {}", s.skipped));
             }
-            if let Some(warning) = loop_warning(s.loop_health) {
+            if let Some(warning) = loop_warning(s.loop_health).filter(|_| live) {
                 ui.colored_label(
                     egui::Color32::from_rgb(255, 60, 60),
                     egui::RichText::new(warning).strong(),

@@ -71,6 +71,20 @@ pub fn mark_color(e: &Event) -> Color32 {
     }
 }
 
+/// Where the playback is: the newest sample played (the state is sent only when the playback
+/// changes, not as it plays), else the state's position, else the recording's start.
+#[must_use]
+pub fn position_s(state: &DashState) -> f64 {
+    state.latest().map_or_else(
+        || {
+            state.replay.as_ref().map_or(0.0, |r| {
+                r.state.map_or(r.info.start_time_s, |s| s.position_s)
+            })
+        },
+        |s| s.time_s,
+    )
+}
+
 /// The replay bar, at the bottom of the page; nothing when the page is live.
 pub fn replay_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
     let Some(replay) = &state.replay else {
@@ -130,7 +144,7 @@ pub fn replay_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
                         }
                     }
                 });
-            let position = st.map_or(replay.info.start_time_s, |s| s.position_s);
+            let position = position_s(state);
             ui.label(
                 egui::RichText::new(format!(
                     "t = {position:.2} s of {:.2}–{:.2} s",
@@ -147,7 +161,7 @@ pub fn replay_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
                     .small(),
             );
         });
-        timeline(ui, &replay.info, st.map(|s| s.position_s), actions);
+        timeline(ui, &replay.info, Some(position_s(state)), actions);
     });
 }
 

@@ -464,6 +464,18 @@ fn a_replay_shows_what_it_plays_instead_of_kill_and_flight_controls() {
     h.get_by_label("  REPLAY 2026-12-17T22-14-05Z.mcap  ");
     h.get_by_label("flight controls are off in a replay");
     h.get_by_label("t = 5.00 s of 0.00–20.00 s");
+    // The station's own loop is not the recorded flight's: its warnings are not shown.
+    let stalled = panels::loop_warning(protocol::api::LoopHealth::Stalled).unwrap_or_default();
+    let mut b = replaying(true);
+    b.state.loop_health = protocol::api::LoopHealth::Stalled;
+    let mut h = replay_harness(b);
+    h.run();
+    assert!(h.query_by_label(stalled).is_none(), "not in a replay");
+    let mut b = bench(false);
+    b.state.loop_health = protocol::api::LoopHealth::Stalled;
+    let mut h = replay_harness(b);
+    h.run();
+    h.get_by_label(stalled);
 }
 
 #[test]

@@ -180,8 +180,10 @@ impl Dashboard {
 
     /// The debug overlay: frame time, FPS, time to first telemetry, the graphics backend.
     fn perf_overlay(&mut self, ui: &mut egui::Ui) {
+        // Above the replay bar, when there is one.
+        let above = if self.state.replaying() { -80.0 } else { -8.0 };
         egui::Window::new("debug")
-            .anchor(egui::Align2::RIGHT_BOTTOM, egui::vec2(-8.0, -8.0))
+            .anchor(egui::Align2::RIGHT_BOTTOM, egui::vec2(-8.0, above))
             .resizable(false)
             .collapsible(true)
             .show(ui.ctx(), |ui| {
@@ -231,6 +233,7 @@ impl Dashboard {
                 "name": r.info.name,
                 "events": r.info.events.len(),
                 "state": r.state,
+                "position_s": replay_bar::position_s(s),
             })),
         });
         let _ = js_sys::Reflect::set(&window, &"beelineStatus".into(), &status.to_string().into());
