@@ -32,8 +32,8 @@ pub struct MeasuredFlight {
     pub name: String,
     /// `hover` or `circle` (another protocol is skipped).
     pub protocol: String,
-    /// The simulation's seed or the vehicle's id: runs of different configurations with the
-    /// same one are paired.
+    /// The simulation's seed (0 for a real vehicle): runs of different configurations with the
+    /// same one are paired, then ordered by name.
     pub seed: u64,
     /// The configuration it flew (`None`: it holds no record).
     pub mode: Option<Mode>,

@@ -186,6 +186,11 @@ fn station_info(resolved: &Resolved, hub: &Hub) -> recorder::FlightInfo {
             ("trimmed", resolved.trim.is_some().to_string()),
         ],
     );
+    if let Some(arena) = &resolved.arena {
+        // A real vehicle is known by its rigid body's name in the tracker.
+        info.fields
+            .insert("vehicle_id".to_owned(), arena.mocap.tracker.clone());
+    }
     let configuration = serde_json::json!({
         "addr": resolved.addr.to_string(),
         "paced": resolved.pacing.paced,

@@ -2,6 +2,7 @@
 //! in-process ground station, HTTP requests through the router, and a WebSocket client.
 
 pub mod browser;
+pub mod foxglove;
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

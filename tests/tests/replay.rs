@@ -199,6 +199,25 @@ async fn a_recorded_flight_replays_with_seek_and_speed_and_refuses_flight_comman
             .all(|s| s.tick.is_multiple_of(20) && s.time_s < asked_s)
     );
     assert!(history.windows(2).all(|w| w[1].tick == w[0].tick + 20));
+    // At the dashboard's default rate too, the seek's own sample arrives (whatever the rate's
+    // decimation would have picked), and so does a step's.
+    let mut slow = WsClient::connect(&station, &format!("?replay={name}")).await;
+    let (ok, r) = slow.call(json!({"type": "replay_pause"})).await;
+    assert!(ok, "{r}");
+    let (ok, r) = slow
+        .call(json!({"type": "replay_seek", "time_s": asked_s}))
+        .await;
+    assert!(ok, "{r}");
+    assert!(
+        slow.until(WAIT, |s| s.tick == target.tick).await,
+        "the landed sample at 50 Hz"
+    );
+    let (ok, r) = slow.call(json!({"type": "replay_step", "ticks": 3})).await;
+    assert!(ok, "{r}");
+    assert!(
+        slow.until(WAIT, |s| s.tick == target.tick + 3).await,
+        "a step's sample at 50 Hz"
+    );
     // Steps: on 20 ticks, back 20 ticks.
     let (ok, r) = viewer
         .call(json!({"type": "replay_step", "ticks": 20}))

@@ -79,7 +79,7 @@ async fn status_schema_and_values_describe_the_running_station() {
 
 /// The API as its users know it (the README's), independently of the router and the document
 /// that are generated together: each must be documented and served.
-const ROUTES: [(&str, &str); 16] = [
+const ROUTES: [(&str, &str); 17] = [
     ("delete", "/api/recordings/{name}"),
     ("get", "/api/mode"),
     ("get", "/api/openapi.json"),
@@ -91,6 +91,7 @@ const ROUTES: [(&str, &str); 16] = [
     ("get", "/api/status"),
     ("get", "/api/trajectory"),
     ("get", "/api/ws"),
+    ("get", "/foxglove"),
     ("patch", "/api/params"),
     ("post", "/api/flight/{command}"),
     ("put", "/api/mode"),

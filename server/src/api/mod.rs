@@ -8,6 +8,7 @@
 pub mod auth;
 pub mod dashboard;
 pub mod error;
+pub mod foxglove;
 pub mod openapi;
 pub mod recordings;
 pub mod rest;

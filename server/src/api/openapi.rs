@@ -14,7 +14,7 @@ use utoipa::{IntoResponses, Modify, OpenApi};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::{AppState, recordings, rest, ws};
+use super::{AppState, foxglove, recordings, rest, ws};
 
 /// The document's frame: what the handlers' attributes do not say.
 #[derive(OpenApi)]
@@ -114,6 +114,7 @@ pub fn routes() -> OpenApiRouter<Arc<AppState>> {
         .routes(routes!(recordings::download, recordings::delete))
         .routes(routes!(serve))
         .routes(routes!(ws::upgrade))
+        .routes(routes!(foxglove::upgrade))
 }
 
 /// The document (built once).

@@ -67,9 +67,11 @@ fn measure_file(path: &Path) -> anyhow::Result<MeasuredFlight> {
         .or_else(|| flight.get("trajectory_kind"))
         .cloned()
         .unwrap_or_else(|| "unknown".to_owned());
+    // Runs pair by seed (a simulation's); a real vehicle's flights (its `vehicle_id` is the
+    // tracker's name for it) pair by their order, as their names are their start times.
     let seed = flight
-        .get("vehicle_id")
-        .or_else(|| flight.get("seed"))
+        .get("seed")
+        .filter(|_| !flight.contains_key("vehicle_id"))
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
     let start = file.first().time_s;

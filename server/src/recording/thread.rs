@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use controller::flight::{FailsafeReason, FlightState};
 use protocol::recordings::{FlightSummary, RecorderState};
@@ -27,6 +27,10 @@ const IDLE_EVENTS: usize = 256;
 const ROTATE_CHECK_TICKS: u64 = 2000;
 /// Who the recorder's events are attributed to.
 const WHO: &str = "recorder";
+/// After the first disarmed tick a file stays open this long for the events of that tick (the
+/// disarm itself, which the hub emits once the loop's reply is in), unless one of them comes
+/// first.
+const CLOSE_GRACE: Duration = Duration::from_millis(250);
 
 /// What the summary of a file is computed from.
 #[derive(Debug, Default)]
@@ -91,6 +95,9 @@ struct Open {
     name: String,
     path: PathBuf,
     tally: Tally,
+    /// The flight has ended at this tick: the file waits (until the instant) for that tick's
+    /// events, and takes no more samples.
+    closing: Option<(u64, Instant)>,
 }
 
 struct Writer {
@@ -154,6 +161,14 @@ impl Writer {
                     return;
                 }
             }
+            if self
+                .open
+                .as_ref()
+                .and_then(|o| o.closing)
+                .is_some_and(|(_, until)| Instant::now() >= until)
+            {
+                self.finish("disarmed");
+            }
             if let Some(o) = &mut self.open {
                 let bytes = o.rec.bytes_written();
                 let result = o.rec.keep_safe(false);
@@ -171,6 +186,12 @@ impl Writer {
 
     fn sample(&mut self, s: &TelemetrySample) {
         let wanted = self.wanted(s);
+        if self.open.as_ref().is_some_and(|o| o.closing.is_some()) {
+            if !wanted {
+                return; // the ended flight's file waits for its last events only
+            }
+            self.finish("disarmed"); // armed again before they came
+        }
         if !wanted {
             self.failed_this_flight = false;
         }
@@ -184,7 +205,7 @@ impl Writer {
         }
         o.tally.add(s);
         if !wanted {
-            self.finish("disarmed");
+            o.closing = Some((s.tick, Instant::now() + CLOSE_GRACE));
             return;
         }
         if !s.tick.is_multiple_of(ROTATE_CHECK_TICKS) {
@@ -205,6 +226,9 @@ impl Writer {
                 self.fail(&err);
             } else {
                 o.tally.events += 1;
+                if o.closing.is_some_and(|(end, _)| e.tick >= end) {
+                    self.finish("disarmed");
+                }
             }
         } else {
             if self.idle_events.len() == IDLE_EVENTS {
@@ -275,6 +299,7 @@ impl Writer {
             name,
             path,
             tally,
+            closing: None,
         });
     }
 

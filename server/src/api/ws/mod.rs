@@ -611,6 +611,18 @@ impl Writer {
         }
     }
 
+    /// Sends `s` whatever the client's rate (a replay's position after a control: the sample
+    /// a seek or step landed on), and goes on from it.
+    fn include(&mut self, s: &protocol::TelemetrySample) {
+        if self.picked.last().is_none_or(|p| p.tick != s.tick) {
+            self.picked.push(*s);
+        }
+        self.next_tick = self
+            .next_tick
+            .max(s.tick + self.period_ticks().unwrap_or(1));
+        self.last_seen = Some(s.tick);
+    }
+
     /// Forgets what was sent: the samples that follow start afresh (a replay's seek).
     fn restart(&mut self) {
         self.next_tick = 0;

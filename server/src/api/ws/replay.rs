@@ -326,6 +326,14 @@ impl Playback {
                 .map_err(|_| Ended)?;
         }
         self.writer.pick(&played.samples);
+        // After a control (a seek, a step, the end) the client sees where the playback is,
+        // whatever its rate would have picked.
+        if played.state.is_some()
+            && let Some(last) = played.samples.last()
+            && self.writer.period_ticks().is_some()
+        {
+            self.writer.include(last);
+        }
         self.writer.flush(sink).await.map_err(|_| Ended)
     }
 }

@@ -1,0 +1,545 @@
+//! `GET /foxglove`: a live flight in Foxglove and Lichtblick, through the Foxglove WebSocket
+//! protocol (`foxglove/ws-protocol`'s spec; subprotocol `foxglove.sdk.v1` or
+//! `foxglove.websocket.v1`, whichever the client offers) on the station's own port.
+//!
+//! The server speaks first: `serverInfo`, then one `advertise` of the recorder's channels
+//! ([`channels`]: the per-tick record, the measured and reference poses, the `world` → `body`
+//! transform, the events; CDR with `ros2msg` schemas, the topics and schemas a recording has).
+//! A client `subscribe`s to channels (and `unsubscribe`s); each subscription gets the channel's
+//! messages as binary frames (opcode 0x01, the subscription's id, the nanosecond time stamp —
+//! the sample's wall clock at the source —, the CDR payload), decimated by tick to its own rate:
+//! the URL's `rate_hz`, or the channel's default (record 100 Hz, poses and transform 200 Hz),
+//! or the subscription's own `rateHz` (a Beeline extension other clients need not send). Bad
+//! input — malformed JSON, an unknown op, an unknown channel, a reused subscription id, a
+//! binary frame — is answered with a `status` error and changes nothing; the connection goes
+//! on. Like the native WebSocket, telemetry comes from the hub's bounded broadcast: a slow
+//! client skips (and is told in a `status` warning), never slowing the loop or another client.
+
+pub mod channels;
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Query, State};
+use axum::http::HeaderMap;
+use axum::response::{IntoResponse, Response};
+use futures_util::{SinkExt, StreamExt};
+use protocol::api::{ErrorBody, ErrorCode};
+use protocol::ws::MAX_TELEMETRY_RATE_HZ;
+use serde::Deserialize;
+use tokio::sync::broadcast::error::RecvError;
+use tokio::sync::mpsc;
+
+use super::AppState;
+use super::auth::Peer;
+use super::error::ApiError;
+use crate::hub::Hub;
+use channels::Source;
+
+/// The subprotocols served, in order of preference.
+pub const SUBPROTOCOLS: [&str; 2] = ["foxglove.sdk.v1", "foxglove.websocket.v1"];
+/// Ticks per flight second.
+const TICKS_PER_S: f64 = 2000.0;
+/// Subscriptions one connection may hold.
+const MAX_SUBSCRIPTIONS: usize = 64;
+/// Largest client message accepted, bytes.
+const MAX_CLIENT_MESSAGE_BYTES: usize = 64 * 1024;
+/// Requests from the reader to the writer waiting at once.
+const CONTROL_QUEUE: usize = 64;
+/// A client that accepts nothing for this long is disconnected.
+const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
+/// Skipped telemetry is reported at most this often.
+const SKIP_REPORT_EVERY: Duration = Duration::from_secs(1);
+
+/// Optional query of `GET /foxglove`.
+#[derive(Debug, Clone, Copy, Default, Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct FoxgloveQuery {
+    /// Messages per second of every sample channel a subscription does not give its own rate
+    /// (default: the record 100, the poses and the transform 200).
+    #[param(minimum = 0, maximum = 2000)]
+    rate_hz: Option<f64>,
+}
+
+fn bad(message: impl Into<String>) -> ApiError {
+    ApiError(ErrorBody::new(ErrorCode::BadRequest, message))
+}
+
+/// The subprotocol to speak with a client that offered `headers`' `Sec-WebSocket-Protocol`.
+fn chosen_subprotocol(headers: &HeaderMap) -> Result<&'static str, ApiError> {
+    let offered: Vec<String> = headers
+        .get_all(axum::http::header::SEC_WEBSOCKET_PROTOCOL)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .map(|p| p.trim().to_owned())
+        .filter(|p| !p.is_empty())
+        .collect();
+    SUBPROTOCOLS
+        .into_iter()
+        .find(|p| offered.iter().any(|o| o == p))
+        .ok_or_else(|| {
+            bad(format!(
+                "GET /foxglove speaks the Foxglove WebSocket protocol: offer the subprotocol {} \
+                 (offered: {})",
+                SUBPROTOCOLS.join(" or "),
+                if offered.is_empty() {
+                    "none".to_owned()
+                } else {
+                    offered.join(", ")
+                }
+            ))
+        })
+}
+
+fn checked_rate(rate_hz: f64) -> Option<f64> {
+    (rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= MAX_TELEMETRY_RATE_HZ).then_some(rate_hz)
+}
+
+/// Foxglove WebSocket protocol (Foxglove, Lichtblick): the recorder's channels, live
+///
+/// `GET /foxglove` with subprotocol `foxglove.sdk.v1` or `foxglove.websocket.v1`: `serverInfo`,
+/// `advertise`, then the subscribed channels' messages (binary, CDR with `ros2msg` schemas).
+#[utoipa::path(get, path = "/foxglove",
+    operation_id = "foxglove_upgrade",
+    params(FoxgloveQuery),
+    responses(
+        (status = 101, description = "Switching protocols (to the subprotocol chosen)"),
+        (status = 400, description = "Not a WebSocket upgrade, neither subprotocol offered, or a bad query", body = ErrorBody),
+    ))]
+pub(crate) async fn upgrade(
+    State(app): State<Arc<AppState>>,
+    peer: Peer,
+    headers: HeaderMap,
+    query: Result<Query<FoxgloveQuery>, axum::extract::rejection::QueryRejection>,
+    ws: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
+) -> Result<Response, ApiError> {
+    let ws = ws.map_err(|e| bad(format!("GET /foxglove needs a WebSocket upgrade: {e}")))?;
+    let Query(q) = query.map_err(|e| bad(format!("bad query: {}", e.body_text())))?;
+    let rate_hz = match q.rate_hz {
+        None => None,
+        Some(r) => Some(checked_rate(r).ok_or_else(|| {
+            ApiError(ErrorBody::new(
+                ErrorCode::Invalid,
+                format!("rate_hz must be in (0, 2000], not {r}"),
+            ))
+        })?),
+    };
+    let subprotocol = chosen_subprotocol(&headers)?;
+    let hub = Arc::clone(&app.hub);
+    Ok(ws
+        .protocols([subprotocol])
+        .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
+        .on_upgrade(move |socket| async move {
+            Box::pin(run_connection(hub, peer, rate_hz, socket)).await;
+        })
+        .into_response())
+}
+
+/// What the reader asks of the writer.
+#[derive(Debug)]
+enum Control {
+    Subscribe {
+        id: u32,
+        source: Source,
+        rate_hz: f64,
+    },
+    Unsubscribe(Vec<u32>),
+    Status {
+        level: u8,
+        message: String,
+    },
+    /// The requests of one client message, in order.
+    Batch(Vec<Control>),
+}
+
+/// A `subscribe` op's entry.
+#[derive(Debug, Deserialize)]
+#[serde(rename_all = "camelCase")]
+struct SubscriptionRequest {
+    id: u32,
+    channel_id: u32,
+    #[serde(default)]
+    rate_hz: Option<f64>,
+}
+
+/// The ops of the spec this server does not offer (no capability declares them).
+const UNSUPPORTED_OPS: [&str; 9] = [
+    "advertise",
+    "unadvertise",
+    "getParameters",
+    "setParameters",
+    "subscribeParameterUpdates",
+    "unsubscribeParameterUpdates",
+    "subscribeConnectionGraph",
+    "unsubscribeConnectionGraph",
+    "fetchAsset",
+];
+
+const ERROR: u8 = 2;
+const WARNING: u8 = 1;
+
+fn status(level: u8, message: String) -> Control {
+    Control::Status { level, message }
+}
+
+/// Runs one connection until either side closes.
+async fn run_connection(hub: Arc<Hub>, peer: Peer, rate_hz: Option<f64>, socket: WebSocket) {
+    let (n, guard) = hub.client_connected();
+    let who = peer.who(&format!("foxglove#{n}"));
+    tracing::info!(who = %who, "Foxglove client connected");
+    let (sink, mut stream) = socket.split();
+    let (controls_tx, controls_rx) = mpsc::channel(CONTROL_QUEUE);
+    let writer = Writer {
+        hub: Arc::clone(&hub),
+        subscriptions: BTreeMap::new(),
+        last_skip_report: None,
+        skipped: 0,
+    };
+    let mut writing = tokio::spawn(writer.run(sink, controls_rx));
+    let reading = async {
+        while let Some(Ok(message)) = stream.next().await {
+            let control = match message {
+                Message::Text(text) => Some(read_op(text.as_str(), rate_hz)),
+                Message::Binary(_) => Some(status(
+                    ERROR,
+                    "binary client messages are not accepted: this server offers no clientPublish \
+                     or services; nothing was changed"
+                        .to_owned(),
+                )),
+                Message::Close(_) => break,
+                _ => None,
+            };
+            if let Some(c) = control
+                && controls_tx.try_send(c).is_err()
+            {
+                tracing::warn!(who = %who, "Foxglove client sends faster than it reads; disconnecting");
+                break;
+            }
+        }
+    };
+    tokio::select! {
+        () = reading => {}
+        _ = &mut writing => {}
+    }
+    writing.abort();
+    drop(guard);
+    tracing::info!(who = %who, "Foxglove client disconnected");
+}
+
+/// One text message from the client, as a request to the writer (or the `status` error that
+/// answers it).
+fn read_op(text: &str, url_rate_hz: Option<f64>) -> Control {
+    let value: serde_json::Value = match serde_json::from_str(text) {
+        Ok(v) => v,
+        Err(e) => return status(ERROR, format!("not JSON: {e}; nothing was changed")),
+    };
+    let Some(op) = value.get("op").and_then(serde_json::Value::as_str) else {
+        return status(
+            ERROR,
+            "a message must be a JSON object with a string \"op\"; nothing was changed".to_owned(),
+        );
+    };
+    match op {
+        "subscribe" => {
+            #[derive(Deserialize)]
+            struct Op {
+                subscriptions: Vec<SubscriptionRequest>,
+            }
+            let subscriptions = match serde_json::from_value::<Op>(value.clone()) {
+                Ok(o) => o.subscriptions,
+                Err(e) => {
+                    return status(ERROR, format!("bad subscribe: {e}; nothing was changed"));
+                }
+            };
+            // The writer checks each against the subscriptions it holds.
+            let mut out = Vec::new();
+            for s in subscriptions {
+                let Some(source) = Source::of(s.channel_id) else {
+                    out.push(status(
+                        ERROR,
+                        format!(
+                            "subscription {}: no channel {} (the advertised ids are 1–{})",
+                            s.id,
+                            s.channel_id,
+                            Source::ALL.len()
+                        ),
+                    ));
+                    continue;
+                };
+                let rate_hz = match s.rate_hz {
+                    None => url_rate_hz
+                        .filter(|_| source != Source::Events)
+                        .unwrap_or_else(|| source.default_rate_hz()),
+                    Some(r) => {
+                        let Some(r) = checked_rate(r) else {
+                            out.push(status(
+                                ERROR,
+                                format!(
+                                    "subscription {}: rateHz must be in (0, 2000], not {r}",
+                                    s.id
+                                ),
+                            ));
+                            continue;
+                        };
+                        r
+                    }
+                };
+                out.push(Control::Subscribe {
+                    id: s.id,
+                    source,
+                    rate_hz,
+                });
+            }
+            batch(out)
+        }
+        "unsubscribe" => {
+            #[derive(Deserialize)]
+            #[serde(rename_all = "camelCase")]
+            struct Op {
+                subscription_ids: Vec<u32>,
+            }
+            match serde_json::from_value::<Op>(value.clone()) {
+                Ok(o) => Control::Unsubscribe(o.subscription_ids),
+                Err(e) => status(ERROR, format!("bad unsubscribe: {e}; nothing was changed")),
+            }
+        }
+        op if UNSUPPORTED_OPS.contains(&op) => status(
+            ERROR,
+            format!("op {op:?} is not supported: this server declares no capability for it"),
+        ),
+        op => status(ERROR, format!("unknown op {op:?}; nothing was changed")),
+    }
+}
+
+/// Several requests of one client message, in order (a single one as itself).
+fn batch(mut controls: Vec<Control>) -> Control {
+    if controls.len() == 1 {
+        controls.remove(0)
+    } else {
+        Control::Batch(controls)
+    }
+}
+
+/// One subscription's decimation.
+#[derive(Debug, Clone, Copy)]
+struct Subscription {
+    source: Source,
+    /// Ticks between messages (`None`: every message, the events).
+    period_ticks: Option<u64>,
+    next_tick: u64,
+}
+
+/// The writing side: the subscriptions and the socket.
+struct Writer {
+    hub: Arc<Hub>,
+    subscriptions: BTreeMap<u32, Subscription>,
+    last_skip_report: Option<Instant>,
+    skipped: u64,
+}
+
+/// The write failed or timed out: the connection ends.
+struct Closed;
+
+type Sink = futures_util::stream::SplitSink<WebSocket, Message>;
+
+async fn send(sink: &mut Sink, m: Message) -> Result<(), Closed> {
+    match tokio::time::timeout(WRITE_TIMEOUT, sink.send(m)).await {
+        Ok(Ok(())) => Ok(()),
+        _ => Err(Closed),
+    }
+}
+
+async fn send_json(sink: &mut Sink, v: &serde_json::Value) -> Result<(), Closed> {
+    send(sink, Message::Text(v.to_string().into())).await
+}
+
+/// A Message Data frame: opcode 0x01, the subscription id, the time stamp, the payload.
+fn message_data(subscription: u32, timestamp_ns: u64, payload: &[u8]) -> Message {
+    let mut frame = Vec::with_capacity(13 + payload.len());
+    frame.push(0x01);
+    frame.extend_from_slice(&subscription.to_le_bytes());
+    frame.extend_from_slice(&timestamp_ns.to_le_bytes());
+    frame.extend_from_slice(payload);
+    Message::Binary(frame.into())
+}
+
+impl Writer {
+    async fn run(mut self, mut sink: Sink, mut controls: mpsc::Receiver<Control>) {
+        let mut events = self.hub.subscribe_events();
+        let mut telemetry = self.hub.subscribe_telemetry();
+        let info = serde_json::json!({
+            "op": "serverInfo",
+            "name": format!("beeline {}", env!("CARGO_PKG_VERSION")),
+            "capabilities": [],
+            "metadata": {
+                "vehicle": self.hub.status().vehicle,
+                "git_commit": env!("BEELINE_GIT_COMMIT"),
+            },
+            "sessionId": crate::wall_clock::unix_ns().to_string(),
+        });
+        let channels: Vec<_> = Source::ALL.iter().map(|s| s.advertised()).collect();
+        let advertise = serde_json::json!({"op": "advertise", "channels": channels});
+        if send_json(&mut sink, &info).await.is_err()
+            || send_json(&mut sink, &advertise).await.is_err()
+        {
+            return;
+        }
+        loop {
+            let done = tokio::select! {
+                biased;
+                c = controls.recv() => match c {
+                    Some(c) => self.control(&mut sink, c).await,
+                    None => return,
+                },
+                e = events.recv() => match e {
+                    Ok(e) => self.event(&mut sink, &e).await,
+                    Err(RecvError::Lagged(_)) => Ok(()),
+                    Err(RecvError::Closed) => return,
+                },
+                b = telemetry.recv() => match b {
+                    Ok(batch) => self.samples(&mut sink, &batch).await,
+                    Err(RecvError::Lagged(n)) => self.lagged(&mut sink, n).await,
+                    Err(RecvError::Closed) => return,
+                },
+            };
+            if done.is_err() {
+                let _ = sink.close().await;
+                return;
+            }
+        }
+    }
+
+    async fn control(&mut self, sink: &mut Sink, c: Control) -> Result<(), Closed> {
+        match c {
+            Control::Batch(controls) => {
+                for c in controls {
+                    Box::pin(self.control(sink, c)).await?;
+                }
+                Ok(())
+            }
+            Control::Status { level, message } => {
+                send_json(
+                    sink,
+                    &serde_json::json!({"op": "status", "level": level, "message": message}),
+                )
+                .await
+            }
+            Control::Subscribe {
+                id,
+                source,
+                rate_hz,
+            } => {
+                let refusal = if self.subscriptions.contains_key(&id) {
+                    Some(format!(
+                        "subscription id {id} is in use; nothing was changed"
+                    ))
+                } else if self.subscriptions.len() >= MAX_SUBSCRIPTIONS {
+                    Some(format!(
+                        "at most {MAX_SUBSCRIPTIONS} subscriptions per connection; {id} was not added"
+                    ))
+                } else {
+                    None
+                };
+                if let Some(message) = refusal {
+                    return Box::pin(self.control(sink, status(ERROR, message))).await;
+                }
+                #[expect(
+                    clippy::cast_possible_truncation,
+                    clippy::cast_sign_loss,
+                    reason = "a small positive tick count"
+                )]
+                let period_ticks = (source != Source::Events)
+                    .then(|| ((TICKS_PER_S / rate_hz).round() as u64).max(1));
+                self.subscriptions.insert(
+                    id,
+                    Subscription {
+                        source,
+                        period_ticks,
+                        next_tick: 0,
+                    },
+                );
+                Ok(())
+            }
+            Control::Unsubscribe(ids) => {
+                let unknown: Vec<String> = ids
+                    .iter()
+                    .filter(|&&id| self.subscriptions.remove(&id).is_none())
+                    .map(ToString::to_string)
+                    .collect();
+                if unknown.is_empty() {
+                    Ok(())
+                } else {
+                    let message = format!("no subscription {}", unknown.join(", "));
+                    Box::pin(self.control(sink, status(WARNING, message))).await
+                }
+            }
+        }
+    }
+
+    async fn event(&mut self, sink: &mut Sink, e: &protocol::Event) -> Result<(), Closed> {
+        let subscribers: Vec<u32> = self
+            .subscriptions
+            .iter()
+            .filter(|(_, s)| s.source == Source::Events)
+            .map(|(id, _)| *id)
+            .collect();
+        if subscribers.is_empty() {
+            return Ok(());
+        }
+        let payload = Source::event_message(e);
+        let stamp = e.unix_ms.saturating_mul(1_000_000);
+        for id in subscribers {
+            send(sink, message_data(id, stamp, &payload)).await?;
+        }
+        Ok(())
+    }
+
+    async fn samples(
+        &mut self,
+        sink: &mut Sink,
+        batch: &[protocol::TelemetrySample],
+    ) -> Result<(), Closed> {
+        for s in batch {
+            for (id, sub) in &mut self.subscriptions {
+                let Some(period) = sub.period_ticks else {
+                    continue;
+                };
+                if s.tick < sub.next_tick {
+                    continue;
+                }
+                sub.next_tick = s.tick + period;
+                if let Some(payload) = sub.source.sample_message(s) {
+                    send(sink, message_data(*id, s.unix_time_ns, &payload)).await?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The client fell behind the broadcast by `n` batches: it skips them, and hears of it at
+    /// most once a second.
+    async fn lagged(&mut self, sink: &mut Sink, n: u64) -> Result<(), Closed> {
+        self.skipped += n;
+        if self
+            .last_skip_report
+            .is_some_and(|t| t.elapsed() < SKIP_REPORT_EVERY)
+        {
+            return Ok(());
+        }
+        self.last_skip_report = Some(Instant::now());
+        let message = format!(
+            "this client reads too slowly: {} telemetry batches skipped so far (about a \
+             millisecond each)",
+            self.skipped
+        );
+        send_json(
+            sink,
+            &serde_json::json!({"op": "status", "level": WARNING, "message": message}),
+        )
+        .await
+    }
+}
