@@ -10,20 +10,19 @@ use std::time::Duration;
 
 use common::{ChildStation, TOKEN, free_port, http, wait_until_answering};
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn beeline_replay_plays_the_file_to_every_connection_and_flies_nothing() {
-    let dir = tests::scratch_dir("replay-cli");
+/// `beeline fly --mcap` for `seconds` into `out` (its `flight.mcap`).
+fn fly(out: &std::path::Path, seconds: &str) {
     let flown = Command::new(env!("CARGO_BIN_EXE_beeline"))
         .args([
             "fly",
             "--duration",
-            "2",
+            seconds,
             "--trim",
             "none",
             "--mcap",
             "--out",
         ])
-        .arg(dir.path())
+        .arg(out)
         .output()
         .expect("runs");
     assert!(
@@ -31,6 +30,12 @@ async fn beeline_replay_plays_the_file_to_every_connection_and_flies_nothing() {
         "{}",
         String::from_utf8_lossy(&flown.stderr)
     );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn beeline_replay_plays_the_file_to_every_connection_and_flies_nothing() {
+    let dir = tests::scratch_dir("replay-cli");
+    fly(dir.path(), "2");
     let file = dir.join("flight.mcap");
 
     let addr: SocketAddr = format!("127.0.0.1:{}", free_port())
@@ -83,20 +88,7 @@ async fn beeline_replay_plays_the_file_to_every_connection_and_flies_nothing() {
 #[test]
 fn a_file_that_cannot_be_replayed_stops_beeline_replay_with_the_way_to_recover_it() {
     let dir = tests::scratch_dir("replay-cli-cut");
-    let flown = Command::new(env!("CARGO_BIN_EXE_beeline"))
-        .args([
-            "fly",
-            "--duration",
-            "1",
-            "--trim",
-            "none",
-            "--mcap",
-            "--out",
-        ])
-        .arg(dir.path())
-        .output()
-        .expect("runs");
-    assert!(flown.status.success());
+    fly(dir.path(), "1");
     let bytes = std::fs::read(dir.join("flight.mcap")).expect("the recording");
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("writes");

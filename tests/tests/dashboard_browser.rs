@@ -172,14 +172,7 @@ async fn a_recording_replays_in_the_dashboard_and_its_keys_drive_the_playback() 
     // The live station was never touched.
     let live = request(&station, "GET", "/api/status", None, None).await;
     assert_eq!(live.json["state"], "disarmed");
-    assert_eq!(s["bad_frames"], 0);
-    assert!(
-        browser.errors.is_empty(),
-        "console errors: {:?}",
-        browser.errors
-    );
-    browser.close().await;
-    station.stop().await;
+    close_clean(browser, station, &s).await;
 }
 
 /// Loads the dashboard in Chromium started with `flags`, checks it, flies from the keyboard and
@@ -282,6 +275,13 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
         s["whole_frame_p95_ms"],
         s["fps"]
     );
+    close_clean(browser, station, &s).await;
+    Some(s)
+}
+
+/// The page decoded every frame and logged no console error; then the browser and the station
+/// stop.
+async fn close_clean(browser: Browser, station: server::serve::Station, s: &Value) {
     assert_eq!(s["bad_frames"], 0);
     assert!(
         browser.errors.is_empty(),
@@ -290,5 +290,4 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
     );
     browser.close().await;
     station.stop().await;
-    Some(s)
 }

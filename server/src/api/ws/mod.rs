@@ -170,14 +170,7 @@ async fn run_connection(
     let (requests_tx, requests_rx) = mpsc::channel(REQUEST_QUEUE);
     let (subscription_tx, subscription_rx) = watch::channel(subscription);
     tracing::info!(who = %who, "WebSocket client connected");
-    let writer = Writer {
-        subscription: subscription_rx,
-        next_tick: 0,
-        last_seen: None,
-        skipped: 0,
-        picked: Vec::new(),
-        who: who.clone(),
-    };
+    let writer = Writer::new(subscription_rx, &who);
     let mut writer =
         tokio::spawn(writer.run(sink, (hello, history), replies_rx, events, telemetry));
     let executor = tokio::spawn(execute_all(
@@ -494,6 +487,17 @@ async fn send_json(sink: &mut Sink, m: &ServerMessage) -> Result<(), WriteFailed
 }
 
 impl Writer {
+    fn new(subscription: watch::Receiver<TelemetrySubscription>, who: &str) -> Self {
+        Self {
+            subscription,
+            next_tick: 0,
+            last_seen: None,
+            skipped: 0,
+            picked: Vec::new(),
+            who: who.to_owned(),
+        }
+    }
+
     async fn run(
         mut self,
         mut sink: Sink,

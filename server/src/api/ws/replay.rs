@@ -147,16 +147,8 @@ pub(super) async fn run_connection(
     let (requests_tx, requests_rx) = mpsc::channel(REQUEST_QUEUE);
     let (subscription_tx, subscription_rx) = watch::channel(subscription);
     tracing::info!(who = %who, "WebSocket client connected, replaying {name}");
-    let writer = Writer {
-        subscription: subscription_rx,
-        next_tick: 0,
-        last_seen: None,
-        skipped: 0,
-        picked: Vec::new(),
-        who: who.clone(),
-    };
     let playback = Playback {
-        writer,
+        writer: Writer::new(subscription_rx, &who),
         hub: Arc::clone(&hub),
         player: Some(player),
         seeks: 0,
