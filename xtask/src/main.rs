@@ -106,14 +106,26 @@ struct Workspace {
 
 impl Workspace {
     fn locate() -> anyhow::Result<Self> {
-        let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-        let root = manifest
-            .parent()
-            .context("xtask/ is inside the workspace")?
-            .to_path_buf();
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
+        // The workspace `cargo xtask` was run in, found now: a binary reused from a target
+        // folder shared with another clone must not work on that clone's sources.
+        let located = Command::new(&cargo)
+            .args(["locate-project", "--workspace", "--message-format", "plain"])
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .and_then(|o| String::from_utf8(o.stdout).ok())
+            .map(|p| PathBuf::from(p.trim()))
+            .and_then(|manifest| manifest.parent().map(std::path::Path::to_path_buf));
+        let root = match located {
+            Some(root) => root,
+            None => PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .parent()
+                .context("xtask/ is inside the workspace")?
+                .to_path_buf(),
+        };
         let target =
             std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), PathBuf::from);
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
         Ok(Self {
             root,
             target,
