@@ -267,15 +267,14 @@ impl ReplayFile {
             else {
                 continue;
             };
-            for record in mcap::read::ChunkReader::new(header, &data)? {
-                if let Record::Message { header, data } = record?
-                    && header.channel_id == channel
-                    && let Some((_, json, _)) = log_from_cdr(&data)
+            each_message(header, &data, channel, |data| {
+                if let Some((_, json, _)) = log_from_cdr(data)
                     && let Ok(e) = serde_json::from_str(&json)
                 {
                     events.push(e);
                 }
-            }
+                Ok(true)
+            })?;
         }
         Ok(events)
     }
@@ -421,26 +420,37 @@ fn load_chunk(
         return Err(bad("not a chunk".to_owned()));
     };
     let mut out = Vec::new();
-    for record in mcap::read::ChunkReader::new(header, &data)? {
-        let Record::Message { header, data } = record? else {
-            continue;
-        };
-        if header.channel_id != channel {
-            continue;
-        }
+    each_message(header, &data, channel, |data| {
         if let Pick::Every(n) = pick
-            && !cdr_tick(&data).is_some_and(|t| t.is_multiple_of(n))
+            && !cdr_tick(data).is_some_and(|t| t.is_multiple_of(n))
         {
-            continue;
+            return Ok(true);
         }
-        let bytes = ros2::record_from_cdr(TelemetrySample::FIELDS, &data)
-            .map_err(|e| bad(e.to_string()))?;
+        let bytes =
+            ros2::record_from_cdr(TelemetrySample::FIELDS, data).map_err(|e| bad(e.to_string()))?;
         out.push(TelemetrySample::read_record(&bytes).map_err(|e| bad(e.to_string()))?);
-        if matches!(pick, Pick::First) {
+        Ok(!matches!(pick, Pick::First))
+    })?;
+    Ok(out)
+}
+
+/// Hands the payload of every message of `channel` in a chunk to `each`, in order, until it
+/// answers `false`.
+fn each_message(
+    header: mcap::records::ChunkHeader,
+    data: &[u8],
+    channel: u16,
+    mut each: impl FnMut(&[u8]) -> Result<bool, ReplayError>,
+) -> Result<(), ReplayError> {
+    for record in mcap::read::ChunkReader::new(header, data)? {
+        if let Record::Message { header, data } = record?
+            && header.channel_id == channel
+            && !each(&data)?
+        {
             break;
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 fn parse_event_lines(lines: &[u8]) -> Vec<Event> {

@@ -17,7 +17,9 @@ use protocol::{ClientRequest, PROTOCOL_VERSION, ServerMessage};
 use recorder::ReplayError;
 use tokio::sync::{mpsc, watch};
 
-use super::{REPLY_QUEUE, REQUEST_QUEUE, Reader, Sink, Writer, reply, send, send_json, to_json};
+use super::{
+    REPLY_QUEUE, REQUEST_QUEUE, Reader, Sink, Writer, bad, reply, send, send_json, to_json,
+};
 use crate::api::AppState;
 use crate::api::auth::Peer;
 use crate::api::error::ApiError;
@@ -327,5 +329,74 @@ impl Playback {
             self.writer.include(last);
         }
         self.writer.flush(sink).await.map_err(|_| Ended)
+    }
+}
+
+/// How the reader answers a request because the connection replays (or does not).
+pub(super) enum ReplayAnswer {
+    /// With this reply, now.
+    Now(Box<ServerMessage>),
+    /// Later: the player answers it.
+    Later,
+    /// As a live connection would.
+    NotAffected,
+}
+
+impl Reader {
+    /// How a request is answered because this connection replays, or does not.
+    pub(super) fn replay_answer(&self, id: Option<u64>, request: &ClientRequest) -> ReplayAnswer {
+        let control = matches!(
+            request,
+            ClientRequest::ReplayPlay {}
+                | ClientRequest::ReplayPause {}
+                | ClientRequest::ReplaySpeed { .. }
+                | ClientRequest::ReplayStep { .. }
+                | ClientRequest::ReplaySeek { .. }
+        );
+        let write = matches!(
+            request,
+            ClientRequest::Command { .. }
+                | ClientRequest::SetParams { .. }
+                | ClientRequest::SetTrajectory { .. }
+                | ClientRequest::SetMode { .. }
+                | ClientRequest::SetMocapBlocked { .. }
+        );
+        let Some(name) = &self.replay else {
+            return if control {
+                ReplayAnswer::Now(Box::new(reply(
+                    id,
+                    Err(bad(
+                        "replay controls work on a replay connection (GET /api/ws?replay=NAME); this one is live",
+                    )),
+                )))
+            } else {
+                ReplayAnswer::NotAffected
+            };
+        };
+        if write {
+            return ReplayAnswer::Now(Box::new(reply(
+                id,
+                Err(ErrorBody::new(
+                    ErrorCode::Replaying,
+                    format!(
+                        "this connection replays {name}: it flies nothing, and flight commands go to a live connection; nothing was changed"
+                    ),
+                )),
+            )));
+        }
+        if control || matches!(request, ClientRequest::GetStatus {}) {
+            return if self.requests.try_send((id, request.clone())).is_err() {
+                ReplayAnswer::Now(Box::new(reply(
+                    id,
+                    Err(ErrorBody::new(
+                        ErrorCode::Unavailable,
+                        "too many replay controls waiting on this connection; nothing was changed",
+                    )),
+                )))
+            } else {
+                ReplayAnswer::Later
+            };
+        }
+        ReplayAnswer::NotAffected
     }
 }
