@@ -511,3 +511,30 @@ proptest! {
         prop_assert!((near_start.acceleration_m_s2 - from.acceleration_m_s2).norm() < 1e-5);
     }
 }
+
+#[test]
+fn a_drawn_path_closes_one_period_of_a_circle_and_spans_a_finite_trajectory() {
+    let circle = Trajectory::paper_circle();
+    let Trajectory::Circle {
+        center_m, radius_m, ..
+    } = &circle
+    else {
+        panic!("the paper's circle is a circle");
+    };
+    let path = circle.path_points_m(40);
+    assert_eq!(path.len(), 41);
+    for p in &path {
+        assert!(
+            ((p - center_m).xy().norm() - radius_m).abs() < 1e-12,
+            "{p:?}"
+        );
+    }
+    assert!((path[0] - path[40]).norm() < 1e-12, "one whole period");
+    assert!(
+        (path[0] - path[20]).norm() > 1.9 * radius_m,
+        "half-way across"
+    );
+    let takeoff = Trajectory::vertical_takeoff(Vec3::zeros(), 0.1, 2.0, 0.0);
+    let path = takeoff.path_points_m(10);
+    assert!(path[0].z.abs() < 1e-12 && (path[10].z - 0.1).abs() < 1e-12);
+}

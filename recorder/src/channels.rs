@@ -55,15 +55,17 @@ pub const SCHEMA_ENCODING: &str = "ros2msg";
 /// The message encoding of every channel.
 pub const MESSAGE_ENCODING: &str = "cdr";
 
-const TIME: &str = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
-const POINT: &str = "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
-const VECTOR3: &str = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n";
-const QUATERNION: &str =
-    "MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n";
-const POSE: &str =
+pub(crate) const TIME: &str = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
+pub(crate) const POINT: &str = "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
+pub(crate) const VECTOR3: &str = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n";
+/// As `geometry_msgs` defines it, with its defaults (the identity).
+pub(crate) const QUATERNION: &str =
+    "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
+pub(crate) const POSE: &str =
     "MSG: geometry_msgs/Pose\ngeometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n";
 
-fn with_nested(root: &str, nested: &[&str]) -> String {
+/// `root` followed by the `nested` type sections, as rosbag2 writes them.
+pub(crate) fn with_nested(root: &str, nested: &[&str]) -> String {
     let mut out = root.to_owned();
     for n in nested {
         out.push_str(SEPARATOR);
@@ -178,7 +180,8 @@ pub fn record_definition() -> String {
     )
 }
 
-fn time(w: &mut CdrWriter, unix_ns: u64) {
+/// A `builtin_interfaces/Time` of `unix_ns`.
+pub(crate) fn time(w: &mut CdrWriter, unix_ns: u64) {
     let sec = i32::try_from(unix_ns / 1_000_000_000).unwrap_or(i32::MAX);
     // Below 1e9: fits.
     let nanosec = u32::try_from(unix_ns % 1_000_000_000).unwrap_or(0);
@@ -186,7 +189,8 @@ fn time(w: &mut CdrWriter, unix_ns: u64) {
     w.u32(nanosec);
 }
 
-fn xyz(w: &mut CdrWriter, v: [f64; 3]) {
+/// A `Point` or `Vector3`.
+pub(crate) fn xyz(w: &mut CdrWriter, v: [f64; 3]) {
     for x in v {
         w.f64(x);
     }

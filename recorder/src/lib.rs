@@ -5,8 +5,8 @@
 //! `ros2msg` schema ([`channels`]): the per-tick record with every field plottable by name
 //! (`beeline_msgs/msg/Record`, generated from the record's declaration), the pose, the
 //! reference and the body frame in Foxglove's own schemas (`foxglove_msgs/msg/PoseInFrame`,
-//! `FrameTransform`), the events as `foxglove_msgs/msg/Log`, and a real vehicle's motion-capture
-//! reports as received.
+//! `FrameTransform`), the 3D scene as `foxglove_msgs/msg/SceneUpdate` ([`scene`]), the events as
+//! `foxglove_msgs/msg/Log`, and a real vehicle's motion-capture reports as received.
 //!
 //! * [`writer`]: a recording being written — zstd chunks closed and the file synced at least
 //!   once a second, so a station killed with SIGKILL leaves a file readable up to its last
@@ -24,6 +24,7 @@
 pub mod channels;
 pub mod read;
 pub mod replay;
+pub mod scene;
 pub mod writer;
 
 pub use channels::MocapReport;

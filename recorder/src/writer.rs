@@ -15,6 +15,7 @@ use mcap::records::{MessageHeader, Metadata};
 use protocol::{Event, TelemetrySample};
 
 use crate::channels::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
+use crate::scene::{self, Scene, SceneCursor, SceneWorld};
 
 /// How often the open chunk is closed and the file synced, at most.
 pub const SAFE_EVERY: Duration = Duration::from_secs(1);
@@ -100,6 +101,8 @@ pub struct FlightInfo {
     /// Attachments: name → (media type, bytes), e.g. the resolved configuration and the
     /// parameter schema.
     pub attachments: Vec<(String, String, Vec<u8>)>,
+    /// The 3D scene's geofence, path and drive limit (default: the vehicle alone).
+    pub scene: Scene,
 }
 
 struct ChannelIds {
@@ -109,6 +112,7 @@ struct ChannelIds {
     reference: u16,
     tf: u16,
     events: u16,
+    scene: u16,
 }
 
 /// An MCAP recording being written.
@@ -117,6 +121,8 @@ pub struct Recording<S: Storage> {
     /// The storage under the writer, to sync it.
     shared: Arc<Mutex<S>>,
     ids: ChannelIds,
+    scene: Scene,
+    scene_cursor: SceneCursor,
     sequence: u32,
     last_safe: Instant,
     /// The events so far as JSON lines, for [`EVENTS_ATTACHMENT`].
@@ -204,6 +210,11 @@ impl<S: Storage> Recording<S> {
                 channels::mocap_definition(),
                 channels::MOCAP_TOPIC,
             )?,
+            scene: channel(
+                scene::SCENE_SCHEMA,
+                scene::scene_definition(),
+                scene::SCENE_TOPIC,
+            )?,
         };
         writer.write_metadata(&Metadata {
             name: "beeline.flight".to_owned(),
@@ -231,6 +242,8 @@ impl<S: Storage> Recording<S> {
             writer,
             shared,
             ids,
+            scene: info.scene.clone(),
+            scene_cursor: SceneCursor::default(),
             sequence: 0,
             last_safe: Instant::now(),
             event_lines: Vec::new(),
@@ -251,8 +264,8 @@ impl<S: Storage> Recording<S> {
         Ok(())
     }
 
-    /// Records one tick: the record, and every [`channels::VIEWER_EVERY_TICKS`] ticks the
-    /// viewer channels.
+    /// Records one tick: the record, every [`channels::VIEWER_EVERY_TICKS`] ticks the viewer
+    /// channels, every [`scene::SCENE_EVERY_TICKS`] the scene.
     ///
     /// # Errors
     /// When the storage fails.
@@ -273,7 +286,16 @@ impl<S: Storage> Recording<S> {
             self.put(self.ids.reference, t, &channels::reference_message(s))?;
             self.put(self.ids.tf, t, &channels::tf_message(s))?;
         }
+        if s.tick.is_multiple_of(scene::SCENE_EVERY_TICKS) {
+            let message = self.scene.message(s, &mut self.scene_cursor);
+            self.put(self.ids.scene, t, &message)?;
+        }
         Ok(())
+    }
+
+    /// The geofence or the mission changed: the scene's next message carries the new ones.
+    pub fn set_scene_world(&mut self, world: SceneWorld) {
+        self.scene.set_world(world);
     }
 
     /// Records one event, stamped with its wall-clock time.

@@ -1,6 +1,6 @@
 //! Beeline's recordings as the official MCAP readers for Python see them (`mcap` and
 //! `mcap-ros2-support`, decoding the CDR messages from the `ros2msg` schemas in the file alone):
-//! every record, pose, transform and event decodes, with the values written; the finished file
+//! every record, pose, transform, scene and event decodes, with the values written; the finished file
 //! is indexed; a file cut by a crash reads front to back up to its last safe point.
 //!
 //! The readers come from PyPI: `.ci/run` installs them in a virtual environment and points
@@ -12,7 +12,9 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use controller::flight::FlightState;
+use controller::trajectory::Trajectory;
 use protocol::{Event, EventKind, TelemetrySample};
+use recorder::scene::{Scene, SceneWorld};
 use recorder::{FlightInfo, Recording, SyncFile};
 
 fn python() -> Option<PathBuf> {
@@ -75,11 +77,12 @@ fn the_official_python_readers_decode_every_channel_of_a_finished_and_of_a_cut_r
     let dir = std::env::temp_dir().join(format!("beeline-official-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("a folder");
     let path = dir.join("flight.mcap");
-    let mut r = Recording::start(
-        SyncFile::create(&path).expect("creates"),
-        &FlightInfo::default(),
-    )
-    .expect("starts");
+    let world = SceneWorld::new([-0.5; 3], [0.5, 0.5, 0.6], &Trajectory::paper_circle());
+    let info = FlightInfo {
+        scene: Scene::new(Some(world), 250.0),
+        ..FlightInfo::default()
+    };
+    let mut r = Recording::start(SyncFile::create(&path).expect("creates"), &info).expect("starts");
     r.event(&event()).expect("records");
     for tick in 0..2000 {
         r.sample(&sample(tick)).expect("records");
@@ -91,6 +94,30 @@ fn the_official_python_readers_decode_every_channel_of_a_finished_and_of_a_cut_r
     assert_eq!(v["topics"]["/beeline/pose"], 200, "{v}");
     assert_eq!(v["topics"]["/tf"], 200, "{v}");
     assert_eq!(v["topics"]["/beeline/events"], 1, "{v}");
+    assert_eq!(v["topics"]["/beeline/scene"], 10, "{v}");
+    assert_eq!(
+        v["schemas"]["/beeline/scene"],
+        "foxglove_msgs/msg/SceneUpdate"
+    );
+    let scene = &v["scene"];
+    assert_eq!(scene[0]["id"], "vehicle", "{scene}");
+    assert_eq!(
+        (
+            &scene[0]["frame_id"],
+            &scene[0]["frame_locked"],
+            &scene[0]["cubes"]
+        ),
+        (
+            &serde_json::json!("body"),
+            &serde_json::json!(true),
+            &serde_json::json!(5)
+        )
+    );
+    assert_eq!(scene[0]["metadata"]["drive_FR_v"], "183.0");
+    assert_eq!(scene[1]["id"], "geofence");
+    assert_eq!(scene[1]["points"], serde_json::json!([24]));
+    assert_eq!(scene[2]["id"], "reference_path");
+    assert_eq!(scene[2]["points"], serde_json::json!([161]));
     let ticks: Vec<u64> = serde_json::from_value(v["ticks"].clone()).expect("ticks");
     assert_eq!(
         ticks,

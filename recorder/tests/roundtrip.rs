@@ -107,7 +107,8 @@ fn every_tick_reads_back_as_recorded_with_the_summary_for_seeking() {
         "every tick, in order, bit for bit"
     );
     // 5000 records, 500 each of the pose, reference and transform, the event.
-    assert_eq!(contents.messages, 5000 + 3 * 500 + 1);
+    // The record, every 10th tick pose, reference and transform, every 200th the scene; the event.
+    assert_eq!(contents.messages, 5000 + 3 * 500 + 25 + 1);
     let back: protocol::Event =
         serde_json::from_str(&contents.events[0]).expect("the event's JSON");
     assert_eq!(back, event);
@@ -142,7 +143,7 @@ fn a_file_cut_after_a_safe_point_reads_up_to_it_and_recovers_complete() {
     assert_eq!(contents.samples.last(), Some(&sample(2999)));
     let out = Memory::default();
     let recovered = recover(&cut, out.clone()).expect("recovers");
-    assert_eq!(recovered.messages, 3000 + 3 * 300);
+    assert_eq!(recovered.messages, 3000 + 3 * 300 + 15);
     // The configuration, and the event list a cut file never got (made from its messages).
     assert_eq!(recovered.attachments, 2);
     let fixed = out.contents();

@@ -230,7 +230,13 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
     let mut csv = CsvWriter::new(BufWriter::new(file))?;
     let mut io_error = None;
     let mut mcap = if args.mcap {
-        Some(fly_recording(args, &trajectory, mode)?)
+        let world = recorder::scene::SceneWorld::new(
+            config.failsafe.geofence_min_m.into(),
+            config.failsafe.geofence_max_m.into(),
+            &trajectory,
+        );
+        let scene = recorder::scene::Scene::new(Some(world), config.vehicle.voltage_max_v);
+        Some(fly_recording(args, &trajectory, mode, scene)?)
     } else {
         None
     };

@@ -175,8 +175,8 @@ async fn over_real_sockets_the_arena_hovers_as_well_as_the_embedded_simulation_f
     let ticks = HOVER_S * 2000.0;
     let overruns = station.hub.status().timing.overruns_total - overruns_before;
     #[expect(clippy::cast_precision_loss, reason = "counts")]
-    let real_time = ((a.late_ticks - late_before) as f64) < 0.01 * ticks
-        && (overruns as f64) < 0.01 * ticks;
+    let real_time =
+        ((a.late_ticks - late_before) as f64) < 0.01 * ticks && (overruns as f64) < 0.01 * ticks;
     let mocap_noise_m = 1e-4;
     let bound_m = if real_time {
         1.5 * sim_rms_m + mocap_noise_m

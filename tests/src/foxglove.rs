@@ -40,6 +40,8 @@ pub struct FoxgloveClient {
     pub statuses: Vec<Value>,
     /// Every Message Data frame received, in order.
     pub messages: Vec<MessageData>,
+    /// Every other JSON op received after the handshake (`parameterValues`, …), in order.
+    pub others: Vec<Value>,
 }
 
 /// Connects to `ws://addr/foxglove{query}` offering `subprotocols`, and reads the `serverInfo`
@@ -82,6 +84,7 @@ pub async fn connect(
         channels: BTreeMap::new(),
         statuses: Vec::new(),
         messages: Vec::new(),
+        others: Vec::new(),
     };
     // The spec: serverInfo first, then at least one advertise.
     let first = c.next_json().await.ok_or(0_u16)?;
@@ -188,16 +191,35 @@ impl FoxgloveClient {
         }
     }
 
-    /// Receives for `d`; false when the connection closed.
+    /// Receives for `d`, keeping every op; false when the connection closed.
     pub async fn pump_for(&mut self, d: Duration) -> bool {
         let deadline = tokio::time::Instant::now() + d;
         while tokio::time::Instant::now() < deadline {
             let left = deadline - tokio::time::Instant::now();
-            if let Ok(None) = tokio::time::timeout(left, self.receive()).await {
-                return false;
+            match tokio::time::timeout(left, self.receive()).await {
+                Ok(None) => return false,
+                Ok(Some(Some(v))) => self.others.push(v),
+                _ => {}
             }
         }
         true
+    }
+
+    /// The next op named `op` (kept ones first, in order); `None` when the connection closed
+    /// or 10 s passed without it.
+    pub async fn next_op(&mut self, op: &str) -> Option<Value> {
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(i) = self.others.iter().position(|v| v["op"] == op) {
+                return Some(self.others.remove(i));
+            }
+            let left = deadline.checked_duration_since(tokio::time::Instant::now())?;
+            match tokio::time::timeout(left, self.receive()).await {
+                Ok(None) => return None,
+                Ok(Some(Some(v))) => self.others.push(v),
+                _ => {}
+            }
+        }
     }
 
     /// Receives until a `status` arrives (or 10 s pass); the newest one.
@@ -206,8 +228,10 @@ impl FoxgloveClient {
         let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
         while self.statuses.len() == seen && tokio::time::Instant::now() < deadline {
             let left = deadline - tokio::time::Instant::now();
-            if let Ok(None) = tokio::time::timeout(left, self.receive()).await {
-                break;
+            match tokio::time::timeout(left, self.receive()).await {
+                Ok(None) => break,
+                Ok(Some(Some(v))) => self.others.push(v),
+                _ => {}
             }
         }
         self.statuses.get(seen).cloned()
@@ -311,6 +335,18 @@ impl Schema {
                     .find(|(k, _)| k.rsplit('/').next() == Some(t))
                     .map(|(_, v)| v)
             })
+    }
+
+    /// The type of the field at `path` (`["position_m", "x"]`) from the root; `None` when there
+    /// is none.
+    #[must_use]
+    pub fn field_type(&self, path: &[&str]) -> Option<String> {
+        let mut t = self.root.clone();
+        for name in path {
+            let (ty, _) = self.fields(&t)?.iter().find(|(_, n)| n == name)?;
+            t.clone_from(ty);
+        }
+        Some(t)
     }
 
     /// Decodes a little-endian CDR message (4-byte encapsulation header, primitives aligned to

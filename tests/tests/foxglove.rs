@@ -3,14 +3,21 @@
 //! of the recorder's channels and schemas; subscriptions get Message Data frames, decoded with
 //! the advertised `ros2msg` schemas alone, time-stamped in order, at the rate asked for; a client
 //! offering neither subprotocol is refused with a clear HTTP error; garbage and unknown ops get
-//! a `status` error and close nothing.
+//! a `status` error and close nothing; the scene draws the vehicle, the geofence in force and the
+//! mission's path; the parameters are the registry's, set only with the operator token, through
+//! the validation of `PATCH /api/params`.
+
+#![expect(
+    clippy::float_cmp,
+    reason = "the scene carries the geofence's own numbers, unchanged"
+)]
 
 use std::time::Duration;
 
-use serde_json::json;
+use serde_json::{Value, json};
 use server::api::foxglove::SUBPROTOCOLS;
-use tests::foxglove::connect;
-use tests::{start, test_config};
+use tests::foxglove::{FoxgloveClient, connect};
+use tests::{TOKEN, WsClient, request, start, test_config};
 use tokio_tungstenite::tungstenite::Message;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -131,7 +138,9 @@ async fn a_client_without_the_subprotocol_is_refused_and_bad_input_gets_a_status
         (Message::Text("{not json".into()), "not JSON"),
         (Message::Text("[1, 2]".into()), "\"op\""),
         (Message::Text(r#"{"op": "fly"}"#.into()), "unknown op \"fly\""),
-        (Message::Text(r#"{"op": "setParameters", "parameters": []}"#.into()), "not supported"),
+        (Message::Text(r#"{"op": "setParameters", "parameters": [{"name": "mrac.gamma", "value": 1e-3}]}"#.into()), "operator token"),
+        (Message::Text(r#"{"op": "getParameters"}"#.into()), "bad getParameters"),
+        (Message::Text(r#"{"op": "subscribeConnectionGraph"}"#.into()), "not supported"),
         (Message::Text(r#"{"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 2}]}"#.into()), "in use"),
         (Message::Text(r#"{"op": "subscribe", "subscriptions": [{"id": 9, "channelId": 99}]}"#.into()), "no channel 99"),
         (Message::Text(r#"{"op": "subscribe", "subscriptions": [{"id": 9, "channelId": 2, "rateHz": -1}]}"#.into()), "rateHz"),
@@ -164,5 +173,347 @@ async fn a_client_without_the_subprotocol_is_refused_and_bad_input_gets_a_status
     let stopped = bad.messages.len();
     assert!(bad.pump_for(Duration::from_millis(300)).await);
     assert_eq!(bad.messages.len(), stopped, "no messages after unsubscribe");
+    station.stop().await;
+}
+
+/// The scene messages of subscription `id`, decoded.
+fn scenes(c: &FoxgloveClient, id: u32) -> Vec<Value> {
+    c.decoded(id, "/beeline/scene")
+        .into_iter()
+        .map(|(_, v)| v)
+        .collect()
+}
+
+fn entity<'a>(scene: &'a Value, id: &str) -> Option<&'a Value> {
+    scene["entities"]
+        .as_array()
+        .and_then(|a| a.iter().find(|e| e["id"] == id))
+}
+
+fn points(line_entity: &Value) -> Vec<[f64; 3]> {
+    line_entity["lines"][0]["points"]
+        .as_array()
+        .expect("points")
+        .iter()
+        .map(|p| ["x", "y", "z"].map(|k| p[k].as_f64().expect("a coordinate")))
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_scene_draws_the_vehicle_on_its_frame_the_geofence_in_force_and_the_missions_path() {
+    let station = start(&test_config(4.0)).await;
+    let mut c = connect(station.addr, "", &[SUBPROTOCOLS[0]])
+        .await
+        .expect("connects");
+    let ch = c.channel("/beeline/scene").clone();
+    assert_eq!(ch["schemaName"], "foxglove_msgs/msg/SceneUpdate");
+    assert_eq!(ch["schema"], recorder::scene::scene_definition());
+    c.subscribe(1, "/beeline/scene", &json!({})).await;
+    assert!(c.pump_for(Duration::from_millis(1500)).await);
+    assert!(c.statuses.is_empty(), "{:?}", c.statuses);
+    let got = scenes(&c, 1);
+    // 10 per flight second by default: 60 in 1.5 s at 4× real time.
+    assert!(
+        (40..=70).contains(&got.len()),
+        "{} scenes in 1.5 s",
+        got.len()
+    );
+    let first = &got[0];
+    let vehicle = entity(first, "vehicle").expect("the vehicle");
+    assert_eq!(vehicle["frame_id"], "body");
+    assert_eq!(vehicle["frame_locked"], true);
+    assert_eq!(
+        vehicle["cubes"].as_array().map(Vec::len),
+        Some(5),
+        "body and four wings"
+    );
+    assert_eq!(
+        vehicle["metadata"].as_array().map(Vec::len),
+        Some(4),
+        "each wing's drive"
+    );
+    // The geofence's twelve edges span the box in force.
+    let status = request(&station, "GET", "/api/status", None, None)
+        .await
+        .json;
+    let fence = entity(first, "geofence").expect("the geofence in the first message");
+    assert_eq!(fence["frame_id"], "world");
+    let corners = points(fence);
+    assert_eq!(corners.len(), 24);
+    for axis in 0..3 {
+        let lo = corners
+            .iter()
+            .map(|p| p[axis])
+            .fold(f64::INFINITY, f64::min);
+        let hi = corners
+            .iter()
+            .map(|p| p[axis])
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(
+            [lo, hi],
+            [
+                status["geofence"]["min_m"][axis].as_f64().expect("min"),
+                status["geofence"]["max_m"][axis].as_f64().expect("max")
+            ],
+            "axis {axis}"
+        );
+    }
+    assert!(entity(first, "reference_path").is_some());
+    // The vehicle alone in between.
+    assert!(entity(&got[1], "geofence").is_none(), "{}", got[1]);
+
+    // The mission changes: the scene draws its path.
+    let circle = json!({"kind": "circle", "center_m": [0.0, 0.0, 0.1], "radius_m": 0.05,
+        "rate_rad_s": 1.0, "phase_rad": 0.0, "yaw_rad": 0.0});
+    let a = request(
+        &station,
+        "PUT",
+        "/api/trajectory",
+        Some(TOKEN),
+        tests::json(&circle),
+    )
+    .await;
+    assert_eq!(a.status, 200, "{}", a.text);
+    let seen = c.messages.len();
+    assert!(c.pump_for(Duration::from_millis(500)).await);
+    let after = scenes(&c, 1);
+    let path = after[after.len() - (c.messages.len() - seen)..]
+        .iter()
+        .rev()
+        .find_map(|s| entity(s, "reference_path"))
+        .map(points)
+        .expect("the new path within 0.5 s");
+    assert!(path.len() > 100);
+    for p in &path {
+        let r = p[0].hypot(p[1]);
+        assert!(
+            (r - 0.05).abs() < 1e-9 && (p[2] - 0.1).abs() < 1e-9,
+            "{p:?}"
+        );
+    }
+    station.stop().await;
+}
+
+fn value_of<'a>(values: &'a Value, name: &str) -> Option<&'a Value> {
+    values["parameters"]
+        .as_array()
+        .and_then(|a| a.iter().find(|p| p["name"] == name))
+        .map(|p| &p["value"])
+}
+
+/// `c`'s set (request `id`) was refused with a `status` error saying `says`, and the values in
+/// force came back: the geofence ceiling unchanged at its default.
+async fn set_refused(c: &mut FoxgloveClient, says: &[&str], id: &str) {
+    let refusal = c.next_status().await.expect("a refusal");
+    let message = refusal["message"].as_str().expect("a message");
+    assert!(
+        refusal["level"] == 2 && says.iter().all(|w| message.contains(w)),
+        "{refusal}"
+    );
+    let back = c.next_op("parameterValues").await.expect("values back");
+    assert_eq!(back["id"], id);
+    assert_eq!(
+        value_of(&back, "failsafe.geofence_z_max_m"),
+        Some(&json!(0.6))
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn parameters_are_the_registry_and_only_the_operator_token_sets_them_through_patch_validation()
+ {
+    let station = start(&test_config(4.0)).await;
+    let info = |c: &FoxgloveClient| c.server_info["capabilities"].clone();
+    let mut watcher = connect(station.addr, "", &[SUBPROTOCOLS[1]])
+        .await
+        .expect("connects");
+    assert_eq!(info(&watcher), json!(["parameters", "parametersSubscribe"]));
+    // A wrong token is refused at the door.
+    let refused = connect(station.addr, "?token=wrong", &[SUBPROTOCOLS[0]])
+        .await
+        .err();
+    assert_eq!(refused, Some(401));
+
+    // Get: every parameter of GET /api/params, with its value; floats typed float64.
+    let rest = request(&station, "GET", "/api/params", None, None)
+        .await
+        .json;
+    watcher
+        .send(&json!({"op": "getParameters", "parameterNames": [], "id": "all"}))
+        .await;
+    let all = watcher.next_op("parameterValues").await.expect("values");
+    assert_eq!(all["id"], "all");
+    let listed = all["parameters"].as_array().expect("parameters");
+    assert_eq!(listed.len(), rest.as_object().expect("an object").len());
+    for p in listed {
+        let name = p["name"].as_str().expect("a name");
+        assert_eq!(p["value"], rest[name], "{name}");
+        assert_eq!(p["type"] == "float64", p["value"].is_number(), "{p}");
+    }
+    watcher
+        .send(&json!({"op": "subscribeParameterUpdates",
+            "parameterNames": ["failsafe.geofence_z_max_m", "no.such"]}))
+        .await;
+    let warning = watcher.next_status().await.expect("a warning");
+    assert!(
+        warning["level"] == 1
+            && warning["message"]
+                .as_str()
+                .is_some_and(|m| m.contains("no.such")),
+        "{warning}"
+    );
+
+    // Set without the token: refused, the values in force sent back, nothing changed.
+    let set = |value: Value, id: &str| {
+        json!({"op": "setParameters", "id": id,
+            "parameters": [{"name": "failsafe.geofence_z_max_m", "value": value, "type": "float64"}]})
+    };
+    watcher.send(&set(json!(0.8), "ro")).await;
+    set_refused(&mut watcher, &["operator token"], "ro").await;
+
+    // With the token: validated like PATCH (out of bounds refused, nothing changed) ...
+    let mut operator = connect(station.addr, &format!("?token={TOKEN}"), &[SUBPROTOCOLS[0]])
+        .await
+        .expect("connects");
+    let mut native = WsClient::connect(&station, "").await;
+    operator.send(&set(json!(50.0), "far")).await;
+    set_refused(&mut operator, &["failsafe.geofence_z_max_m", "10"], "far").await;
+    // ... and a good value changes what the loop flies.
+    let refusals = operator.statuses.len();
+    operator.send(&set(json!(0.8), "up")).await;
+    let done = operator
+        .next_op("parameterValues")
+        .await
+        .expect("the new value");
+    assert_eq!(done["id"], "up");
+    assert_eq!(
+        value_of(&done, "failsafe.geofence_z_max_m"),
+        Some(&json!(0.8))
+    );
+    assert_eq!(operator.statuses.len(), refusals, "{:?}", operator.statuses);
+    let status = request(&station, "GET", "/api/status", None, None)
+        .await
+        .json;
+    assert_eq!(status["geofence"]["max_m"][2], 0.8, "the loop's geofence");
+    // The native clients get the event, naming the Foxglove client; the subscriber its update.
+    native.pump_for(Duration::from_millis(300)).await;
+    let event = native
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, protocol::EventKind::ParamsChanged { .. }))
+        .expect("a params_changed event");
+    assert!(event.who.starts_with("foxglove#"), "{}", event.who);
+    let update = watcher.next_op("parameterValues").await.expect("an update");
+    assert!(update.get("id").is_none(), "{update}");
+    assert_eq!(
+        value_of(&update, "failsafe.geofence_z_max_m"),
+        Some(&json!(0.8))
+    );
+    // Booleans and choices are set by value, without a type.
+    operator
+        .send(&json!({"op": "setParameters", "id": "b", "parameters": [
+            {"name": "ekf.drag_torque_input", "value": true},
+            {"name": "ekf.latency_mode", "value": "extrapolate"}]}))
+        .await;
+    let done = operator
+        .next_op("parameterValues")
+        .await
+        .expect("the new values");
+    assert_eq!(value_of(&done, "ekf.drag_torque_input"), Some(&json!(true)));
+    assert_eq!(
+        value_of(&done, "ekf.latency_mode"),
+        Some(&json!("extrapolate"))
+    );
+    station.stop().await;
+}
+
+/// The panels of a Foxglove layout: the mosaic's leaves.
+fn leaves(node: &Value, out: &mut Vec<String>) {
+    match node {
+        Value::String(id) => out.push(id.clone()),
+        Value::Object(o) => {
+            for side in ["first", "second"] {
+                leaves(&o[side], out);
+            }
+        }
+        other => panic!("a layout node that is neither a panel nor a split: {other}"),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_shipped_layout_shows_only_advertised_topics_and_fields_their_schemas_have() {
+    let station = start(&test_config(4.0)).await;
+    let c = connect(station.addr, "", &[SUBPROTOCOLS[0]])
+        .await
+        .expect("connects");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/foxglove/beeline-layout.json"
+    );
+    let layout: Value =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("the layout")).expect("JSON");
+    let configs = layout["configById"].as_object().expect("configById");
+    let mut panels = Vec::new();
+    leaves(&layout["layout"], &mut panels);
+    panels.sort();
+    let mut configured: Vec<String> = configs.keys().cloned().collect();
+    configured.sort();
+    assert_eq!(panels, configured, "every panel placed once and configured");
+    let kinds: Vec<&str> = panels.iter().filter_map(|p| p.split('!').next()).collect();
+    for kind in ["3D", "Plot", "RosOut"] {
+        assert!(kinds.contains(&kind), "a {kind} panel: {kinds:?}");
+    }
+    let schema_of = |topic: &str| {
+        let ch = c.channel(topic);
+        tests::foxglove::Schema::parse(
+            ch["schemaName"].as_str().expect("a name"),
+            ch["schema"].as_str().expect("a schema"),
+        )
+    };
+    let mut plotted = Vec::new();
+    for (id, config) in configs {
+        if id.starts_with("3D!") {
+            assert_eq!(config["followTf"], "world");
+            assert!(
+                config["cameraState"]["near"].as_f64().expect("near") <= 0.005,
+                "a 14-mm robot"
+            );
+            let topics = config["topics"].as_object().expect("topics");
+            for topic in [
+                "/beeline/scene",
+                "/beeline/pose",
+                "/beeline/reference",
+                "/tf",
+            ] {
+                assert_eq!(topics[topic]["visible"], true, "{topic}");
+            }
+            for topic in topics.keys() {
+                let _ = c.channel(topic);
+            }
+        } else if id.starts_with("Plot!") {
+            for p in config["paths"].as_array().expect("paths") {
+                let value = p["value"].as_str().expect("a message path");
+                let (topic, fields) = value.split_once('.').expect("topic.field");
+                let fields: Vec<&str> = fields.split('.').collect();
+                let ty = schema_of(topic).field_type(&fields);
+                assert!(
+                    ty.as_deref().is_some_and(|t| t.starts_with("float")),
+                    "{value}: {ty:?}"
+                );
+                plotted.push(value.to_owned());
+            }
+        } else if id.starts_with("RosOut!") {
+            let topic = config["topicToRender"].as_str().expect("a topic");
+            assert_eq!(c.channel(topic)["schemaName"], "foxglove_msgs/msg/Log");
+        }
+    }
+    for wanted in [
+        "/beeline/record.position_m.x",
+        "/beeline/record.reference_m.x",
+        "/beeline/record.adaptive_force_n.z",
+        "/beeline/record.attitude_rpy_rad.roll",
+        "/beeline/record.desired_rpy_rad.roll",
+    ] {
+        assert!(plotted.iter().any(|p| p == wanted), "{wanted} is plotted");
+    }
     station.stop().await;
 }

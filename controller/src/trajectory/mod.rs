@@ -268,6 +268,22 @@ impl Trajectory {
         }
     }
 
+    /// `n + 1` points along the trajectory, m, for drawing it: one period of a circle or a
+    /// figure-eight, the whole of the others (a hover's one point, repeated).
+    #[must_use]
+    pub fn path_points_m(&self, n: u32) -> Vec<Vec3> {
+        let span_s = match self {
+            Self::Circle { rate_rad_s, .. } | Self::FigureEight { rate_rad_s, .. } => {
+                std::f64::consts::TAU / rate_rad_s.abs().max(1e-3)
+            }
+            other => other.duration_s().unwrap_or(0.0),
+        };
+        let n = n.max(1);
+        (0..=n)
+            .map(|i| self.sample(span_s * f64::from(i) / f64::from(n)).position_m)
+            .collect()
+    }
+
     /// The serde `kind` tag of this trajectory (`"circle"`, `"figure_eight"`, …).
     #[must_use]
     pub fn kind(&self) -> &'static str {

@@ -1,6 +1,7 @@
 """Reads a Beeline recording with the official MCAP readers for Python (`mcap`, and
 `mcap-ros2-support` to decode the CDR messages from the schemas in the file), and prints what
-it found as JSON: messages per topic, the record's ticks, a few decoded fields, whether the file
+it found as JSON: messages per topic, the record's ticks, a few decoded fields (the first scene's
+entities among them), whether the file
 is indexed. `--stream` reads front to back without the index (a file cut by a crash).
 
 Usage: python read_recording.py FILE [--stream]
@@ -62,6 +63,13 @@ def read_all(reader, out) -> None:
             }
         elif channel.topic == "/tf" and "tf" not in out:
             out["tf"] = [decoded.parent_frame_id, decoded.child_frame_id]
+        elif channel.topic == "/beeline/scene" and "scene" not in out:
+            out["scene"] = [
+                {"id": e.id, "frame_id": e.frame_id, "frame_locked": e.frame_locked,
+                 "cubes": len(e.cubes), "points": [len(line.points) for line in e.lines],
+                 "metadata": {kv.key: kv.value for kv in e.metadata}}
+                for e in decoded.entities
+            ]
         elif channel.topic == "/beeline/events" and out["log"] is None:
             out["log"] = {"level": decoded.level, "name": decoded.name,
                           "message": decoded.message}

@@ -164,7 +164,12 @@ impl FlightMcap {
             ("run", label.run.to_string()),
         ];
         Ok(Self {
-            rec: Some(start_headless(path, "beeline experiment", fields)?),
+            rec: Some(start_headless(
+                path,
+                "beeline experiment",
+                fields,
+                recorder::scene::Scene::default(),
+            )?),
         })
     }
 
@@ -193,11 +198,12 @@ impl Drop for FlightMcap {
     }
 }
 
-/// `fly --mcap`'s recording, with what the flight is.
+/// `fly --mcap`'s recording, with what the flight is and its 3D `scene`.
 pub(super) fn fly_recording(
     args: &FlyArgs,
     trajectory: &controller::trajectory::Trajectory,
     mode: Mode,
+    scene: recorder::scene::Scene,
 ) -> anyhow::Result<recorder::Recording<recorder::SyncFile>> {
     let fields = [
         ("scenario", args.scenario.clone()),
@@ -206,17 +212,20 @@ pub(super) fn fly_recording(
         ("trajectory_kind", trajectory.kind().to_owned()),
         ("trajectory", serde_json::to_string(trajectory)?),
     ];
-    start_headless(&args.out.join("flight.mcap"), "beeline fly", fields)
+    start_headless(&args.out.join("flight.mcap"), "beeline fly", fields, scene)
 }
 
 /// A recording of a headless flight of the simulated vehicle at `path`, written by
-/// `software`, logged at flight time (it starts at 0), saying `fields` about itself.
+/// `software`, logged at flight time (it starts at 0), saying `fields` about itself, drawing
+/// `scene`.
 fn start_headless<const N: usize>(
     path: &Path,
     software: &str,
     fields: [(&str, String); N],
+    scene: recorder::scene::Scene,
 ) -> anyhow::Result<recorder::Recording<recorder::SyncFile>> {
     let mut info = crate::recording::flight_info(software, fields);
+    info.scene = scene;
     for (k, v) in [("vehicle", "sim"), ("started_unix_ns", "0")] {
         info.fields.insert(k.to_owned(), v.to_owned());
     }

@@ -107,6 +107,42 @@ impl Hub {
         lock(&self.settings).trajectory.clone()
     }
 
+    /// What the 3D scene draws besides the vehicle: the geofence in force and the mission's
+    /// path.
+    #[must_use]
+    pub fn scene_world(&self) -> recorder::scene::SceneWorld {
+        let (fence, trajectory) = {
+            let s = lock(&self.settings);
+            let f = &s.config.failsafe;
+            (
+                (f.geofence_min_m.into(), f.geofence_max_m.into()),
+                s.trajectory.clone(),
+            )
+        };
+        recorder::scene::SceneWorld::new(fence.0, fence.1, &trajectory)
+    }
+
+    /// The 3D scene of the station's flight (the wings' colours scaled to the vehicle's drive
+    /// limit).
+    #[must_use]
+    pub fn scene(&self) -> recorder::scene::Scene {
+        recorder::scene::Scene::new(
+            Some(self.scene_world()),
+            self.info.nominal_vehicle.voltage_max_v,
+        )
+    }
+
+    /// Whether `e` changes what [`Self::scene_world`] returns (parameters: the geofence; the
+    /// mission).
+    #[must_use]
+    pub fn changes_scene(e: &protocol::Event) -> bool {
+        matches!(
+            e.kind,
+            protocol::EventKind::ParamsChanged { .. }
+                | protocol::EventKind::TrajectoryChanged { .. }
+        )
+    }
+
     /// The nominal vehicle the flight step flies with.
     #[must_use]
     pub fn vehicle(&self) -> VehicleParams {

@@ -222,6 +222,9 @@ impl Writer {
 
     fn event(&mut self, e: Arc<Event>) {
         if let Some(o) = &mut self.open {
+            if Hub::changes_scene(&e) {
+                o.rec.set_scene_world(self.hub.scene_world());
+            }
             if let Err(err) = o.rec.event(&e) {
                 self.fail(&err);
             } else {
@@ -251,6 +254,7 @@ impl Writer {
             "trajectory".to_owned(),
             serde_json::to_string(&trajectory).unwrap_or_default(),
         );
+        info.scene = self.hub.scene();
         info.params = self
             .hub
             .params()

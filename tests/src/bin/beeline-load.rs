@@ -4,8 +4,11 @@
 //! 2 kHz (binary telemetry), polls `GET /api/status` at 50 requests/s, and flies: auth, arm,
 //! take off, hover, then the circle, for `--seconds` of flight. It measures the telemetry
 //! latency from the tick (the sample's source stamp) to receipt, and collects the loop's own
-//! per-second timing windows from the status. Before the load it probes the machine's own
-//! scheduling noise (a thread that only reads the clock). Prints one JSON report.
+//! per-second timing windows from the status. With `--foxglove N`, N Foxglove WebSocket clients
+//! (`/foxglove`) subscribe to every channel at `--foxglove-rate-hz` beside that load, and their
+//! latency (the record's Message Data stamp, the tick's wall clock, to receipt) is measured too.
+//! Before the load it probes the machine's own scheduling noise (a thread that only reads the
+//! clock). Prints one JSON report.
 //!
 //! `cargo run --release -p tests --bin beeline-load -- --addr 127.0.0.1:8080 --token T --seconds 60`
 
@@ -39,6 +42,12 @@ struct Args {
     /// WebSocket clients at 100 Hz (one more takes 2 kHz).
     #[arg(long = "clients", default_value_t = 16)]
     slow_clients: usize,
+    /// Foxglove WebSocket clients (`/foxglove`), each subscribed to every channel.
+    #[arg(long, default_value_t = 0)]
+    foxglove: usize,
+    /// The rate of the Foxglove clients' sample channels, Hz.
+    #[arg(long, default_value_t = 500.0)]
+    foxglove_rate_hz: f64,
     /// Seconds of the scheduling-noise probe before the load.
     #[arg(long, default_value_t = 5.0)]
     probe_seconds: f64,
@@ -89,7 +98,8 @@ type Ws =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
 async fn connect(addr: &str, rate_hz: u32) -> Ws {
-    let url = format!("ws://{addr}/api/ws?rate_hz={rate_hz}&format=binary");
+    // No late-joiner history: its samples are old by design, not late.
+    let url = format!("ws://{addr}/api/ws?rate_hz={rate_hz}&format=binary&history=false");
     tokio_tungstenite::connect_async_with_config(url, None, true)
         .await
         .expect("WebSocket connects")
@@ -117,6 +127,72 @@ async fn watch(mut ws: Ws, stop: Arc<AtomicBool>) -> (Vec<f64>, u64, u64) {
         }
     }
     (latencies, samples, skipped)
+}
+
+/// A Foxglove client: connects with `foxglove.websocket.v1`, subscribes to every advertised
+/// channel (the sample channels at `rate_hz`), and receives until `stop`. Returns the record's
+/// tick-to-receipt latencies in ms, the messages received and the skip warnings.
+async fn foxglove(addr: String, rate_hz: f64, stop: Arc<AtomicBool>) -> (Vec<f64>, u64, u64) {
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest as _;
+    let mut request = format!("ws://{addr}/foxglove")
+        .into_client_request()
+        .expect("a request");
+    request.headers_mut().insert(
+        "sec-websocket-protocol",
+        "foxglove.websocket.v1".parse().expect("a header"),
+    );
+    let (mut ws, _) = tokio_tungstenite::connect_async(request)
+        .await
+        .expect("Foxglove connects");
+    let mut record_channel = None;
+    // serverInfo, then advertise.
+    while record_channel.is_none() {
+        let Some(Ok(Message::Text(t))) = ws.next().await else {
+            panic!("the Foxglove endpoint closed before advertising");
+        };
+        let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap_or_default();
+        if v["op"] != "advertise" {
+            continue;
+        }
+        let mut subscriptions = Vec::new();
+        for (i, ch) in v["channels"].as_array().into_iter().flatten().enumerate() {
+            let mut entry = json!({"id": i, "channelId": ch["id"]});
+            if ch["topic"] != "/beeline/events" {
+                entry["rateHz"] = rate_hz.into();
+            }
+            if ch["topic"] == "/beeline/record" {
+                record_channel = Some(u32::try_from(i).unwrap_or(0));
+            }
+            subscriptions.push(entry);
+        }
+        let op = json!({"op": "subscribe", "subscriptions": subscriptions});
+        ws.send(Message::Text(op.to_string().into()))
+            .await
+            .expect("subscribes");
+    }
+    let record = record_channel.unwrap_or(0);
+    let (mut latencies, mut messages, mut skip_warnings) = (Vec::new(), 0, 0);
+    while !stop.load(Ordering::Relaxed) {
+        let Ok(Some(Ok(m))) = tokio::time::timeout(Duration::from_millis(200), ws.next()).await
+        else {
+            continue;
+        };
+        match m {
+            Message::Binary(b) if b.len() >= 13 && b[0] == 0x01 => {
+                messages += 1;
+                let subscription = u32::from_le_bytes([b[1], b[2], b[3], b[4]]);
+                if subscription == record {
+                    let mut stamp = [0_u8; 8];
+                    stamp.copy_from_slice(&b[5..13]);
+                    let stamp = u64::from_le_bytes(stamp);
+                    latencies.push(now_ns().saturating_sub(stamp) as f64 * 1e-6);
+                }
+            }
+            Message::Text(t) if t.as_str().contains("too slowly") => skip_warnings += 1,
+            _ => {}
+        }
+    }
+    (latencies, messages, skip_warnings)
 }
 
 async fn call(ws: &mut Ws, request: serde_json::Value) -> serde_json::Value {
@@ -177,6 +253,15 @@ async fn main() {
         )));
     }
     let fast = tokio::spawn(watch(connect(&args.addr, 2000).await, Arc::clone(&stop)));
+    let foxgloves: Vec<_> = (0..args.foxglove)
+        .map(|_| {
+            tokio::spawn(foxglove(
+                args.addr.clone(),
+                args.foxglove_rate_hz,
+                Arc::clone(&stop),
+            ))
+        })
+        .collect();
 
     // REST polling at 50 requests/s; it also collects the loop's timing windows.
     let timings: Arc<Mutex<Vec<LoopTiming>>> = Arc::default();
@@ -257,13 +342,26 @@ async fn main() {
     }
     let (mut fast_latency, fast_samples, fast_skipped) = fast.await.expect("watcher");
     let mut rest = poller.await.expect("poller");
+    let mut foxglove_latency = Vec::new();
+    let (mut foxglove_messages, mut foxglove_skip_warnings) = (0, 0);
+    for f in foxgloves {
+        let (l, n, w) = f.await.expect("Foxglove client");
+        foxglove_latency.extend(l);
+        foxglove_messages += n;
+        foxglove_skip_warnings += w;
+    }
     let timings = timings.lock().await.clone();
     // The windows that started after take-off.
     let worst = |f: fn(&LoopTiming) -> f64| timings.iter().map(f).fold(0.0, f64::max);
+    let median = |f: fn(&LoopTiming) -> f64| {
+        let mut v: Vec<f64> = timings.iter().map(f).collect();
+        controller::metrics::quantile(&mut v, 0.5)
+    };
     let report = json!({
         "flight_s": args.seconds,
         "state_at_end": status["result"]["state"],
-        "clients": {"100_hz": args.slow_clients, "2000_hz": 1},
+        "clients": {"100_hz": args.slow_clients, "2000_hz": 1, "foxglove": args.foxglove,
+            "foxglove_rate_hz": args.foxglove_rate_hz},
         "loop": {
             "windows": timings.len(),
             "overruns": timings.last().map_or(0, |t| t.overruns_total),
@@ -272,12 +370,17 @@ async fn main() {
             "lateness_p50_us_worst_window": worst(|t| t.lateness_p50_us),
             "lateness_max_us": worst(|t| t.lateness_max_us),
             "step_median_us_worst_window": worst(|t| t.step_median_us),
+            "step_median_us_median_window": median(|t| t.step_median_us),
+            "lateness_p99_us_median_window": median(|t| t.lateness_p99_us),
             "step_max_us": worst(|t| t.step_max_us),
         },
         "telemetry_latency_ms": {
             "2000_hz": percentiles(&mut fast_latency),
             "100_hz": percentiles(&mut slow_latency),
+            "foxglove_record": percentiles(&mut foxglove_latency),
         },
+        "foxglove_messages": foxglove_messages,
+        "foxglove_skip_warnings": foxglove_skip_warnings,
         "telemetry_samples": {"2000_hz": fast_samples, "100_hz": slow_samples},
         "telemetry_skipped": {"2000_hz": fast_skipped, "100_hz": slow_skipped},
         "rest_status_latency_ms": percentiles(&mut rest),

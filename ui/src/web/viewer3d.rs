@@ -87,20 +87,7 @@ fn v3(v: &controller::math::Vec3) -> [f32; 3] {
 
 /// Points along `trajectory` for one period (or its whole duration), m.
 fn path_of(trajectory: &Trajectory) -> Vec<[f32; 3]> {
-    let span_s = match trajectory {
-        Trajectory::Circle { rate_rad_s, .. } | Trajectory::FigureEight { rate_rad_s, .. } => {
-            std::f64::consts::TAU / rate_rad_s.abs().max(1e-3)
-        }
-        other => other.duration_s().unwrap_or(0.0),
-    };
-    let n = 160;
-    (0..=n)
-        .map(|i| {
-            v3(&trajectory
-                .sample(span_s * f64::from(i) / f64::from(n))
-                .position_m)
-        })
-        .collect()
+    trajectory.path_points_m(160).iter().map(v3).collect()
 }
 
 impl Viewer {

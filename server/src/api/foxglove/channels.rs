@@ -4,6 +4,7 @@
 
 use protocol::{Event, TelemetrySample};
 use recorder::channels as rec;
+use recorder::scene;
 use serde::Serialize;
 
 /// One advertised channel, as the `advertise` op lists it.
@@ -37,16 +38,19 @@ pub enum Source {
     Transform,
     /// The events.
     Events,
+    /// The 3D scene (`recorder::scene`).
+    Scene,
 }
 
 impl Source {
     /// Every channel, in id order (ids from 1).
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::Record,
         Self::Pose,
         Self::Reference,
         Self::Transform,
         Self::Events,
+        Self::Scene,
     ];
 
     /// The channel's id.
@@ -58,6 +62,7 @@ impl Source {
             Self::Reference => 3,
             Self::Transform => 4,
             Self::Events => 5,
+            Self::Scene => 6,
         }
     }
 
@@ -68,12 +73,14 @@ impl Source {
     }
 
     /// The rate a subscription gets when it asks for none, Hz: the record at the dashboard's
-    /// plot resolution, the viewer channels at the recorder's 200 Hz; events all.
+    /// plot resolution, the viewer channels and the scene at the recorder's 200 and 10 Hz;
+    /// events all.
     #[must_use]
     pub fn default_rate_hz(self) -> f64 {
         match self {
             Self::Record => 100.0,
             Self::Pose | Self::Reference | Self::Transform => 200.0,
+            Self::Scene => 10.0,
             Self::Events => f64::INFINITY,
         }
     }
@@ -95,6 +102,11 @@ impl Source {
             ),
             Self::Transform => (rec::TF_TOPIC, rec::TF_SCHEMA, rec::tf_definition()),
             Self::Events => (rec::EVENTS_TOPIC, rec::LOG_SCHEMA, rec::log_definition()),
+            Self::Scene => (
+                scene::SCENE_TOPIC,
+                scene::SCENE_SCHEMA,
+                scene::scene_definition(),
+            ),
         };
         Advertised {
             id: self.id(),
@@ -106,7 +118,8 @@ impl Source {
         }
     }
 
-    /// The message of sample `s` on this channel (`None` for the events channel).
+    /// The message of sample `s` on this channel (`None` for the events and the scene, which
+    /// have their own).
     #[must_use]
     pub fn sample_message(self, s: &TelemetrySample) -> Option<Vec<u8>> {
         match self {
@@ -114,7 +127,7 @@ impl Source {
             Self::Pose => Some(rec::pose_message(s)),
             Self::Reference => Some(rec::reference_message(s)),
             Self::Transform => Some(rec::tf_message(s)),
-            Self::Events => None,
+            Self::Events | Self::Scene => None,
         }
     }
 

@@ -4,11 +4,13 @@
 //!
 //! The server speaks first: `serverInfo`, then one `advertise` of the recorder's channels
 //! ([`channels`]: the per-tick record, the measured and reference poses, the `world` → `body`
-//! transform, the events; CDR with `ros2msg` schemas, the topics and schemas a recording has).
+//! transform, the events, the 3D scene; CDR with `ros2msg` schemas, the topics and schemas a
+//! recording has). The parameters capability (`params.rs`) serves the parameter registry.
 //! A client `subscribe`s to channels (and `unsubscribe`s); each subscription gets the channel's
 //! messages as binary frames (opcode 0x01, the subscription's id, the nanosecond time stamp —
 //! the sample's wall clock at the source —, the CDR payload), decimated by tick to its own rate:
-//! the URL's `rate_hz`, or the channel's default (record 100 Hz, poses and transform 200 Hz),
+//! the URL's `rate_hz`, or the channel's default (record 100 Hz, poses and transform 200 Hz,
+//! scene 10 Hz),
 //! or the subscription's own `rateHz` (a Beeline extension other clients need not send). Bad
 //! input — malformed JSON, an unknown op, an unknown channel, a reused subscription id, a
 //! binary frame — is answered with a `status` error and changes nothing; the connection goes
@@ -16,9 +18,11 @@
 //! client skips (and is told in a `status` warning), never slowing the loop or another client.
 
 pub mod channels;
+mod params;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
@@ -37,8 +41,9 @@ use super::auth::Peer;
 use super::error::ApiError;
 use crate::hub::Hub;
 use channels::Source;
+use recorder::scene::{Scene, SceneCursor};
 
-/// The subprotocols served, in order of preference.
+/// The subprotocols served (the client's first offered one is spoken).
 pub const SUBPROTOCOLS: [&str; 2] = ["foxglove.sdk.v1", "foxglove.websocket.v1"];
 /// Ticks per flight second.
 const TICKS_PER_S: f64 = 2000.0;
@@ -54,14 +59,16 @@ const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
 const SKIP_REPORT_EVERY: Duration = Duration::from_secs(1);
 
 /// Optional query of `GET /foxglove`.
-#[derive(Debug, Clone, Copy, Default, Deserialize, utoipa::IntoParams)]
+#[derive(Debug, Clone, Default, Deserialize, utoipa::IntoParams)]
 #[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct FoxgloveQuery {
     /// Messages per second of every sample channel a subscription does not give its own rate
-    /// (default: the record 100, the poses and the transform 200).
+    /// (default: the record 100, the poses and the transform 200, the scene 10).
     #[param(minimum = 0, maximum = 2000)]
     rate_hz: Option<f64>,
+    /// The operator token: a connection that gives it may set parameters (`setParameters`).
+    token: Option<String>,
 }
 
 fn bad(message: impl Into<String>) -> ApiError {
@@ -78,9 +85,11 @@ fn chosen_subprotocol(headers: &HeaderMap) -> Result<&'static str, ApiError> {
         .map(|p| p.trim().to_owned())
         .filter(|p| !p.is_empty())
         .collect();
-    SUBPROTOCOLS
-        .into_iter()
-        .find(|p| offered.iter().any(|o| o == p))
+    // The client's order of preference (Lichtblick offers `foxglove.websocket.v1` first, and
+    // older builds accept no other).
+    offered
+        .iter()
+        .find_map(|o| SUBPROTOCOLS.into_iter().find(|p| p == o))
         .ok_or_else(|| {
             bad(format!(
                 "GET /foxglove speaks the Foxglove WebSocket protocol: offer the subprotocol {} \
@@ -109,6 +118,8 @@ fn checked_rate(rate_hz: f64) -> Option<f64> {
     responses(
         (status = 101, description = "Switching protocols (to the subprotocol chosen)"),
         (status = 400, description = "Not a WebSocket upgrade, neither subprotocol offered, or a bad query", body = ErrorBody),
+        (status = 401, description = "A wrong operator token", body = ErrorBody),
+        (status = 422, description = "rate_hz out of (0, 2000]", body = ErrorBody),
     ))]
 pub(crate) async fn upgrade(
     State(app): State<Arc<AppState>>,
@@ -128,15 +139,35 @@ pub(crate) async fn upgrade(
             ))
         })?),
     };
+    let operator = match q.token.as_deref() {
+        None => false,
+        Some(t) if app.hub.is_operator_token(t) => true,
+        Some(_) => {
+            return Err(ApiError::new(
+                ErrorCode::Unauthorized,
+                "wrong operator token in the URL (token=…); connect without it to watch",
+            ));
+        }
+    };
     let subprotocol = chosen_subprotocol(&headers)?;
     let hub = Arc::clone(&app.hub);
+    let access = Access { rate_hz, operator };
     Ok(ws
         .protocols([subprotocol])
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
         .on_upgrade(move |socket| async move {
-            Box::pin(run_connection(hub, peer, rate_hz, socket)).await;
+            Box::pin(run_connection(hub, peer, access, socket)).await;
         })
         .into_response())
+}
+
+/// What a connection was opened with.
+#[derive(Debug, Clone, Copy)]
+struct Access {
+    /// The URL's `rate_hz`.
+    rate_hz: Option<f64>,
+    /// Whether the URL carried the operator token.
+    operator: bool,
 }
 
 /// What the reader asks of the writer.
@@ -152,6 +183,15 @@ enum Control {
         level: u8,
         message: String,
     },
+    /// A `parameterValues` answer.
+    ParameterValues {
+        id: Option<String>,
+        values: Vec<(String, controller::params::ParamValue)>,
+    },
+    /// Follow these parameters' updates.
+    SubscribeParams(Vec<String>),
+    /// Stop following these.
+    UnsubscribeParams(Vec<String>),
     /// The requests of one client message, in order.
     Batch(Vec<Control>),
 }
@@ -167,18 +207,15 @@ struct SubscriptionRequest {
 }
 
 /// The ops of the spec this server does not offer (no capability declares them).
-const UNSUPPORTED_OPS: [&str; 9] = [
+const UNSUPPORTED_OPS: [&str; 5] = [
     "advertise",
     "unadvertise",
-    "getParameters",
-    "setParameters",
-    "subscribeParameterUpdates",
-    "unsubscribeParameterUpdates",
     "subscribeConnectionGraph",
     "unsubscribeConnectionGraph",
     "fetchAsset",
 ];
 
+/// `status` levels.
 const ERROR: u8 = 2;
 const WARNING: u8 = 1;
 
@@ -187,7 +224,7 @@ fn status(level: u8, message: String) -> Control {
 }
 
 /// Runs one connection until either side closes.
-async fn run_connection(hub: Arc<Hub>, peer: Peer, rate_hz: Option<f64>, socket: WebSocket) {
+async fn run_connection(hub: Arc<Hub>, peer: Peer, access: Access, socket: WebSocket) {
     let (n, guard) = hub.client_connected();
     let who = peer.who(&format!("foxglove#{n}"));
     tracing::info!(who = %who, "Foxglove client connected");
@@ -196,14 +233,37 @@ async fn run_connection(hub: Arc<Hub>, peer: Peer, rate_hz: Option<f64>, socket:
     let writer = Writer {
         hub: Arc::clone(&hub),
         subscriptions: BTreeMap::new(),
+        parameters: BTreeSet::new(),
+        scene: hub.scene(),
         last_skip_report: None,
         skipped: 0,
     };
     let mut writing = tokio::spawn(writer.run(sink, controls_rx));
+    let setting = Arc::new(AtomicBool::new(false));
     let reading = async {
         while let Some(Ok(message)) = stream.next().await {
             let control = match message {
-                Message::Text(text) => Some(read_op(text.as_str(), rate_hz)),
+                Message::Text(text) => match read_op(&hub, text.as_str(), access) {
+                    Read::Now(c) => Some(c),
+                    // One at a time per connection.
+                    Read::Set(_) if setting.swap(true, Ordering::AcqRel) => Some(status(
+                        ERROR,
+                        "the previous setParameters is still being applied; nothing was changed"
+                            .to_owned(),
+                    )),
+                    Read::Set(op) => {
+                        // Set off the reader: the loop's answer can take a while, and the
+                        // client's other requests go on meanwhile.
+                        let (hub, tx, who) = (Arc::clone(&hub), controls_tx.clone(), who.clone());
+                        let setting = Arc::clone(&setting);
+                        tokio::spawn(async move {
+                            let c = params::set(&hub, &op, access.operator, &who).await;
+                            setting.store(false, Ordering::Release);
+                            let _ = tx.send(c).await;
+                        });
+                        None
+                    }
+                },
                 Message::Binary(_) => Some(status(
                     ERROR,
                     "binary client messages are not accepted: this server offers no clientPublish \
@@ -230,20 +290,32 @@ async fn run_connection(hub: Arc<Hub>, peer: Peer, rate_hz: Option<f64>, socket:
     tracing::info!(who = %who, "Foxglove client disconnected");
 }
 
+/// What the reader does with one client message.
+enum Read {
+    /// Hands this to the writer.
+    Now(Control),
+    /// Sets parameters (`setParameters`, this message).
+    Set(serde_json::Value),
+}
+
 /// One text message from the client, as a request to the writer (or the `status` error that
 /// answers it).
-fn read_op(text: &str, url_rate_hz: Option<f64>) -> Control {
+fn read_op(hub: &Hub, text: &str, access: Access) -> Read {
     let value: serde_json::Value = match serde_json::from_str(text) {
         Ok(v) => v,
-        Err(e) => return status(ERROR, format!("not JSON: {e}; nothing was changed")),
+        Err(e) => return Read::Now(status(ERROR, format!("not JSON: {e}; nothing was changed"))),
     };
     let Some(op) = value.get("op").and_then(serde_json::Value::as_str) else {
-        return status(
+        return Read::Now(status(
             ERROR,
             "a message must be a JSON object with a string \"op\"; nothing was changed".to_owned(),
-        );
+        ));
     };
-    match op {
+    Read::Now(match op {
+        "setParameters" => return Read::Set(value),
+        "getParameters" => params::get(hub, &value),
+        "subscribeParameterUpdates" => params::subscription(hub, &value, true),
+        "unsubscribeParameterUpdates" => params::subscription(hub, &value, false),
         "subscribe" => {
             #[derive(Deserialize)]
             struct Op {
@@ -252,7 +324,10 @@ fn read_op(text: &str, url_rate_hz: Option<f64>) -> Control {
             let subscriptions = match serde_json::from_value::<Op>(value.clone()) {
                 Ok(o) => o.subscriptions,
                 Err(e) => {
-                    return status(ERROR, format!("bad subscribe: {e}; nothing was changed"));
+                    return Read::Now(status(
+                        ERROR,
+                        format!("bad subscribe: {e}; nothing was changed"),
+                    ));
                 }
             };
             // The writer checks each against the subscriptions it holds.
@@ -271,7 +346,8 @@ fn read_op(text: &str, url_rate_hz: Option<f64>) -> Control {
                     continue;
                 };
                 let rate_hz = match s.rate_hz {
-                    None => url_rate_hz
+                    None => access
+                        .rate_hz
                         .filter(|_| source != Source::Events)
                         .unwrap_or_else(|| source.default_rate_hz()),
                     Some(r) => {
@@ -312,7 +388,7 @@ fn read_op(text: &str, url_rate_hz: Option<f64>) -> Control {
             format!("op {op:?} is not supported: this server declares no capability for it"),
         ),
         op => status(ERROR, format!("unknown op {op:?}; nothing was changed")),
-    }
+    })
 }
 
 /// Several requests of one client message, in order (a single one as itself).
@@ -331,12 +407,18 @@ struct Subscription {
     /// Ticks between messages (`None`: every message, the events).
     period_ticks: Option<u64>,
     next_tick: u64,
+    /// What it has of the scene's world part (the scene's subscriptions).
+    scene: SceneCursor,
 }
 
 /// The writing side: the subscriptions and the socket.
 struct Writer {
     hub: Arc<Hub>,
     subscriptions: BTreeMap<u32, Subscription>,
+    /// The parameters whose updates the client follows.
+    parameters: BTreeSet<String>,
+    /// The 3D scene.
+    scene: Scene,
     last_skip_report: Option<Instant>,
     skipped: u64,
 }
@@ -374,7 +456,7 @@ impl Writer {
         let info = serde_json::json!({
             "op": "serverInfo",
             "name": format!("beeline {}", env!("CARGO_PKG_VERSION")),
-            "capabilities": [],
+            "capabilities": params::CAPABILITIES,
             "metadata": {
                 "vehicle": self.hub.status().vehicle,
                 "git_commit": env!("BEELINE_GIT_COMMIT"),
@@ -397,7 +479,11 @@ impl Writer {
                 },
                 e = events.recv() => match e {
                     Ok(e) => self.event(&mut sink, &e).await,
-                    Err(RecvError::Lagged(_)) => Ok(()),
+                    Err(RecvError::Lagged(_)) => {
+                        // A missed change must not leave the scene's world behind.
+                        self.scene.set_world(self.hub.scene_world());
+                        Ok(())
+                    }
                     Err(RecvError::Closed) => return,
                 },
                 b = telemetry.recv() => match b {
@@ -418,6 +504,22 @@ impl Writer {
             Control::Batch(controls) => {
                 for c in controls {
                     Box::pin(self.control(sink, c)).await?;
+                }
+                Ok(())
+            }
+            Control::ParameterValues { id, values } => {
+                send_json(sink, &params::values_message(id.as_deref(), &values)).await
+            }
+            Control::SubscribeParams(names) => {
+                self.parameters.extend(names);
+                Ok(())
+            }
+            Control::UnsubscribeParams(names) => {
+                if names.is_empty() {
+                    self.parameters.clear();
+                }
+                for n in &names {
+                    self.parameters.remove(n);
                 }
                 Ok(())
             }
@@ -460,6 +562,7 @@ impl Writer {
                         source,
                         period_ticks,
                         next_tick: 0,
+                        scene: SceneCursor::default(),
                     },
                 );
                 Ok(())
@@ -481,6 +584,14 @@ impl Writer {
     }
 
     async fn event(&mut self, sink: &mut Sink, e: &protocol::Event) -> Result<(), Closed> {
+        if let protocol::EventKind::ParamsChanged { changes } = &e.kind
+            && let Some(update) = params::update(&self.parameters, changes)
+        {
+            send_json(sink, &update).await?;
+        }
+        if Hub::changes_scene(e) {
+            self.scene.set_world(self.hub.scene_world());
+        }
         let subscribers: Vec<u32> = self
             .subscriptions
             .iter()
@@ -512,7 +623,11 @@ impl Writer {
                     continue;
                 }
                 sub.next_tick = s.tick + period;
-                if let Some(payload) = sub.source.sample_message(s) {
+                let payload = match sub.source {
+                    Source::Scene => Some(self.scene.message(s, &mut sub.scene)),
+                    other => other.sample_message(s),
+                };
+                if let Some(payload) = payload {
                     send(sink, message_data(*id, s.unix_time_ns, &payload)).await?;
                 }
             }
