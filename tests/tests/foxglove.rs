@@ -517,3 +517,61 @@ async fn the_shipped_layout_shows_only_advertised_topics_and_fields_their_schema
     }
     station.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_foxglove_client_that_stops_reading_skips_and_slows_neither_the_loop_nor_other_clients() {
+    let station = start(&test_config(4.0)).await;
+    let mut native = WsClient::connect(&station, "?rate_hz=2000&history=false").await;
+    let mut slow = connect(station.addr, "?rate_hz=2000", &[SUBPROTOCOLS[1]])
+        .await
+        .expect("connects");
+    for (id, topic) in ["/beeline/record", "/beeline/pose", "/tf", "/beeline/scene"]
+        .into_iter()
+        .enumerate()
+    {
+        slow.subscribe(u32::try_from(id).expect("small"), topic, &json!({}))
+            .await;
+    }
+    let drops_before = station.hub.status().timing.telemetry_drops_total;
+    // `slow` reads nothing for 5 s (about 20 MB of messages at 4× real time) ...
+    let t_sleep = tokio::time::Instant::now();
+    while t_sleep.elapsed() < Duration::from_secs(5) {
+        native.pump_for(Duration::from_millis(100)).await;
+    }
+    // ... then reads on: told it skipped, still connected, the record it got in tick order.
+    assert!(
+        slow.pump_for(Duration::from_millis(1500)).await,
+        "still open"
+    );
+    assert!(
+        slow.statuses.iter().any(|s| s["level"] == 1
+            && s["message"]
+                .as_str()
+                .is_some_and(|m| m.contains("too slowly"))),
+        "{:?}",
+        slow.statuses
+    );
+    let ticks: Vec<u64> = slow
+        .decoded(0, "/beeline/record")
+        .iter()
+        .map(|(_, r)| r["tick"].as_u64().expect("a tick"))
+        .collect();
+    assert!(ticks.windows(2).all(|w| w[1] > w[0]), "in order");
+    assert!(
+        ticks.windows(2).any(|w| w[1] > w[0] + 1000),
+        "a gap where it skipped"
+    );
+    // The native client saw every tick meanwhile; the loop dropped nothing.
+    assert!(
+        native
+            .samples
+            .windows(2)
+            .all(|w| w[1].tick == w[0].tick + 1)
+    );
+    assert_eq!(native.skipped, 0);
+    assert_eq!(
+        station.hub.status().timing.telemetry_drops_total,
+        drops_before
+    );
+    station.stop().await;
+}
