@@ -18,6 +18,7 @@
 //! `beeline experiment paper` (the `server` crate's CLI) parses the arguments and writes the files.
 
 pub mod figures;
+pub mod paired;
 pub mod recorded;
 pub mod report;
 pub mod results;

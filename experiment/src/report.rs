@@ -70,6 +70,15 @@ struct Failure<'a> {
     reason: &'a str,
 }
 
+/// One paired comparison's row: per axis the mean per-seed reduction, its interval, p.
+#[derive(Serialize)]
+struct PairedRow {
+    key: String,
+    metric: &'static str,
+    n: usize,
+    cells: Vec<String>,
+}
+
 #[derive(Serialize)]
 struct ProtocolSection<'a> {
     name: &'a str,
@@ -77,6 +86,9 @@ struct ProtocolSection<'a> {
     failures: Vec<Failure<'a>>,
     reductions: Vec<Row>,
     nu: Vec<Row>,
+    paired: Vec<PairedRow>,
+    /// Each configuration's failure rate with its interval.
+    failure_rates: Vec<Row>,
 }
 
 #[derive(Serialize)]
@@ -119,6 +131,8 @@ struct Stiffness {
     times_roll: String,
     scaled_nu: String,
     paper_nu: String,
+    /// The paper's ω_eff = √(g ν/RMS), rad/s, both axes.
+    paper_omega: String,
 }
 
 #[derive(Serialize)]
@@ -186,12 +200,14 @@ pub fn render(
             .iter()
             .filter_map(|p| {
                 let sim = results.protocols.get(p.name)?;
-                Some(protocol_section(
-                    experiment,
-                    p.name,
-                    sim,
-                    results.paper.get(p.name),
-                ))
+                let mut section =
+                    protocol_section(experiment, p.name, sim, results.paper.get(p.name));
+                section.paired = results
+                    .paired
+                    .get(p.name)
+                    .map(paired_rows)
+                    .unwrap_or_default();
+                Some(section)
             })
             .collect(),
         calibration: hover.and_then(|h| calibration(h, paper_hover?)),
@@ -264,11 +280,19 @@ fn protocol_section<'a>(
             }
         }
         for (source, table) in sources {
-            if let Some(angles) = table.and_then(|t| t.get(key)).and_then(|r| r.nu_deg) {
+            let Some(r) = table.and_then(|t| t.get(key)) else {
+                continue;
+            };
+            if let Some(angles) = r.nu_deg {
                 nu.push(Row {
                     key: key.to_owned(),
                     source,
-                    cells: angles.iter().map(|a| format!("{a:.2}")).collect(),
+                    cells: (0..3)
+                        .map(|a| match r.nu_esd_deg {
+                            Some(esd) => format!("{:.2} ± {:.2}", angles[a], esd[a]),
+                            None => format!("{:.2}", angles[a]),
+                        })
+                        .collect(),
                 });
             }
         }
@@ -300,12 +324,75 @@ fn protocol_section<'a>(
             }
         }
     }
+    let failure_rates = experiment
+        .modes
+        .iter()
+        .filter_map(|mode| {
+            let f = sim.get(mode.key())?.failure_rate?;
+            Some(Row {
+                key: mode.key().to_owned(),
+                source: ours,
+                cells: vec![
+                    format!("{} of {}", f.failed, f.flown),
+                    format!(
+                        "{:.1} % [{:.1}, {:.1}]",
+                        100.0 * f.rate,
+                        100.0 * f.ci95_low,
+                        100.0 * f.ci95_high
+                    ),
+                ],
+            })
+        })
+        .collect();
     ProtocolSection {
         name,
         rms,
         failures,
         reductions: rows,
         nu,
+        paired: Vec::new(),
+        failure_rates,
+    }
+}
+
+/// The paired comparisons' rows: mean reduction % [95 % interval], p.
+fn paired_rows(comparisons: &BTreeMap<String, crate::paired::PairedComparison>) -> Vec<PairedRow> {
+    comparisons
+        .iter()
+        .filter_map(|(key, c)| {
+            let (metric, r) = match (&c.rms_reduction_pct, &c.nu_reduction_pct) {
+                (Some(r), _) => ("RMS", r),
+                (None, Some(r)) => ("ν", r),
+                (None, None) => return None,
+            };
+            Some(PairedRow {
+                key: key.replace('/', " vs "),
+                metric,
+                n: c.n,
+                cells: (0..3)
+                    .map(|a| {
+                        format!(
+                            "{:+.1} [{:+.1}, {:+.1}], p {}",
+                            r.mean[a],
+                            r.ci95_low[a],
+                            r.ci95_high[a],
+                            p_text(c.p_value[a])
+                        )
+                    })
+                    .collect(),
+            })
+        })
+        .collect()
+}
+
+/// A p-value as a reader wants it: two significant digits, or "< 0.001".
+fn p_text(p: f64) -> String {
+    if p < 1e-3 {
+        "< 0.001".to_owned()
+    } else if p < 0.01 {
+        format!("{p:.3}")
+    } else {
+        format!("{p:.2}")
     }
 }
 
@@ -396,6 +483,15 @@ fn stiffness(hover: &Table, paper: &Table) -> Option<Stiffness> {
         times_roll: format!("{:.0}", sim[1] / spread[1]),
         scaled_nu: format!("{:.0}", sim[0] * published.rms_cm.mean[0]),
         paper_nu: format!("{:.1}–{:.1}", nu[0].min(nu[1]), nu[0].max(nu[1])),
+        paper_omega: {
+            // °/cm → rad/m, then ω² = g ν/RMS.
+            let omega = spread.map(|s| (9.81 * s.to_radians() / 0.01).sqrt());
+            format!(
+                "{:.1}–{:.1}",
+                omega[0].min(omega[1]),
+                omega[0].max(omega[1])
+            )
+        },
     })
 }
 

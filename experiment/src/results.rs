@@ -3,10 +3,12 @@
 
 use std::collections::BTreeMap;
 
+use controller::flight::Mode;
 use controller::math::Vec3;
 use controller::metrics::{mean_and_esd_per_axis, report_cm3_from_m, report_deg3_from_rad};
 use serde::{Deserialize, Serialize};
 
+use crate::paired::{COMPARISONS, FailureRate, PairedComparison, RunsBySeed, compare};
 use crate::{Experiment, Outcomes};
 
 /// One run.
@@ -41,6 +43,14 @@ pub struct ConfigResult {
     pub rms_cm: MeanEsd,
     /// Vibration metric ν (mean over runs of the per-run σ), degrees; null where unknown.
     pub nu_deg: Option<[f64; 3]>,
+    /// The experimental standard deviation of the per-run σ over runs, degrees (absent for
+    /// one run and for the paper's rows).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nu_esd_deg: Option<[f64; 3]>,
+    /// The runs that did not complete, of those flown, with Wilson's 95 % interval (absent
+    /// for the paper's rows).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure_rate: Option<FailureRate>,
     /// Runs that did not complete (failsafe or kill), excluded from the statistics; the key
     /// is absent when every run completed.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -72,6 +82,10 @@ pub struct Results {
     pub protocols: ProtocolTable,
     /// The reference paper's numbers (SPEC §6.3).
     pub paper: ProtocolTable,
+    /// Protocol → `a/b` → the paired comparison of configuration `a` against `b` over the
+    /// seeds every configuration completed ([`paired`](crate::paired)); absent without pairs.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub paired: BTreeMap<String, BTreeMap<String, PairedComparison>>,
     /// Wall time of the whole experiment, figures included, s.
     pub wall_time_s: f64,
 }
@@ -102,6 +116,7 @@ pub fn tabulate(experiment: &Experiment, outcomes: &Outcomes, wall_time_s: f64) 
                 .filter(|o| o.protocol == p && o.mode == *mode)
                 .collect();
             runs.sort_by_key(|o| o.run);
+            let failure_rate = FailureRate::new(failures.len(), failures.len() + runs.len());
             let rms_cm: Vec<Vec3> = runs.iter().map(|o| report_cm3_from_m(&o.rms_m)).collect();
             let std_deg: Vec<Vec3> = runs
                 .iter()
@@ -118,12 +133,14 @@ pub fn tabulate(experiment: &Experiment, outcomes: &Outcomes, wall_time_s: f64) 
                             esd: None,
                         },
                         nu_deg: None,
+                        nu_esd_deg: None,
                         failures,
+                        failure_rate,
                     },
                 );
                 continue;
             };
-            let nu = std_deg.iter().fold(Vec3::zeros(), |a, b| a + b) / std_deg.len() as f64;
+            let nu = mean_and_esd_per_axis(&std_deg).ok();
             table.insert(
                 mode.key().to_owned(),
                 ConfigResult {
@@ -140,19 +157,77 @@ pub fn tabulate(experiment: &Experiment, outcomes: &Outcomes, wall_time_s: f64) 
                         mean: arr(&stats.mean),
                         esd: stats.esd.as_ref().map(arr),
                     },
-                    nu_deg: Some(arr(&nu)),
+                    nu_deg: nu.as_ref().map(|n| arr(&n.mean)),
+                    nu_esd_deg: nu.and_then(|n| n.esd).as_ref().map(arr),
                     failures,
+                    failure_rate,
                 },
             );
         }
     }
+    let paired = protocols
+        .iter()
+        .enumerate()
+        .map(|(p, (name, table))| {
+            let keys: Vec<&str> = experiment.modes.iter().map(Mode::key).collect();
+            (
+                name.clone(),
+                paired_comparisons(table, &keys, experiment.seed, p),
+            )
+        })
+        .filter(|(_, c)| !c.is_empty())
+        .collect();
     Results {
         scenario: experiment.scenario_name.clone(),
         seed: experiment.seed,
         protocols,
         paper: paper_numbers(),
+        paired,
         wall_time_s,
     }
+}
+
+/// The paired comparisons of one protocol's `table` over its complete cases: the seeds that
+/// completed in every configuration of `keys` (a seed that failed anywhere leaves every
+/// comparison). The bootstrap's resampling is fixed by the study's `seed` and the protocol's
+/// index.
+fn paired_comparisons(
+    table: &BTreeMap<String, ConfigResult>,
+    keys: &[&str],
+    seed: u64,
+    protocol: usize,
+) -> BTreeMap<String, PairedComparison> {
+    let by_seed = |key: &str| -> Option<RunsBySeed> {
+        Some(
+            table
+                .get(key)?
+                .runs
+                .iter()
+                .map(|r| (r.seed, (r.rms_cm, r.nu_deg)))
+                .collect(),
+        )
+    };
+    let all: Vec<RunsBySeed> = keys.iter().filter_map(|k| by_seed(k)).collect();
+    let complete: Vec<u64> = all.first().map_or_else(Vec::new, |first| {
+        first
+            .keys()
+            .filter(|s| all.iter().all(|runs| runs.contains_key(s)))
+            .copied()
+            .collect()
+    });
+    let mut out = BTreeMap::new();
+    for (i, (a, b, metric)) in COMPARISONS.into_iter().enumerate() {
+        let (Some(ra), Some(rb)) = (by_seed(a), by_seed(b)) else {
+            continue;
+        };
+        let bootstrap_seed = seed
+            .wrapping_mul(0x2545_f491_4f6c_dd1d)
+            .wrapping_add((protocol * 16 + i * 4) as u64);
+        if let Some(c) = compare(&ra, &rb, &complete, metric, bootstrap_seed) {
+            out.insert(format!("{a}/{b}"), c);
+        }
+    }
+    out
 }
 
 /// One configuration's row in `assets/paper_results.toml`.
@@ -190,7 +265,9 @@ pub fn paper_numbers() -> ProtocolTable {
                             esd: row.esd_cm,
                         },
                         nu_deg: row.nu_deg,
+                        nu_esd_deg: None,
                         failures: Vec::new(),
+                        failure_rate: None,
                     };
                     (key, result)
                 })
@@ -232,6 +309,107 @@ mod tests {
             paper["circle"]["benchmark+ekf"].rms_cm.mean,
             [3.54, 2.09, 0.35]
         );
+    }
+
+    fn config(runs: &[(u64, [f64; 3], [f64; 3])], failed: &[u64]) -> ConfigResult {
+        ConfigResult {
+            runs: runs
+                .iter()
+                .map(|(seed, rms_cm, nu_deg)| RunEntry {
+                    seed: *seed,
+                    rms_cm: *rms_cm,
+                    nu_deg: *nu_deg,
+                })
+                .collect(),
+            rms_cm: MeanEsd {
+                mean: [0.0; 3],
+                esd: None,
+            },
+            nu_deg: None,
+            nu_esd_deg: None,
+            failures: failed
+                .iter()
+                .map(|s| FailureEntry {
+                    seed: *s,
+                    reason: "failsafe".to_owned(),
+                })
+                .collect(),
+            failure_rate: None,
+        }
+    }
+
+    fn near(a: [f64; 3], b: [f64; 3]) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9)
+    }
+
+    #[test]
+    fn comparisons_pair_only_the_seeds_every_configuration_completed() {
+        let one = [1.0, 1.0, 1.0];
+        // Seed 3 failed in benchmark+lpf: it leaves both comparisons, though mrac+ekf and
+        // benchmark+ekf both flew it (with a difference that would change the means).
+        let mut table = BTreeMap::new();
+        table.insert(
+            "mrac+ekf".to_owned(),
+            config(
+                &[
+                    (1, [1.0, 2.0, 0.1], one),
+                    (2, [3.0, 2.0, 0.1], one),
+                    (3, [9.0; 3], one),
+                ],
+                &[],
+            ),
+        );
+        table.insert(
+            "benchmark+ekf".to_owned(),
+            config(
+                &[
+                    (1, [2.0, 2.0, 0.2], [1.0, 2.0, 3.0]),
+                    (2, [4.0, 4.0, 0.2], [1.0, 2.0, 3.0]),
+                    (3, [1.0; 3], one),
+                ],
+                &[],
+            ),
+        );
+        table.insert(
+            "benchmark+lpf".to_owned(),
+            config(
+                &[(1, one, [2.0, 4.0, 3.0]), (2, one, [4.0, 4.0, 6.0])],
+                &[3],
+            ),
+        );
+        let keys = ["mrac+ekf", "benchmark+ekf", "benchmark+lpf"];
+        let c = paired_comparisons(&table, &keys, 1, 0);
+        let rms = &c["mrac+ekf/benchmark+ekf"];
+        assert_eq!((rms.n, rms.seeds.clone()), (2, vec![1, 2]));
+        let reduction = rms.rms_reduction_pct.as_ref().expect("RMS");
+        // Per seed: n1 50 % and 25 %, n2 0 % and 50 %, n3 50 % and 50 %.
+        assert!(near(reduction.mean, [37.5, 25.0, 50.0]), "{reduction:?}");
+        // n1's reductions 50 and 25 %: s = 17.68, se = 12.5, t₀.₉₇₅,₁ = 12.706.
+        let half = 12.706_204_736 * 12.5;
+        assert!(
+            (reduction.ci95_low[0] - (37.5 - half)).abs() < 1e-4
+                && (reduction.ci95_high[0] - (37.5 + half)).abs() < 1e-4,
+            "{reduction:?}"
+        );
+        assert!(reduction.bootstrap_ci95.is_some());
+        let difference = rms.rms_difference_cm.as_ref().expect("RMS");
+        assert!(near(difference.mean, [-1.0, -1.0, -0.1]), "{difference:?}");
+        assert!(rms.nu_reduction_pct.is_none());
+        // n1: differences −1 and −1, no spread: p 0.
+        assert!(rms.p_value[0].abs() < 1e-12, "{rms:?}");
+        let nu = &c["benchmark+ekf/benchmark+lpf"];
+        let reduction = nu.nu_reduction_pct.as_ref().expect("ν");
+        // roll 50 % and 75 %, pitch 50 % and 50 %, yaw 0 % and 50 %.
+        assert!(near(reduction.mean, [62.5, 50.0, 25.0]), "{reduction:?}");
+        assert!(nu.rms_reduction_pct.is_none());
+        // One complete case is no comparison.
+        let mut short = table.clone();
+        short
+            .get_mut("benchmark+lpf")
+            .expect("a row")
+            .runs
+            .truncate(1);
+        assert!(paired_comparisons(&short, &keys, 1, 0).is_empty());
     }
 
     #[test]

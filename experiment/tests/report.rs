@@ -19,6 +19,8 @@ fn config(rms: [f64; 3], nu: [f64; 3], failures: Vec<FailureEntry>) -> ConfigRes
             esd: Some([0.1, 0.1, 0.01]),
         },
         nu_deg: Some(nu),
+        nu_esd_deg: None,
+        failure_rate: None,
         failures,
     }
 }
@@ -56,6 +58,7 @@ fn results() -> Results {
         seed: 9,
         protocols,
         paper: paper_numbers(),
+        paired: BTreeMap::new(),
         wall_time_s: 1.5,
     }
 }
@@ -100,6 +103,9 @@ fn the_report_computes_the_papers_comparisons_from_its_published_numbers() {
         report.contains("3.0°/cm") && report.contains("4.0°/cm"),
         "{report}"
     );
+    // ω_eff = √(g ν/RMS): 0.73 °/cm = 1.27 rad/m → 3.5 rad/s; 1.68 °/cm → 5.4 rad/s.
+    assert!(report.contains("≈ 3.5–5.4 rad/s"), "{report}");
+    assert!(!report.contains("at any disturbance level"), "{report}");
     // Scaled to the paper's n1 error, 3.0 °/cm × 2.32 cm ≈ 7°, against its 1.5–1.7°.
     assert!(
         report.contains("≈ 7°") && report.contains("1.5–1.7°"),
@@ -194,4 +200,46 @@ fn a_report_of_recorded_flights_says_so_names_what_it_skipped_and_keeps_to_its_n
         simulated.contains("on the simulated Bee++")
             && simulated.contains("| mrac+ekf | Beeline |")
     );
+}
+
+#[test]
+fn paired_comparisons_and_failure_rates_are_tabled_with_their_intervals() {
+    use experiment::paired::{AxisIntervals, FailureRate, PairedComparison};
+    let mut results = results();
+    let hover = results.protocols.get_mut("hover").expect("hover");
+    hover.get_mut("benchmark+lpf").expect("a row").failure_rate = FailureRate::new(1, 5);
+    let mut comparisons = BTreeMap::new();
+    comparisons.insert(
+        "mrac+ekf/benchmark+ekf".to_owned(),
+        PairedComparison {
+            n: 4,
+            seeds: vec![9, 10, 11, 12],
+            rms_reduction_pct: Some(AxisIntervals {
+                mean: [12.34, -5.0, 40.0],
+                ci95_low: [2.0, -15.04, 30.0],
+                ci95_high: [20.0, 4.0, 50.0],
+                bootstrap_ci95: None,
+            }),
+            rms_difference_cm: None,
+            nu_reduction_pct: None,
+            nu_difference_deg: None,
+            p_value: [0.0312, 0.5, 0.0002],
+        },
+    );
+    results.paired.insert("hover".to_owned(), comparisons);
+    let report = render(&study(), &results, &[]).expect("the template renders");
+    assert!(
+        report.contains(
+            "| mrac+ekf vs benchmark+ekf | RMS | 4 | +12.3 [+2.0, +20.0], p 0.03 | \
+             -5.0 [-15.0, +4.0], p 0.50 | +40.0 [+30.0, +50.0], p < 0.001 |"
+        ),
+        "{report}"
+    );
+    assert!(
+        report.contains("| benchmark+lpf | Beeline | 1 of 5 | 20.0 % [3.6, 62.4] |"),
+        "{report}"
+    );
+    // Without comparisons, no table.
+    let plain = render(&study(), &self::results(), &[]).expect("renders");
+    assert!(!plain.contains("Paired comparisons"), "{plain}");
 }

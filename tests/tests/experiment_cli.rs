@@ -56,6 +56,52 @@ fn check_config_shape(c: &Value, expect_runs: bool) {
     assert!(c["nu_deg"].is_null() || c["nu_deg"].is_array());
 }
 
+/// The paired comparisons (issue 16): over the complete cases, the mean per-seed reduction is
+/// the mean of the runs' own reductions, inside its interval.
+fn paired_means_are_the_runs_own(results: &Value) {
+    let rms = &results["paired"]["hover"]["mrac+ekf/benchmark+ekf"];
+    let pairs: Vec<u64> = serde_json::from_value(rms["seeds"].clone()).expect("seeds");
+    assert_eq!(rms["n"], pairs.len());
+    let run_of = |key: &str, seed: u64| {
+        let runs = results["protocols"]["hover"][key]["runs"]
+            .as_array()
+            .expect("runs")
+            .clone();
+        runs.into_iter()
+            .find(|r| r["seed"] == seed)
+            .map(|r| triple(&r["rms_cm"]))
+            .expect("a completed run of every paired seed")
+    };
+    for axis in 0..3 {
+        let by_hand: f64 = pairs
+            .iter()
+            .map(|s| {
+                let (m, b) = (
+                    run_of("mrac+ekf", *s)[axis],
+                    run_of("benchmark+ekf", *s)[axis],
+                );
+                100.0 * (b - m) / b
+            })
+            .sum::<f64>()
+            / pairs.len() as f64;
+        let reported = triple(&rms["rms_reduction_pct"]["mean"])[axis];
+        assert!(
+            (reported - by_hand).abs() < 1e-9,
+            "axis {axis}: {reported} against {by_hand}"
+        );
+        let low = triple(&rms["rms_reduction_pct"]["ci95_low"])[axis];
+        let high = triple(&rms["rms_reduction_pct"]["ci95_high"])[axis];
+        let p = triple(&rms["p_value"])[axis];
+        assert!(
+            low <= reported && reported <= high && (0.0..=1.0).contains(&p),
+            "{rms}"
+        );
+    }
+    assert!(
+        results["paired"]["hover"]["benchmark+ekf/benchmark+lpf"]["nu_reduction_pct"].is_object()
+    );
+}
+
 #[test]
 fn shortened_paper_experiment_writes_consistent_deterministic_results() {
     let out = scratch_dir("experiment-a");
@@ -109,6 +155,8 @@ fn shortened_paper_experiment_writes_consistent_deterministic_results() {
     };
     assert_eq!(seeds("mrac+ekf"), seeds("benchmark+ekf"));
 
+    paired_means_are_the_runs_own(&results);
+
     // Every seed flown was trimmed once, and the report lists its calibrated gains.
     let report = std::fs::read_to_string(out.join("report.md")).expect("report.md readable");
     assert!(report.contains("**Trim.**"), "{report}");
@@ -138,6 +186,7 @@ fn shortened_paper_experiment_writes_consistent_deterministic_results() {
     // The same seed gives the same numbers.
     let again = experiment(&scratch_dir("experiment-b"));
     assert_eq!(results["protocols"], again["protocols"]);
+    assert_eq!(results["paired"], again["paired"]);
 }
 
 fn triple_or_pair(v: &Value) -> (f64, f64) {
