@@ -247,10 +247,15 @@ pub enum FlightError {
         error: CommandError,
     },
     /// The vehicle left the scripted phases (failsafe, kill) or a phase timed out.
-    #[error("flight ended in {state:?} at t = {time_s:.3} s ({why})")]
+    #[error(
+        "flight ended in {state:?}{} at t = {time_s:.3} s ({why})",
+        .failsafe.map(|r| format!(" ({r:?})")).unwrap_or_default()
+    )]
     Aborted {
         /// The state it ended in.
         state: FlightState,
+        /// Which failsafe fired, if one did.
+        failsafe: Option<controller::flight::FailsafeReason>,
         /// When.
         time_s: f64,
         /// What was being waited for.
@@ -276,6 +281,7 @@ fn run_until(
         if bad || s.flight.time_s > deadline {
             return Err(FlightError::Aborted {
                 state: s.flight.state,
+                failsafe: s.flight.failsafe,
                 time_s: s.flight.time_s,
                 why,
             });

@@ -16,6 +16,14 @@
 //! 3. the balanced hover is the nominal map's `L* = M̂⁻¹ [m̂g, 0, 0, 0]`, so the trimmed gain is
 //!    `k̂_L,i = L*_i / V̄_i²`.
 //!
+//! A hard-to-fly prototype — a wing near the end of the gain range, whose balanced hover needs
+//! 96 % of the drive — may not survive the first calibration's take-off: the untrimmed mixer asks
+//! the weak wing for more than it has, the attitude loop saturates it and diverges. A lab then
+//! trims more gently, and so does [`calibrate_hover`] when the first hover fails
+//! ([`TrimPlan::gentle`]): roll/pitch attitude gains halved (`K_ω` by √2, the same damping), a
+//! faster attitude integral, the lateral position gains halved (`K_d` by √2), so the loop asks
+//! for less torque while the integral learns the imbalance.
+//!
 //! With these gains the mixer commands the calibrated voltages at hover with zero torque, and
 //! its per-wing lift limits `k̂_L,i V_max²` are the ones the wings really have, so its saturation
 //! priorities work on the true headroom. Everything that is not constant — drift, wind, noise —
@@ -26,7 +34,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::scenario::Scenario;
 use crate::simulation::{FlightError, FlightPlan, fly};
+use controller::control::position::{LyapunovWeights, certify};
 use controller::flight::{FlightConfig, Mode};
+use controller::math::Vec3;
 use controller::trajectory::{BlendDuration, Trajectory};
 use controller::vehicle::WING_COUNT;
 
@@ -42,16 +52,86 @@ pub struct TrimPlan {
     pub attitude_integral_per_s: f64,
     /// A calibrated gain further than this fraction from the nominal one is refused.
     pub gain_tolerance_rel: f64,
+    /// The second, gentler calibration flown when the first hover fails (`None`: none).
+    pub gentle: Option<GentleTrim>,
+}
+
+/// How a second, gentler calibration hover softens the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GentleTrim {
+    /// Factor on the roll and pitch attitude gain `K_q` (`K_ω` by its square root).
+    pub attitude_gain_scale: f64,
+    /// Attitude integral gain, as a fraction of the softened `K_q` per second (every axis).
+    pub attitude_integral_per_s: f64,
+    /// Factor on the lateral position gain `K_p` (`K_d` by its square root).
+    pub position_gain_scale: f64,
+}
+
+impl Default for GentleTrim {
+    /// `K_q × 0.5`, `K_I = 1 K_q /s`, lateral `K_p × 0.5`: the softest loop that trimmed every
+    /// seed of the 30-seed study's `paper` scenario.
+    fn default() -> Self {
+        Self {
+            attitude_gain_scale: 0.5,
+            attitude_integral_per_s: 1.0,
+            position_gain_scale: 0.5,
+        }
+    }
+}
+
+impl GentleTrim {
+    /// `config` softened.
+    ///
+    /// # Errors
+    /// [`TrimError::Plan`] for a scale that is not in (0, 1] or an integral that is negative,
+    /// or softened position gains that do not certify.
+    fn soften(&self, config: &FlightConfig) -> Result<FlightConfig, TrimError> {
+        let unit = |x: f64| x > 0.0 && x <= 1.0;
+        if !(unit(self.attitude_gain_scale) && unit(self.position_gain_scale)) {
+            return Err(TrimError::Plan(
+                "the gentle trim's gain scales must be in (0, 1]",
+            ));
+        }
+        if !(self.attitude_integral_per_s.is_finite() && self.attitude_integral_per_s >= 0.0) {
+            return Err(TrimError::Plan(
+                "the gentle trim's attitude_integral_per_s must be non-negative",
+            ));
+        }
+        let mut c = config.clone();
+        for axis in 0..2 {
+            c.attitude.kq_nm[axis] *= self.attitude_gain_scale;
+            c.attitude.kw_nm_s[axis] *= self.attitude_gain_scale.sqrt();
+        }
+        c.attitude.ki_nm_per_s = c.attitude.kq_nm * self.attitude_integral_per_s;
+        let mut gains = c.position.gains;
+        for axis in 0..2 {
+            gains.kp_n_per_m[axis] *= self.position_gain_scale;
+            gains.kd_n_s_per_m[axis] *= self.position_gain_scale.sqrt();
+        }
+        let q = c.position.q.diagonal();
+        let weights = LyapunovWeights {
+            q_integral: Vec3::new(q[0], q[1], q[2]),
+            q_position: Vec3::new(q[3], q[4], q[5]),
+            q_velocity: Vec3::new(q[6], q[7], q[8]),
+        };
+        c.position =
+            certify(&gains, c.position.mass_kg, &weights, c.position.dt_s).map_err(|_| {
+                TrimError::Plan("the gentle trim's softened position gains do not certify")
+            })?;
+        Ok(c)
+    }
 }
 
 impl Default for TrimPlan {
-    /// 2.5 s of hover, the last 2 s averaged, `K_I = 0.2 K_q /s`, gains within ±50 %.
+    /// 2.5 s of hover, the last 2 s averaged, `K_I = 0.2 K_q /s`, gains within ±50 %, and the
+    /// default gentle retry.
     fn default() -> Self {
         Self {
             hover_s: 2.5,
             average_s: 2.0,
             attitude_integral_per_s: 0.2,
             gain_tolerance_rel: 0.5,
+            gentle: Some(GentleTrim::default()),
         }
     }
 }
@@ -97,7 +177,15 @@ pub enum TrimError {
     Plan(&'static str),
     /// The calibration hover did not fly to its end.
     #[error("the calibration hover failed: {0}")]
-    Flight(#[from] FlightError),
+    Flight(FlightError),
+    /// Neither the calibration hover nor the gentle one flew to its end.
+    #[error("the calibration hover failed: {first}; the gentle one too: {gentle}")]
+    GentleFailed {
+        /// The first hover's failure.
+        first: FlightError,
+        /// The gentle hover's failure.
+        gentle: FlightError,
+    },
     /// A wing's calibrated gain is not plausible: the wing is broken or the hover was not steady.
     #[error(
         "wing {wing}: calibrated lift gain is {ratio:.3}× the nominal one, outside the accepted ±{tolerance:.0} %"
@@ -110,6 +198,14 @@ pub enum TrimError {
         /// Accepted deviation, percent.
         tolerance: f64,
     },
+}
+
+// Not a `#[source]`: the message already holds the flight's error, and an error chain would say
+// it twice.
+impl From<FlightError> for TrimError {
+    fn from(e: FlightError) -> Self {
+        Self::Flight(e)
+    }
 }
 
 /// Flies the calibration hover of `plan` on the vehicle of `scenario` and `seed`, in still air,
@@ -140,27 +236,19 @@ pub fn calibrate_hover(
     let mut flown = config.clone();
     flown.attitude.ki_nm_per_s = flown.attitude.kq_nm * plan.attitude_integral_per_s;
     flown.phases.transfer = BlendDuration::ZERO;
-    let flight = FlightPlan {
-        land: false,
-        ..FlightPlan::paper(Trajectory::paper_hover(), plan.hover_s)
+    let tail = match hover_tail(&flown, scenario, seed, plan) {
+        Ok(tail) => tail,
+        Err(first) => {
+            let Some(gentle) = &plan.gentle else {
+                return Err(TrimError::Flight(first));
+            };
+            hover_tail(&gentle.soften(&flown)?, scenario, seed, plan)
+                .map_err(|gentle| TrimError::GentleFailed { first, gentle })?
+        }
     };
-    let benchmark = Mode {
-        controller: controller::flight::PositionController::Benchmark,
-        ..Mode::PAPER
-    };
-    // Squared amplitudes of every flying tick, with their times; the tail is chosen afterwards,
-    // when the window's end is known.
-    let mut squares: Vec<(f64, [f64; WING_COUNT])> = Vec::new();
-    let mut still_air = *scenario;
-    still_air.wind.enabled = false;
-    let times = fly(flown, benchmark, &flight, &still_air, seed, |s| {
-        squares.push((s.flight.time_s, s.flight.voltages_v.map(|v| v * v)));
-    })?;
-    let from_s = times.window_end_s - plan.average_s;
-    let tail: Vec<_> = squares.iter().filter(|(t, _)| *t >= from_s).collect();
     let count = tail.len() as f64;
     let mean_square: [f64; WING_COUNT] =
-        std::array::from_fn(|i| tail.iter().map(|(_, v)| v[i]).sum::<f64>() / count);
+        std::array::from_fn(|i| tail.iter().map(|v| v[i]).sum::<f64>() / count);
     let balanced =
         config.mixer.inverse_map * Vector4::new(config.vehicle.weight_n(), 0.0, 0.0, 0.0);
     let trim = HoverTrim {
@@ -181,4 +269,36 @@ pub fn calibrate_hover(
         }
     }
     Ok(trim)
+}
+
+/// Flies one calibration hover with `flown` and returns each flying tick's squared drive
+/// amplitudes over the plan's averaged tail.
+fn hover_tail(
+    flown: &FlightConfig,
+    scenario: &Scenario,
+    seed: u64,
+    plan: &TrimPlan,
+) -> Result<Vec<[f64; WING_COUNT]>, FlightError> {
+    let flight = FlightPlan {
+        land: false,
+        ..FlightPlan::paper(Trajectory::paper_hover(), plan.hover_s)
+    };
+    let benchmark = Mode {
+        controller: controller::flight::PositionController::Benchmark,
+        ..Mode::PAPER
+    };
+    // Squared amplitudes of every flying tick, with their times; the tail is chosen afterwards,
+    // when the window's end is known.
+    let mut squares: Vec<(f64, [f64; WING_COUNT])> = Vec::new();
+    let mut still_air = *scenario;
+    still_air.wind.enabled = false;
+    let times = fly(flown.clone(), benchmark, &flight, &still_air, seed, |s| {
+        squares.push((s.flight.time_s, s.flight.voltages_v.map(|v| v * v)));
+    })?;
+    let from_s = times.window_end_s - plan.average_s;
+    Ok(squares
+        .into_iter()
+        .filter(|(t, _)| *t >= from_s)
+        .map(|(_, v)| v)
+        .collect())
 }

@@ -115,3 +115,37 @@ fn a_calibrated_gain_outside_the_tolerance_is_refused_with_its_wing() {
     assert!((ratio - 1.0).abs() > 0.01);
     assert!(err.to_string().contains(&format!("wing {wing}")));
 }
+
+#[test]
+fn a_hard_to_fly_vehicle_fails_the_first_calibration_and_is_trimmed_gently() {
+    // Seed 1028 of the `paper` scenario: a wing 20 % weak whose balanced hover needs 240 of its
+    // 250 V (the study's hardest circle seed).
+    let config = FlightConfig::paper();
+    let scenario = Scenario::paper();
+    let seed = 1028;
+    let first_only = TrimPlan {
+        gentle: None,
+        ..TrimPlan::default()
+    };
+    let refused = calibrate_hover(&config, &scenario, seed, &first_only)
+        .expect_err("the untrimmed take-off saturates the weak wing");
+    assert!(matches!(refused, TrimError::Flight(_)), "{refused}");
+    let trim = calibrate_hover(&config, &scenario, seed, &TrimPlan::default())
+        .expect("the gentle calibration hover flies");
+    let truth = *Plant::new(&config.vehicle, &scenario, seed)
+        .expect("valid scenario")
+        .truth();
+    let nominal = config.mixer.lift_gain_n_per_v2;
+    let weakest = (0..4)
+        .map(|i| truth.vehicle.lift_gain_n_per_v2[i] / nominal[i])
+        .fold(f64::INFINITY, f64::min);
+    assert!(weakest < 0.81, "the draw has its weak wing: {weakest}");
+    // The trim finds each wing's effective gain (the lift offsets and the torque bias are in it,
+    // so not the bare gain): the weak wing is found weak.
+    let ratio = trim.gain_ratio(&nominal);
+    let found_weakest = ratio.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(
+        (found_weakest - weakest).abs() < 0.1,
+        "found {ratio:?}, weakest true {weakest}"
+    );
+}

@@ -1,9 +1,11 @@
 //! Inverse actuator map (SPEC §1.3, "controller side"): from the commanded thrust and torques
 //! to four drive-voltage amplitudes, with the saturation priorities roll/pitch > yaw > thrust.
 //!
-//! `L* = M̂⁻¹ u`. When some `L_i*` leaves `[0, L_max,i]`, the mixer first scales the yaw torque
-//! down (as little as possible), then moves the thrust to the nearest feasible value, then
-//! scales roll/pitch; only if nothing else helps does it clip per wing. Voltages follow from
+//! `L* = M̂⁻¹ u`. When some `L_i*` leaves `[0, L_max,i]`, the mixer first gives up thrust in
+//! excess of the hover thrust (SPEC §1.3: yaw torque before thrust excess) to keep the whole
+//! torque, then scales the yaw torque down (as little as possible), then moves the thrust to the
+//! nearest feasible value, then scales roll/pitch; only if nothing else helps does it clip per
+//! wing. Voltages follow from
 //! `V_i = √(L_i/k̂_L,i)` plus an optional per-wing trim, bounded by `V_max`.
 
 use nalgebra::{Matrix4, Vector4};
@@ -25,6 +27,10 @@ pub struct MixerParams {
     pub voltage_max_v: f64,
     /// Per-wing voltage trim added after the square root, V (hover calibration; 0 by default).
     pub voltage_trim_v: [f64; WING_COUNT],
+    /// The nominal vehicle's weight, N: thrust commanded above it is the excess the mixer may
+    /// give up for the torques (0: none may be given up).
+    #[serde(default)]
+    pub hover_thrust_n: f64,
 }
 
 /// Why the mixer cannot be built.
@@ -49,6 +55,7 @@ impl MixerParams {
             lift_gain_n_per_v2: vehicle.lift_gain_n_per_v2,
             voltage_max_v: vehicle.voltage_max_v,
             voltage_trim_v: [0.0; WING_COUNT],
+            hover_thrust_n: vehicle.weight_n(),
         })
     }
 
@@ -157,8 +164,15 @@ pub fn mix(params: &MixerParams, thrust_n: f64, torque_nm: &Vec3) -> MixerOutput
         ..MixerSaturation::default()
     };
     let full = thrust_dir * thrust_n + rp + yaw;
+    // The whole torque at a thrust lowered towards the hover thrust, never below it.
+    let floor_n = thrust_n.min(params.hover_thrust_n);
+    let torque_kept = nearest_feasible(&(rp + yaw), &thrust_dir, &hi, thrust_n)
+        .filter(|t| *t >= floor_n && *t <= thrust_n);
     let lifts = if within(&full, &hi) {
         full
+    } else if let Some(t) = torque_kept {
+        sat.thrust_change_n = t - thrust_n;
+        thrust_dir * t + rp + yaw
     } else if let Some(s) = largest_feasible_scale(&(thrust_dir * thrust_n + rp), &yaw, &hi) {
         sat.yaw_scale = s;
         thrust_dir * thrust_n + rp + yaw * s
@@ -260,5 +274,31 @@ mod tests {
         let (_, m) = setup();
         let out = mix(&m, 0.0, &Vec3::zeros());
         assert!(out.voltages_v.iter().all(|v| v.to_bits() == 0));
+    }
+
+    #[test]
+    fn thrust_above_the_hover_is_given_up_before_the_yaw_torque() {
+        let (v, m) = setup();
+        let w = v.weight_n();
+        // A strong yaw torque at 1.3 × the hover thrust does not fit: the excess thrust goes,
+        // the whole torque stays.
+        let tau = Vec3::new(0.0, 0.0, 1.4e-6);
+        let out = mix(&m, 1.3 * w, &tau);
+        assert!(out.saturation.thrust_change_n < 0.0, "{:?}", out.saturation);
+        assert!(
+            out.thrust_n >= w - 1e-12,
+            "never below the hover: {}",
+            out.thrust_n
+        );
+        assert!(
+            (out.torque_nm.z - tau.z).abs() < 1e-12,
+            "{:?}",
+            out.torque_nm
+        );
+        assert!((out.saturation.yaw_scale - 1.0).abs() < f64::EPSILON);
+        // At the hover thrust there is no excess to give: yaw is scaled instead.
+        let out = mix(&m, w, &Vec3::new(0.0, 0.0, 3e-6));
+        assert!(out.saturation.yaw_scale < 1.0 && out.saturation.thrust_change_n == 0.0);
+        assert!((out.thrust_n - w).abs() < 1e-12);
     }
 }

@@ -138,7 +138,12 @@ impl VehicleParams {
             inertia_diag_kg_m2: Vec3::new(2.2e-9, 2.2e-9, 1.6e-9),
             thrust_max_n: 1.4e-3,
             torque_max_roll_pitch_nm: 2.0e-6,
-            torque_max_yaw_nm: 0.6e-6,
+            // SPEC §1.1: ±0.2–1.0 µN·m [EST], 0.6 suggested. The top of the range: the yaw
+            // imbalance of SPEC's own draws (per-wing gains ±20 %, lift offsets ±5 %, τ_bias)
+            // reaches 0.7 µN·m at hover (`paper` seed 1011: 0.66), beyond 0.6, and the nominal
+            // mixer delivers ≈ 1.5 µN·m at the hover thrust (wings 1, 3 up and 2, 4 down by
+            // the lift headroom to 250 V, times R sin β).
+            torque_max_yaw_nm: 1.0e-6,
             wings: WingGeometry::default(),
             lift_gain_n_per_v2: [5.6e-9; WING_COUNT],
             voltage_max_v: 250.0,

@@ -80,6 +80,12 @@ fn clipped_gaussian(rng: &mut Rng, clip: f64) -> f64 {
     rng.gaussian().clamp(-clip, clip)
 }
 
+/// One wing's lift-gain error, a fraction of k_L: Gaussian, clipped to the scenario's bound.
+fn lift_gain_error(rng: &mut Rng, am: &crate::scenario::ActuatorMapConfig) -> f64 {
+    (am.lift_gain_rel_std * clipped_gaussian(rng, 3.0))
+        .clamp(-am.lift_gain_rel_max, am.lift_gain_rel_max)
+}
+
 /// A uniformly distributed unit vector.
 fn random_unit(rng: &mut Rng) -> Vec3 {
     loop {
@@ -142,7 +148,7 @@ impl TruthParams {
                 .iter_mut()
                 .zip(nominal.lift_gain_n_per_v2)
             {
-                *k = nominal_k * (1.0 + am.lift_gain_rel_std * clipped_gaussian(&mut rng, 3.0));
+                *k = nominal_k * (1.0 + lift_gain_error(&mut rng, am));
             }
             for d in &mut lift_gain_drift_rel_per_s {
                 *d = am.lift_gain_drift_rel_per_s * rng.gaussian();

@@ -38,8 +38,12 @@ pub struct ActuatorMapConfig {
     pub enabled: bool,
     /// Std ε of each entry of E in normalised units (m g, 1 µN·m), dimensionless (0.03).
     pub cross_coupling_std: f64,
-    /// Std of the per-wing lift-gain error, fraction of k_L (0.1; clipped at ±3 std).
+    /// Std of the per-wing lift-gain error, fraction of k_L (0.1).
     pub lift_gain_rel_std: f64,
+    /// The per-wing lift-gain error is clipped to ±this fraction of k_L (0.2: SPEC §1.3's
+    /// 10–20 % gain error; a wing 30 % weak cannot lift its share of the hover at 250 V, and a
+    /// lab would replace it).
+    pub lift_gain_rel_max: f64,
     /// Std of each wing's linear k_L drift, fraction per s (1e-3 = 1 %/10 s).
     pub lift_gain_drift_rel_per_s: f64,
     /// Clap-and-fling: relative change of the roll-torque row of M_true (e.g. +0.13).
@@ -54,6 +58,7 @@ impl Default for ActuatorMapConfig {
             enabled: false,
             cross_coupling_std: 0.03,
             lift_gain_rel_std: 0.1,
+            lift_gain_rel_max: 0.2,
             lift_gain_drift_rel_per_s: 1e-3,
             roll_authority_rel: 0.0,
             pitch_authority_rel: 0.0,
@@ -161,6 +166,12 @@ impl ActuatorMapConfig {
             self.lift_gain_rel_std,
             0.0,
             0.3,
+        )?;
+        check(
+            "actuator_map.lift_gain_rel_max",
+            self.lift_gain_rel_max,
+            0.0,
+            0.5,
         )?;
         let d = self.lift_gain_drift_rel_per_s;
         check("actuator_map.lift_gain_drift_rel_per_s", d, 0.0, 0.1)?;
