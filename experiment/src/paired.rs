@@ -294,13 +294,6 @@ impl AxisIntervals {
     }
 }
 
-/// The mean of `values` with its Student-t 95 % interval (`None` for fewer than two).
-#[must_use]
-pub fn t_interval(values: &[f64]) -> Option<Interval> {
-    let zeros = vec![0.0; values.len()];
-    paired_t(values, &zeros).map(|t| t.difference)
-}
-
 /// One paired comparison `a/b` of a protocol, over the seeds that completed in every
 /// configuration (complete cases). For `mrac+ekf/benchmark+ekf` the metric is the RMS error
 /// (cm), for `benchmark+ekf/benchmark+lpf` the vibration ν (degrees).
@@ -325,6 +318,10 @@ pub struct PairedComparison {
     pub nu_difference_deg: Option<AxisIntervals>,
     /// Two-sided paired t-test of a zero mean difference, per axis.
     pub p_value: [f64; 3],
+    /// Two-sided t-test of a zero mean per-seed reduction, per axis: the test of the interval
+    /// the report quotes (the differences in cm weigh the seeds by their error, the reductions
+    /// equally, so the two can disagree when one seed's error is far larger).
+    pub reduction_p_value: [f64; 3],
 }
 
 /// A failure rate with its Wilson interval.
@@ -406,6 +403,7 @@ pub fn compare(
     let mut bootstrap = [[f64::NAN; 2]; 3];
     let mut differences = Vec::new();
     let mut p_value = [f64::NAN; 3];
+    let mut reduction_p_value = [f64::NAN; 3];
     for axis in 0..3 {
         let (va, vb) = (pick(a, axis)?, pick(b, axis)?);
         let t = paired_t(&va, &vb)?;
@@ -422,7 +420,10 @@ pub fn compare(
             .and_then(|r| bootstrap_mean(r, bootstrap_seed.wrapping_add(axis as u64)))
             .unwrap_or(nan);
         bootstrap[axis] = [b.low, b.high];
-        reductions.push(per_seed.as_deref().and_then(t_interval).unwrap_or(nan));
+        let zeros = vec![0.0; seeds.len()];
+        let t = per_seed.as_deref().and_then(|r| paired_t(r, &zeros));
+        reduction_p_value[axis] = t.map_or(f64::NAN, |t| t.p_value);
+        reductions.push(t.map_or(nan, |t| t.difference));
     }
     let three = |v: Vec<Interval>| -> Option<[Interval; 3]> { v.try_into().ok() };
     let mut reduction = AxisIntervals::of(three(reductions)?);
@@ -440,6 +441,7 @@ pub fn compare(
         nu_reduction_pct: nu.0,
         nu_difference_deg: nu.1,
         p_value,
+        reduction_p_value,
     })
 }
 

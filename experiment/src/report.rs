@@ -376,7 +376,7 @@ fn paired_rows(comparisons: &BTreeMap<String, crate::paired::PairedComparison>) 
                             r.mean[a],
                             r.ci95_low[a],
                             r.ci95_high[a],
-                            p_text(c.p_value[a])
+                            p_text(c.reduction_p_value[a])
                         )
                     })
                     .collect(),

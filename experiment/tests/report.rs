@@ -223,7 +223,8 @@ fn paired_comparisons_and_failure_rates_are_tabled_with_their_intervals() {
             rms_difference_cm: None,
             nu_reduction_pct: None,
             nu_difference_deg: None,
-            p_value: [0.0312, 0.5, 0.0002],
+            p_value: [0.5, 0.5, 0.5],
+            reduction_p_value: [0.0312, 0.5, 0.0002],
         },
     );
     results.paired.insert("hover".to_owned(), comparisons);

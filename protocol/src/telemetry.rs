@@ -619,12 +619,13 @@ mod tests {
             })
         );
         let mut bad = out.clone();
-        bad[FRAME_HEADER_BYTES + 25] = 5;
+        // Failsafe reasons are 1–5 (0: none).
+        bad[FRAME_HEADER_BYTES + 25] = 6;
         assert!(matches!(
             decode_frame(&bad),
             Err(TelemetryDecodeError::BadCode {
                 offset: 25,
-                value: 5,
+                value: 6,
                 ..
             })
         ));

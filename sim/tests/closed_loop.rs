@@ -531,3 +531,63 @@ fn the_drag_torque_input_removes_the_mekfs_rate_bias_in_a_calm_circle() {
     assert!(without > 0.3, "{without} rad/s");
     assert!(with < 0.05, "{with} rad/s");
 }
+
+#[test]
+fn a_vehicle_without_yaw_authority_fails_safe_with_yaw_lost_not_a_spinning_hover() {
+    // A yaw torque bias of 3 µN·m (three times the yaw torque limit): the vehicle cannot hold
+    // its yaw and spins up after lift-off.
+    let mut scenario = Scenario::calm();
+    scenario.bias.enabled = true;
+    scenario.bias.torque_std_nm = Vec3::new(0.0, 0.0, 3e-6);
+    scenario.bias.lift_offset_rel = 0.0;
+    let config = FlightConfig::paper();
+    let limit = config.failsafe.yaw_error_limit_rad;
+    let plan = FlightPlan::paper(Trajectory::paper_hover(), 10.0);
+    let mut samples = Vec::new();
+    let seed = (1..50)
+        .find(|&seed| {
+            let truth = *sim::plant::Plant::new(&config.vehicle, &scenario, seed)
+                .expect("valid scenario")
+                .truth();
+            truth.torque_bias_nm.z.abs() > 2e-6
+        })
+        .expect("a seed with a large yaw bias");
+    let ended = fly(config, Mode::PAPER, &plan, &scenario, seed, |s| {
+        samples.push(*s);
+    });
+    let err = ended
+        .expect_err("the flight ends in a failsafe")
+        .to_string();
+    assert!(err.contains("YawLost"), "{err}");
+    let fired = samples
+        .iter()
+        .position(|s| s.flight.failsafe.is_some())
+        .expect("a failsafe tick");
+    // It spun: over the 0.5 s before the failsafe the vehicle turned by more than the limit.
+    let yaw = |i: usize| controller::math::quat::euler_zyx(&samples[i].truth.attitude).z;
+    let turned: f64 = (fired - 1000..fired)
+        .map(|i| {
+            let d = yaw(i + 1) - yaw(i);
+            (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+        })
+        .sum();
+    assert!(turned.abs() > limit, "turned {turned} rad in 0.5 s");
+    // The `paper` scenario's largest yaw imbalance (seed 1011: 0.66 µN·m), trimmed, holds its
+    // yaw: no false alarm.
+    let trim = sim::trim::calibrate_hover(
+        &FlightConfig::paper(),
+        &Scenario::paper(),
+        1011,
+        &sim::trim::TrimPlan::default(),
+    )
+    .expect("the gentle trim flies");
+    let held = flight(
+        sim::trim::trimmed(FlightConfig::paper(), Some(&trim)),
+        &Scenario::paper(),
+        Mode::PAPER,
+        Trajectory::paper_hover(),
+        1011,
+        10.0,
+    );
+    assert!(held.samples.iter().all(|s| s.flight.failsafe.is_none()));
+}

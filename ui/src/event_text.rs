@@ -49,6 +49,7 @@ fn reason_words(r: FailsafeReason) -> &'static str {
         FailsafeReason::Geofence => "left the geofence",
         FailsafeReason::Tilt => "tilted past the limit",
         FailsafeReason::NonFinite => "an estimate or command was not finite",
+        FailsafeReason::YawLost => "lost its yaw (spinning)",
     }
 }
 

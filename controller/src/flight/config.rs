@@ -102,6 +102,13 @@ pub struct FailsafeParams {
     pub action_geofence: FailsafeAction,
     /// What the tilt failsafe does.
     pub action_tilt: FailsafeAction,
+    /// Largest yaw error (estimate against the reference) before the yaw-lost failsafe's
+    /// timer runs, rad.
+    pub yaw_error_limit_rad: f64,
+    /// How long the yaw error must stay beyond its limit, s.
+    pub yaw_lost_s: f64,
+    /// What the yaw-lost failsafe does.
+    pub action_yaw_lost: FailsafeAction,
     /// Vertical speed of the failsafe descent, m/s.
     pub descent_rate_m_s: f64,
 }
@@ -116,6 +123,7 @@ impl FailsafeParams {
             R::MocapStale => self.action_mocap_stale,
             R::Geofence => self.action_geofence,
             R::Tilt => self.action_tilt,
+            R::YawLost => self.action_yaw_lost,
             R::NonFinite => FailsafeAction::Kill,
         }
     }
@@ -443,6 +451,9 @@ impl Builder<'_> {
             action_mocap_stale: self.value(failsafe::action_mocap_stale),
             action_geofence: self.value(failsafe::action_geofence),
             action_tilt: self.value(failsafe::action_tilt),
+            yaw_error_limit_rad: self.value(failsafe::yaw_error_limit_rad),
+            yaw_lost_s: self.value(failsafe::yaw_lost_s),
+            action_yaw_lost: self.value(failsafe::action_yaw_lost),
             descent_rate_m_s: self.value(failsafe::descent_rate_m_s),
         };
         // Trajectories keep 2 cm inside the failsafe box (and may sink 2 cm when landing).

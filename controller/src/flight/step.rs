@@ -85,6 +85,10 @@ pub struct FlightController {
     failsafe: Option<FailsafeReason>,
     failsafe_started_s: f64,
     failsafe_blind: bool,
+    /// Since when the yaw error has been beyond its limit (the yaw-lost failsafe's timer).
+    yaw_error_since_s: Option<f64>,
+    /// The yaw error followed through whole turns, rad.
+    yaw_error_rad: f64,
     /// The trajectory flown after take-off, while it waits; `None` exactly while the player is
     /// flying it (so that it moves between them instead of being cloned in the loop).
     mission: Option<Trajectory>,
@@ -123,6 +127,8 @@ impl FlightController {
             failsafe: None,
             failsafe_started_s: 0.0,
             failsafe_blind: false,
+            yaw_error_since_s: None,
+            yaw_error_rad: 0.0,
             player: TrajectoryPlayer::new(
                 Trajectory::Hover {
                     position_m: Vec3::zeros(),

@@ -84,6 +84,9 @@ pub enum FailsafeReason {
     Geofence,
     /// The tilt exceeded `failsafe.tilt_limit_rad`.
     Tilt,
+    /// The yaw error stayed beyond `failsafe.yaw_error_limit_rad` for `failsafe.yaw_lost_s`:
+    /// the vehicle spins, its yaw authority lost.
+    YawLost,
     /// An estimate or a command was not finite.
     NonFinite,
 }

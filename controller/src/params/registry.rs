@@ -214,6 +214,12 @@ crate::parameters! {
         action_geofence: choice(FailsafeAction) = "descend"; flight;
         /// What the tilt failsafe does: position-controlled descent or kill (a non-finite estimate always kills)
         action_tilt: choice(FailsafeAction) = "descend"; flight;
+        /// Yaw error (estimate against the reference, followed through whole turns) beyond this (half a turn) for `yaw_lost_s` triggers the yaw-lost failsafe: a vehicle that spins has lost its yaw authority (a hard vehicle's take-off can drift 110° and recover)
+        yaw_error_limit_rad: real = std::f64::consts::PI, "rad" in [0.05, 20.0] step 0.05; flight;
+        /// How long the yaw error must stay beyond its limit
+        yaw_lost_s: real = 0.5, "s" in [0.01, 10.0] step 0.05; flight;
+        /// What the yaw-lost failsafe does: position-controlled descent or kill
+        action_yaw_lost: choice(FailsafeAction) = "descend"; flight;
         /// Vertical speed of the failsafe descent
         descent_rate_m_s: real = 0.05, "m/s" in [0.005, 1.0] step 0.005; flight;
     }

@@ -59,6 +59,7 @@ impl Code for FailsafeReason {
         (Self::Geofence, "geofence"),
         (Self::Tilt, "tilt"),
         (Self::NonFinite, "non_finite"),
+        (Self::YawLost, "yaw_lost"),
     ];
     const WHAT: &'static str = "failsafe reason";
 }

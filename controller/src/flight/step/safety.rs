@@ -28,6 +28,8 @@ impl FlightController {
                 Some(FailsafeReason::Tilt)
             } else if !finite {
                 Some(FailsafeReason::NonFinite)
+            } else if self.yaw_lost(t, est) {
+                Some(FailsafeReason::YawLost)
             } else {
                 None
             };
@@ -52,6 +54,36 @@ impl FlightController {
             // Back on the ground (or falling): the estimators use their ground models again.
             self.airborne = false;
         }
+    }
+
+    /// Whether the yaw error has stayed beyond its limit for the configured time while airborne.
+    ///
+    /// The error is followed through whole turns (unwrapped): a vehicle that spins passes the
+    /// reference yaw once a turn, and the wrapped error alone would restart the timer there.
+    /// It is re-based to the wrapped error when the vehicle is settled (inside the limit, the
+    /// body yaw rate under 1 rad/s), so a vehicle that recovered after a turn is not failed for
+    /// it; the timer restarts whenever the error comes back inside, and on the ground.
+    fn yaw_lost(&mut self, t: f64, est: &Estimate) -> bool {
+        use std::f64::consts::{PI, TAU};
+        let wrap = |a: f64| (a + PI).rem_euclid(TAU) - PI;
+        let limit = self.config.failsafe.yaw_error_limit_rad;
+        let reference = self.current_setpoint(t).yaw_rad;
+        let wrapped = wrap(crate::math::quat::euler_zyx(&est.attitude).z - reference);
+        if !self.airborne {
+            self.yaw_error_rad = 0.0;
+            self.yaw_error_since_s = None;
+            return false;
+        }
+        self.yaw_error_rad += wrap(wrapped - wrap(self.yaw_error_rad));
+        if wrapped.abs() <= limit && est.rate_rad_s.z.abs() < 1.0 {
+            self.yaw_error_rad = wrapped;
+        }
+        if self.yaw_error_rad.abs() <= limit {
+            self.yaw_error_since_s = None;
+            return false;
+        }
+        let since = *self.yaw_error_since_s.get_or_insert(t);
+        t - since >= self.config.failsafe.yaw_lost_s
     }
 
     pub(super) fn ingest(&mut self, frame: Option<MocapFrame>) -> Option<MocapFrame> {
