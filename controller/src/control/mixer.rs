@@ -166,11 +166,13 @@ pub fn mix(params: &MixerParams, thrust_n: f64, torque_nm: &Vec3) -> MixerOutput
     let full = thrust_dir * thrust_n + rp + yaw;
     // The whole torque at a thrust lowered towards the hover thrust, never below it.
     let floor_n = thrust_n.min(params.hover_thrust_n);
-    let torque_kept = nearest_feasible(&(rp + yaw), &thrust_dir, &hi, thrust_n)
-        .filter(|t| *t >= floor_n && *t <= thrust_n);
+    let torque_kept = || {
+        nearest_feasible(&(rp + yaw), &thrust_dir, &hi, thrust_n)
+            .filter(|t| *t >= floor_n && *t <= thrust_n)
+    };
     let lifts = if within(&full, &hi) {
         full
-    } else if let Some(t) = torque_kept {
+    } else if let Some(t) = torque_kept() {
         sat.thrust_change_n = t - thrust_n;
         thrust_dir * t + rp + yaw
     } else if let Some(s) = largest_feasible_scale(&(thrust_dir * thrust_n + rp), &yaw, &hi) {

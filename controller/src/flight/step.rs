@@ -89,6 +89,8 @@ pub struct FlightController {
     yaw_error_since_s: Option<f64>,
     /// The yaw error followed through whole turns, rad.
     yaw_error_rad: f64,
+    /// The reference yaw of the last tick, rad (the yaw-lost check's, a tick behind).
+    reference_yaw_rad: f64,
     /// The trajectory flown after take-off, while it waits; `None` exactly while the player is
     /// flying it (so that it moves between them instead of being cloned in the loop).
     mission: Option<Trajectory>,
@@ -129,6 +131,7 @@ impl FlightController {
             failsafe_blind: false,
             yaw_error_since_s: None,
             yaw_error_rad: 0.0,
+            reference_yaw_rad: 0.0,
             player: TrajectoryPlayer::new(
                 Trajectory::Hover {
                     position_m: Vec3::zeros(),
@@ -227,6 +230,7 @@ impl FlightController {
         self.check_failsafes(t, &est);
         let descent_over = self.advance_phases(t, &est.position_m);
         let setpoint = self.player.sample(t);
+        self.reference_yaw_rad = setpoint.yaw_rad;
         let mut sample = self.record(input, &est, setpoint);
         if !self.state.is_powered() || descent_over {
             // Nothing flies, so there is nothing to keep bumpless: the next flight starts afresh.

@@ -67,13 +67,12 @@ impl FlightController {
         use std::f64::consts::{PI, TAU};
         let wrap = |a: f64| (a + PI).rem_euclid(TAU) - PI;
         let limit = self.config.failsafe.yaw_error_limit_rad;
-        let reference = self.current_setpoint(t).yaw_rad;
-        let wrapped = wrap(crate::math::quat::euler_zyx(&est.attitude).z - reference);
         if !self.airborne {
             self.yaw_error_rad = 0.0;
             self.yaw_error_since_s = None;
             return false;
         }
+        let wrapped = wrap(crate::math::quat::euler_zyx(&est.attitude).z - self.reference_yaw_rad);
         self.yaw_error_rad += wrap(wrapped - wrap(self.yaw_error_rad));
         if wrapped.abs() <= limit && est.rate_rad_s.z.abs() < 1.0 {
             self.yaw_error_rad = wrapped;
