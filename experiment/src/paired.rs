@@ -15,6 +15,7 @@
 //! Student's t distribution is computed here (the regularised incomplete beta function by its
 //! continued fraction, Lentz's method, and ln Γ by Lanczos' approximation), to about 1e-10.
 
+use controller::math::rng::Rng;
 use serde::{Deserialize, Serialize};
 
 /// A mean and its 95 % interval.
@@ -178,24 +179,11 @@ pub fn paired_t(a: &[f64], b: &[f64]) -> Option<PairedT> {
     })
 }
 
-/// SplitMix64: a small, fixed generator for the bootstrap's resampling.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in 0..n (n small: the modulo bias is below 1e-17).
-    fn below(&mut self, n: usize) -> usize {
-        #[expect(clippy::cast_possible_truncation, reason = "the remainder is below n")]
-        let i = (self.next() % n as u64) as usize;
-        i
-    }
+/// Uniform in 0..n from `rng` (n small: the modulo bias is below 1e-17).
+fn below(rng: &mut Rng, n: usize) -> usize {
+    #[expect(clippy::cast_possible_truncation, reason = "the remainder is below n")]
+    let i = (rng.next_u64() % n as u64) as usize;
+    i
 }
 
 /// Resamples of the bootstrap.
@@ -208,11 +196,11 @@ pub fn bootstrap_mean(values: &[f64], seed: u64) -> Option<Interval> {
     if values.is_empty() {
         return None;
     }
-    let mut rng = SplitMix(seed);
+    let mut rng = Rng::new(seed);
     let n = values.len();
     let mut means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
         .map(|_| {
-            let s: f64 = (0..n).map(|_| values[rng.below(n)]).sum();
+            let s: f64 = (0..n).map(|_| values[below(&mut rng, n)]).sum();
             #[expect(clippy::cast_precision_loss, reason = "counts of runs")]
             let m = s / n as f64;
             m

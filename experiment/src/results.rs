@@ -197,33 +197,29 @@ fn paired_comparisons(
     seed: u64,
     protocol: usize,
 ) -> BTreeMap<String, PairedComparison> {
-    let by_seed = |key: &str| -> Option<RunsBySeed> {
-        Some(
-            table
-                .get(key)?
-                .runs
-                .iter()
-                .map(|r| (r.seed, (r.rms_cm, r.nu_deg)))
-                .collect(),
-        )
-    };
-    let all: Vec<RunsBySeed> = keys.iter().filter_map(|k| by_seed(k)).collect();
-    let complete: Vec<u64> = all.first().map_or_else(Vec::new, |first| {
+    let runs: BTreeMap<&str, RunsBySeed> = keys
+        .iter()
+        .filter_map(|&k| {
+            let by_seed = table.get(k)?.runs.iter();
+            Some((k, by_seed.map(|r| (r.seed, (r.rms_cm, r.nu_deg))).collect()))
+        })
+        .collect();
+    let complete: Vec<u64> = runs.values().next().map_or_else(Vec::new, |first| {
         first
             .keys()
-            .filter(|s| all.iter().all(|runs| runs.contains_key(s)))
+            .filter(|s| runs.values().all(|r| r.contains_key(s)))
             .copied()
             .collect()
     });
     let mut out = BTreeMap::new();
     for (i, (a, b, metric)) in COMPARISONS.into_iter().enumerate() {
-        let (Some(ra), Some(rb)) = (by_seed(a), by_seed(b)) else {
+        let (Some(ra), Some(rb)) = (runs.get(a), runs.get(b)) else {
             continue;
         };
         let bootstrap_seed = seed
             .wrapping_mul(0x2545_f491_4f6c_dd1d)
             .wrapping_add((protocol * 16 + i * 4) as u64);
-        if let Some(c) = compare(&ra, &rb, &complete, metric, bootstrap_seed) {
+        if let Some(c) = compare(ra, rb, &complete, metric, bootstrap_seed) {
             out.insert(format!("{a}/{b}"), c);
         }
     }

@@ -86,6 +86,16 @@ pub fn scene_definition() -> String {
     )
 }
 
+/// Whether event `e` can change a station's [`SceneWorld`] (parameters: the geofence; the
+/// mission).
+#[must_use]
+pub fn changes_world(e: &protocol::Event) -> bool {
+    matches!(
+        e.kind,
+        protocol::EventKind::ParamsChanged { .. } | protocol::EventKind::TrajectoryChanged { .. }
+    )
+}
+
 /// What the scene draws besides the vehicle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SceneWorld {

@@ -34,9 +34,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::scenario::Scenario;
 use crate::simulation::{FlightError, FlightPlan, fly};
-use controller::control::position::{LyapunovWeights, certify};
 use controller::flight::{FlightConfig, Mode};
-use controller::math::Vec3;
 use controller::trajectory::{BlendDuration, Trajectory};
 use controller::vehicle::WING_COUNT;
 
@@ -108,16 +106,9 @@ impl GentleTrim {
             gains.kp_n_per_m[axis] *= self.position_gain_scale;
             gains.kd_n_s_per_m[axis] *= self.position_gain_scale.sqrt();
         }
-        let q = c.position.q.diagonal();
-        let weights = LyapunovWeights {
-            q_integral: Vec3::new(q[0], q[1], q[2]),
-            q_position: Vec3::new(q[3], q[4], q[5]),
-            q_velocity: Vec3::new(q[6], q[7], q[8]),
-        };
-        c.position =
-            certify(&gains, c.position.mass_kg, &weights, c.position.dt_s).map_err(|_| {
-                TrimError::Plan("the gentle trim's softened position gains do not certify")
-            })?;
+        c.position = c.position.with_gains(&gains).map_err(|_| {
+            TrimError::Plan("the gentle trim's softened position gains do not certify")
+        })?;
         Ok(c)
     }
 }

@@ -8,13 +8,12 @@ use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::time::Duration;
 
-use futures_util::{SinkExt, StreamExt};
+use futures_util::SinkExt;
 use serde_json::{Map, Value, json};
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 
-type Socket =
-    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+use crate::Socket;
 
 /// One Message Data frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -149,24 +148,23 @@ impl FoxgloveClient {
             .await;
     }
 
-    /// Receives one message: Message Data and statuses are kept (`Some(None)`), other JSON is
-    /// returned; `None` when closed or 20 s passed silently.
-    async fn receive(&mut self) -> Option<Option<Value>> {
-        let m = tokio::time::timeout(Duration::from_secs(20), self.socket.next())
-            .await
-            .ok()??
-            .ok()?;
+    /// Receives one message and keeps it: Message Data in `messages`, statuses in `statuses`,
+    /// other JSON in `others`; false when closed or 20 s passed silently.
+    async fn receive(&mut self) -> bool {
+        let Some(m) = crate::next_message(&mut self.socket).await else {
+            return false;
+        };
         match m {
             Message::Text(t) => {
                 let v: Value = serde_json::from_str(t.as_str()).expect("the server sends JSON");
                 if v["op"] == "status" {
                     self.statuses.push(v);
-                    return Some(None);
+                } else {
+                    if v["op"] == "advertise" {
+                        self.advertised(&v);
+                    }
+                    self.others.push(v);
                 }
-                if v["op"] == "advertise" {
-                    self.advertised(&v);
-                }
-                Some(Some(v))
             }
             Message::Binary(b) => {
                 assert_eq!(b.first(), Some(&0x01), "Message Data opcode");
@@ -176,64 +174,53 @@ impl FoxgloveClient {
                     timestamp_ns: u64::from_le_bytes(b[5..13].try_into().expect("8 bytes")),
                     payload: b[13..].to_vec(),
                 });
-                Some(None)
             }
-            Message::Close(_) => None,
-            _ => Some(None),
+            Message::Close(_) => return false,
+            _ => {}
         }
+        true
     }
 
-    async fn next_json(&mut self) -> Option<Value> {
-        loop {
-            if let Some(v) = self.receive().await? {
-                return Some(v);
-            }
-        }
-    }
-
-    /// Receives for `d`, keeping every op; false when the connection closed.
-    pub async fn pump_for(&mut self, d: Duration) -> bool {
-        let deadline = tokio::time::Instant::now() + d;
-        while tokio::time::Instant::now() < deadline {
-            let left = deadline - tokio::time::Instant::now();
-            match tokio::time::timeout(left, self.receive()).await {
-                Ok(None) => return false,
-                Ok(Some(Some(v))) => self.others.push(v),
-                _ => {}
+    /// Receives until `done` holds or `wait` passed; false when the connection closed first.
+    async fn receive_until(&mut self, wait: Duration, done: impl Fn(&Self) -> bool) -> bool {
+        let deadline = tokio::time::Instant::now() + wait;
+        while !done(self) {
+            let Some(left) = deadline.checked_duration_since(tokio::time::Instant::now()) else {
+                break;
+            };
+            if let Ok(false) = tokio::time::timeout(left, self.receive()).await {
+                return false;
             }
         }
         true
     }
 
+    /// The next JSON op other than a status, whatever it is (the handshake's).
+    async fn next_json(&mut self) -> Option<Value> {
+        self.receive_until(Duration::from_secs(20), |c| !c.others.is_empty())
+            .await;
+        (!self.others.is_empty()).then(|| self.others.remove(0))
+    }
+
+    /// Receives for `d`, keeping every op; false when the connection closed.
+    pub async fn pump_for(&mut self, d: Duration) -> bool {
+        self.receive_until(d, |_| false).await
+    }
+
     /// The next op named `op` (kept ones first, in order); `None` when the connection closed
     /// or 10 s passed without it.
     pub async fn next_op(&mut self, op: &str) -> Option<Value> {
-        let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
-        loop {
-            if let Some(i) = self.others.iter().position(|v| v["op"] == op) {
-                return Some(self.others.remove(i));
-            }
-            let left = deadline.checked_duration_since(tokio::time::Instant::now())?;
-            match tokio::time::timeout(left, self.receive()).await {
-                Ok(None) => return None,
-                Ok(Some(Some(v))) => self.others.push(v),
-                _ => {}
-            }
-        }
+        let named = |c: &Self| c.others.iter().position(|v| v["op"] == op);
+        self.receive_until(Duration::from_secs(10), |c| named(c).is_some())
+            .await;
+        named(self).map(|i| self.others.remove(i))
     }
 
     /// Receives until a `status` arrives (or 10 s pass); the newest one.
     pub async fn next_status(&mut self) -> Option<Value> {
         let seen = self.statuses.len();
-        let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
-        while self.statuses.len() == seen && tokio::time::Instant::now() < deadline {
-            let left = deadline - tokio::time::Instant::now();
-            match tokio::time::timeout(left, self.receive()).await {
-                Ok(None) => break,
-                Ok(Some(Some(v))) => self.others.push(v),
-                _ => {}
-            }
-        }
+        self.receive_until(Duration::from_secs(10), |c| c.statuses.len() > seen)
+            .await;
         self.statuses.get(seen).cloned()
     }
 

@@ -215,8 +215,17 @@ pub fn json(v: &serde_json::Value) -> Option<Vec<u8>> {
     Some(v.to_string().into_bytes())
 }
 
-type Socket =
+/// A test client's WebSocket.
+pub(crate) type Socket =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// The next message on `socket`; `None` when it closed, failed or was silent for 20 s.
+pub(crate) async fn next_message(socket: &mut Socket) -> Option<Message> {
+    tokio::time::timeout(Duration::from_secs(20), socket.next())
+        .await
+        .ok()??
+        .ok()
+}
 
 /// A WebSocket client of a station that keeps what it received.
 pub struct WsClient {
@@ -297,10 +306,7 @@ impl WsClient {
     /// Receives one message: telemetry and events are kept (`Some(None)`), anything else is
     /// returned (`Some(Some(m))`); `None` when the connection closed or 20 s passed silently.
     async fn receive(&mut self) -> Option<Option<ServerMessage>> {
-        let m = tokio::time::timeout(Duration::from_secs(20), self.socket.next())
-            .await
-            .ok()??
-            .ok()?;
+        let m = next_message(&mut self.socket).await?;
         match m {
             Message::Text(t) => {
                 let m: ServerMessage = serde_json::from_str(t.as_str()).expect("valid server JSON");

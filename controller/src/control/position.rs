@@ -75,6 +75,16 @@ impl LyapunovWeights {
         }
         Mat9::from_diagonal(&d)
     }
+
+    /// The weights of a diagonal Q made by [`Self::matrix`].
+    #[must_use]
+    pub fn from_matrix(q: &Mat9) -> Self {
+        Self {
+            q_integral: Vec3::from_fn(|axis, _| q[(axis, axis)]),
+            q_position: Vec3::from_fn(|axis, _| q[(3 + axis, 3 + axis)]),
+            q_velocity: Vec3::from_fn(|axis, _| q[(6 + axis, 6 + axis)]),
+        }
+    }
 }
 
 /// Why a gain set cannot be flown.
@@ -147,6 +157,21 @@ pub struct CertifiedPositionGains {
     pub poles: [[(f64, f64); 3]; 3],
     /// Eigenvalue range of P, (min, max).
     pub p_eigenvalue_range: (f64, f64),
+}
+
+impl CertifiedPositionGains {
+    /// `gains` certified with this set's mass, Lyapunov weights and control period.
+    ///
+    /// # Errors
+    /// As [`certify`].
+    pub fn with_gains(&self, gains: &PositionGains) -> Result<Self, CertificationError> {
+        certify(
+            gains,
+            self.mass_kg,
+            &LyapunovWeights::from_matrix(&self.q),
+            self.dt_s,
+        )
+    }
 }
 
 const AXIS_NAMES: [&str; 3] = ["x", "y", "z"];

@@ -132,17 +132,6 @@ impl Hub {
         )
     }
 
-    /// Whether `e` changes what [`Self::scene_world`] returns (parameters: the geofence; the
-    /// mission).
-    #[must_use]
-    pub fn changes_scene(e: &protocol::Event) -> bool {
-        matches!(
-            e.kind,
-            protocol::EventKind::ParamsChanged { .. }
-                | protocol::EventKind::TrajectoryChanged { .. }
-        )
-    }
-
     /// The nominal vehicle the flight step flies with.
     #[must_use]
     pub fn vehicle(&self) -> VehicleParams {

@@ -222,7 +222,7 @@ impl Writer {
 
     fn event(&mut self, e: Arc<Event>) {
         if let Some(o) = &mut self.open {
-            if Hub::changes_scene(&e) {
+            if recorder::scene::changes_world(&e) {
                 o.rec.set_scene_world(self.hub.scene_world());
             }
             if let Err(err) = o.rec.event(&e) {
