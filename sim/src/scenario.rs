@@ -28,19 +28,55 @@ pub use vehicle_draws::{
 };
 
 /// Physics integration settings.
+///
+/// The dynamics are stiff only near the ground: four leg springs of 50 N/m on 95 mg ring at
+/// ≈ 1 450 rad/s, where RK4 needs 0.1-ms steps. In free flight the fastest mode is the attitude
+/// loop (≈ 40–60 rad/s) and one 0.5-ms RK4 step per tick is accurate to far below the mocap
+/// noise (`sim/tests/integrator.rs` measures it on the golden flight), so the plant takes
+/// `substeps_per_tick` steps only while the CoM is below `stiff_below_height_m` or the flapping
+/// vibration (D6, 300 Hz) acts, and `free_flight_substeps_per_tick` otherwise.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PhysicsConfig {
-    /// Rigid-body RK4 substeps per control tick: 5 at a 0.5 ms tick → 0.1 ms, SPEC §1.2's bound
-    /// and 1/33 of the 300-Hz flapping-vibration period (SPEC §0 asks ≤ 1/20).
+    /// Rigid-body RK4 substeps per control tick near the ground or with D6 vibration: 5 at a
+    /// 0.5 ms tick → 0.1 ms, SPEC §1.2's bound and 1/33 of the 300-Hz flapping-vibration period
+    /// (SPEC §0 asks ≤ 1/20).
     pub substeps_per_tick: u32,
+    /// RK4 substeps per control tick in free flight (1: one 0.5-ms step). Set it equal to
+    /// `substeps_per_tick` for a fixed step everywhere.
+    pub free_flight_substeps_per_tick: u32,
+    /// CoM height below which the contact dynamics count as near, m (0.03: the leg tips are
+    /// ≤ 1 cm from the CoM, so a vehicle above 3 cm cannot touch the ground within a tick).
+    pub stiff_below_height_m: f64,
 }
 
 impl Default for PhysicsConfig {
     fn default() -> Self {
         Self {
             substeps_per_tick: 5,
+            free_flight_substeps_per_tick: 1,
+            stiff_below_height_m: 0.03,
         }
+    }
+}
+
+impl PhysicsConfig {
+    /// Rejects substep counts outside 1–1000, a free-flight count above the near-ground one
+    /// and a stiff height outside 0–10 m (field paths `physics.*`).
+    ///
+    /// # Errors
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        let substeps = f64::from(self.substeps_per_tick);
+        check("physics.substeps_per_tick", substeps, 1.0, 1000.0)?;
+        let free = f64::from(self.free_flight_substeps_per_tick);
+        check("physics.free_flight_substeps_per_tick", free, 1.0, substeps)?;
+        check(
+            "physics.stiff_below_height_m",
+            self.stiff_below_height_m,
+            0.0,
+            10.0,
+        )
     }
 }
 
@@ -138,8 +174,7 @@ impl Scenario {
     /// # Errors
     /// [`FieldError`] for the first offending field.
     pub fn validate(&self) -> Result<(), FieldError> {
-        let substeps = f64::from(self.physics.substeps_per_tick);
-        check("physics.substeps_per_tick", substeps, 1.0, 1000.0)?;
+        self.physics.validate()?;
         self.mocap.validate()?;
         self.ground.validate()?;
         self.tether.validate()?;

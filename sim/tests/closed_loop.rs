@@ -355,6 +355,63 @@ fn trajectory_change_in_flight_keeps_the_adaptive_force_flowing() {
     );
 }
 
+/// How far the MEKF's attitude drifts from the truth (rad, largest from the gap to 100 ms after
+/// it) and how many returning frames its gate rejects, for a 40-ms mocap gap (shorter than the
+/// 50-ms stale failsafe) at 6 s in the hover of the untrimmed golden vehicle (paper scenario,
+/// seed 7), whose misalignment the attitude loop holds with a standing torque of ≈ 0.5 µN·m.
+fn mekf_through_a_short_gap(config: FlightConfig) -> (f64, u64) {
+    let mut sim = Simulation::new(
+        config,
+        Mode::PAPER,
+        Trajectory::paper_hover(),
+        &Scenario::paper(),
+        7,
+    )
+    .expect("valid scenario");
+    sim.arm_and_take_off().expect("take off");
+    while sim.time_s() < 6.0 {
+        sim.step();
+    }
+    let gate_before = sim.step().flight.ekf_health.gate_rejections;
+    sim.set_mocap_blocked(true);
+    let mut drift_rad = 0.0_f64;
+    let mut last = sim.step();
+    while sim.time_s() < 6.14 {
+        if sim.time_s() >= 6.04 {
+            sim.set_mocap_blocked(false);
+        }
+        last = sim.step();
+        assert!(last.flight.failsafe.is_none(), "{:?}", last.flight.failsafe);
+        drift_rad = drift_rad.max(last.flight.attitude.angle_to(&last.truth.attitude));
+    }
+    (
+        drift_rad,
+        last.flight.ekf_health.gate_rejections - gate_before,
+    )
+}
+
+#[test]
+fn a_short_mocap_gap_does_not_spin_up_the_mekf_prediction_on_a_biased_vehicle() {
+    // The drift includes the mocap body-frame error (≈ 0.02–0.04 rad for this draw).
+    let (drift_rad, rejected) = mekf_through_a_short_gap(FlightConfig::paper());
+    assert!(
+        drift_rad < 0.08 && rejected == 0,
+        "drift {drift_rad} rad, {rejected} rejected"
+    );
+    // SPEC §4.2's input (τ_cmd alone) predicts the standing torque as an acceleration of
+    // ≈ τ/J ≈ 350 rad/s²: within the gap the estimate runs tenths of a radian away and the
+    // gate rejects the returning frames until the filter re-seeds.
+    let spec_input = config_with(&[(
+        "ekf.standing_torque_time_constant_s",
+        ParamValue::Number(0.0),
+    )]);
+    let (drift_rad, rejected) = mekf_through_a_short_gap(spec_input);
+    assert!(
+        drift_rad > 0.2 && rejected > 0,
+        "drift {drift_rad} rad, {rejected} rejected"
+    );
+}
+
 #[test]
 fn losing_mocap_in_flight_triggers_the_tracking_lost_failsafe_and_a_descent() {
     let mut sim = hovering_sim(Mode::PAPER);

@@ -173,6 +173,9 @@ pub struct FlightConfig {
     pub ekf_actuator_lag_s: f64,
     /// Add the nominal still-air drag torque to the MEKF's torque input (off in the paper).
     pub ekf_drag_torque_input: bool,
+    /// Time constant of the running mean of the MEKF's torque input that is removed from it as
+    /// the standing torque, s (0 = off: the input of SPEC §4.2).
+    pub ekf_standing_torque_time_constant_s: f64,
     /// D(s) position → velocity.
     pub velocity_filter: ValidDerivativeParams,
     /// D(s) q → ω.
@@ -578,6 +581,7 @@ impl FlightConfig {
             assumed_latency_s: p.value(key::ekf::latency_s),
             ekf_actuator_lag_s: p.value(key::ekf::actuator_lag_s),
             ekf_drag_torque_input: p.value(key::ekf::drag_torque_input),
+            ekf_standing_torque_time_constant_s: p.value(key::ekf::standing_torque_time_constant_s),
             velocity_filter,
             rate_filter,
             desired_rate_filter,

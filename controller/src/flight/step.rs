@@ -106,6 +106,8 @@ pub struct FlightController {
     last_frame: Option<MocapFrame>,
     last_torque_nm: Vec3,
     realised_torque_nm: Vec3,
+    /// Running mean of the MEKF's torque input while airborne with fresh mocap, N·m.
+    standing_torque_nm: Vec3,
     last_saturated: bool,
     airborne: bool,
     features: RbfFeatures,
@@ -151,6 +153,7 @@ impl FlightController {
             last_frame: None,
             last_torque_nm: Vec3::zeros(),
             realised_torque_nm: Vec3::zeros(),
+            standing_torque_nm: Vec3::zeros(),
             last_saturated: false,
             airborne: false,
             features: [0.0; RBF_CAPACITY],

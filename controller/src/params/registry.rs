@@ -168,6 +168,8 @@ crate::parameters! {
         actuator_lag_s: real = 8e-3, "s" in [0.0, 0.05] step 5e-4; flight;
         /// Add the nominal drag torque r_w × (−b_w (R̂ᵀv̂ + ω̂ × r_w)) (still air) to the MEKF's torque input; off = τ_cmd only, as in the paper (SPEC §4.2)
         drag_torque_input: flag = false; flight;
+        /// Time constant of the running mean of the MEKF's torque input, which is removed from the input as the standing torque the attitude loop holds against a bias the model lacks (so a mocap gap does not spin the prediction up); 0 = the input of SPEC §4.2
+        standing_torque_time_constant_s: real = 1.0, "s" in [0.0, 100.0] step 0.1; flight;
         /// Latency compensation: none, extrapolate (b) or replay (a) (SPEC §4.2)
         latency_mode: choice(LatencyMode) = "replay"; flight;
     }

@@ -1,7 +1,8 @@
 //! The simulated Bee++ (SPEC §1) in the environment of a [`Scenario`] (SPEC §5).
 //!
 //! [`Plant`] integrates the rigid body of SPEC §1.2 with RK4 at `substeps_per_tick` physics steps
-//! per control tick (default 10 × 50 µs at the 0.5 ms tick), driven by the four wing voltages held
+//! per control tick near the ground (default 5 × 0.1 ms at the 0.5 ms tick) and
+//! `free_flight_substeps_per_tick` above it (default one 0.5-ms step), driven by the four wing voltages held
 //! over the tick. It owns the true vehicle drawn for the flight ([`TruthParams`]), the actuator
 //! envelopes (§1.3), drag (§1.2), ground contact (§1.5), the disturbances D1–D10 (§5) and the
 //! simulated mocap (§0, §6.1) that produces [`MocapFrame`]s.
@@ -217,7 +218,7 @@ impl Plant {
         if !self.diverged {
             self.actuator_params
                 .apply_voltages(&mut self.actuators, voltages_v);
-            let substeps = self.scenario.physics.substeps_per_tick;
+            let substeps = self.substeps_for_this_tick();
             let h = tick_dt_s / f64::from(substeps);
             let lag = self.actuator_params.lag_over(h);
             for k in 0..substeps {
@@ -233,6 +234,20 @@ impl Plant {
         }
         self.time_s = start_s + tick_dt_s;
         self.refresh_wrench();
+    }
+
+    /// `physics.substeps_per_tick` near the ground or with D6 vibration, else the free-flight
+    /// count (see [`crate::scenario::PhysicsConfig`]).
+    fn substeps_for_this_tick(&self) -> u32 {
+        let physics = &self.scenario.physics;
+        let stiff = self.scenario.vibration.enabled
+            || self.legs_in_contact > 0
+            || self.state.position_m.z < physics.stiff_below_height_m;
+        if stiff {
+            physics.substeps_per_tick
+        } else {
+            physics.free_flight_substeps_per_tick
+        }
     }
 
     /// One physics step from `t0` of length `h`; false if the result was not finite.

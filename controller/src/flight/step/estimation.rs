@@ -6,6 +6,10 @@ use crate::math::quat::same_hemisphere;
 use crate::math::{Quat, Vec3};
 use crate::vehicle::aero::drag;
 
+/// The standing-torque mean follows the torque input only while the newest frame is younger
+/// than this, s (two 500-Hz frames and the latency): in a mocap gap it holds.
+const STANDING_TORQUE_FRESH_S: f64 = 6e-3;
+
 /// What the estimators made of one tick.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Estimate {
@@ -65,10 +69,22 @@ impl FlightController {
         } else {
             Vec3::zeros()
         };
+        let torque_input_nm = self.realised_torque_nm + drag_torque_nm;
+        let standing_tc = cfg.ekf_standing_torque_time_constant_s;
+        if !self.airborne || standing_tc <= 0.0 {
+            self.standing_torque_nm = Vec3::zeros();
+        } else if self.mocap_age_s(t) < STANDING_TORQUE_FRESH_S {
+            // A hovering body's mean angular acceleration is nil, so the mean torque the loop
+            // commands is the one it holds against a disturbance the model lacks (a bias, a
+            // drifting misalignment). Fed to the model, that torque would spin the prediction
+            // up at τ/J whenever the measurements stop; frozen during a gap.
+            self.standing_torque_nm +=
+                (torque_input_nm - self.standing_torque_nm) * (1.0 - (-dt / standing_tc).exp());
+        }
         // The outcome is in the filter's health, which the sample carries.
         let _ = self
             .ekf
-            .predict(ekf_params, &(self.realised_torque_nm + drag_torque_nm), dt);
+            .predict(ekf_params, &(torque_input_nm - self.standing_torque_nm), dt);
         let mut ekf_rejected = false;
         if let Some(f) = new_frame {
             let age = (t - f.arrival_time_s).max(0.0) + cfg.assumed_latency_s;
