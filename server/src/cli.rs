@@ -146,6 +146,10 @@ pub struct ExperimentArgs {
     /// Seconds per run instead of the paper's 20 s hover and 30 s circle (for quick checks).
     #[arg(long)]
     pub seconds: Option<f64>,
+    /// Fly only these protocols (`hover`, `circle`; repeatable; default both), e.g. to calibrate
+    /// a scenario on the hover with the circle held out.
+    #[arg(long = "protocol", value_name = "NAME")]
+    pub protocols: Vec<String>,
     /// Hover trim on the vehicle before flying: `hover` (a calibration hover on the same seed)
     /// or `none`.
     #[arg(long, value_enum, default_value = "hover")]
@@ -346,6 +350,17 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     exp.config = flight_setup::flight_config(&args.params)?;
     exp.param_overrides.clone_from(&args.params);
     exp.trim = args.trim.plan();
+    if let Some(unknown) = args
+        .protocols
+        .iter()
+        .find(|name| !exp.protocols.iter().any(|p| p.name == name.as_str()))
+    {
+        bail!("--protocol {unknown}: the protocols are hover and circle");
+    }
+    if !args.protocols.is_empty() {
+        exp.protocols
+            .retain(|p| args.protocols.iter().any(|name| name == p.name));
+    }
     for p in &mut exp.protocols {
         if let Some(runs) = args.runs {
             if runs == 0 {

@@ -1,4 +1,4 @@
-//! Scenario: which disturbances of SPEC §5 (D1–D10) act on the simulated Bee++, how strong they
+//! Scenario: which disturbances of SPEC §5 (D1–D10, and Beeline's D11 drifting torque) act on the simulated Bee++, how strong they
 //! are, and the plant's timing (SPEC §0: 500 Hz mocap, physics substeps of the 2 kHz tick) and
 //! ground contact (SPEC §1.5).
 //!
@@ -8,7 +8,8 @@
 //! rejected. [`Scenario::validate`] rejects non-finite and out-of-range values, naming the field.
 //! Per-flight random draws are made by [`crate::plant::Plant::new`] from its seed, not here.
 //!
-//! Sections: [`environment`] (contact, D1, D2, D10), [`vehicle_draws`] (D3, D4, D5, D6, D9) and
+//! Sections: [`environment`] (contact, take-off placement, D1, D2, D10), [`vehicle_draws`] (D3,
+//! D4, D5, D6, D9, D11) and
 //! [`sensing`] (mocap format, D7, D8), all re-exported here.
 
 pub mod environment;
@@ -17,14 +18,16 @@ pub mod vehicle_draws;
 
 use serde::{Deserialize, Serialize};
 
+use controller::math::Vec3;
 use controller::validate::{FieldError, check};
 
 pub use environment::{
-    GroundConfig, GroundEffectConfig, TetherConfig, WindConfig, WindGust, WindStep,
+    GroundConfig, GroundEffectConfig, TakeoffConfig, TetherConfig, WindConfig, WindGust, WindStep,
 };
 pub use sensing::{MocapConfig, MocapLinkConfig, MocapNoiseConfig};
 pub use vehicle_draws::{
-    ActuatorDynamicsConfig, ActuatorMapConfig, BiasConfig, MassPropertiesConfig, VibrationConfig,
+    ActuatorDynamicsConfig, ActuatorMapConfig, BiasConfig, MassPropertiesConfig, TorqueDriftConfig,
+    VibrationConfig,
 };
 
 /// Physics integration settings.
@@ -90,6 +93,8 @@ pub struct Scenario {
     pub mocap: MocapConfig,
     /// Leg-tip ground contact (SPEC §1.5).
     pub ground: GroundConfig,
+    /// Where the vehicle stands before take-off.
+    pub takeoff: TakeoffConfig,
     /// D1 power tether.
     pub tether: TetherConfig,
     /// D2 wind.
@@ -110,6 +115,8 @@ pub struct Scenario {
     pub actuator_dynamics: ActuatorDynamicsConfig,
     /// D10 ground effect.
     pub ground_effect: GroundEffectConfig,
+    /// D11 drifting body torque.
+    pub torque_drift: TorqueDriftConfig,
 }
 
 impl Scenario {
@@ -137,7 +144,8 @@ impl Scenario {
     }
 
     /// The reference-paper-like scenario of SPEC §5: D1, D2 (indoor), D3, D4, D7 and D8 on, plus
-    /// D9 so that it contains [`Scenario::nominal`]. Magnitudes are a first guess (SPEC §6).
+    /// D9 so that it contains [`Scenario::nominal`], the D11 drifting torque and the take-off
+    /// placement. Magnitudes are SPEC's, D11's calibrated on the hover benchmark.
     #[must_use]
     pub fn paper() -> Self {
         let mut s = Self::nominal();
@@ -151,6 +159,14 @@ impl Scenario {
             dropout_mean_burst_frames: 4.0,
             ..MocapLinkConfig::default()
         };
+        // Calibrated on the hover benchmark (README, "Calibration of the paper scenario"): the
+        // largest drift at which all but the two weakest of 30 drawn vehicles keep yaw.
+        s.torque_drift = TorqueDriftConfig {
+            enabled: true,
+            std_nm: Vec3::new(0.3e-6, 0.3e-6, 0.03e-6),
+            correlation_time_s: 10.0,
+        };
+        s.takeoff.enabled = true;
         s.tether.enabled = true;
         s.wind.enabled = true;
         s.bias.enabled = true;
@@ -177,6 +193,7 @@ impl Scenario {
         self.physics.validate()?;
         self.mocap.validate()?;
         self.ground.validate()?;
+        self.takeoff.validate()?;
         self.tether.validate()?;
         self.wind.validate()?;
         self.bias.validate()?;
@@ -186,7 +203,8 @@ impl Scenario {
         self.mocap_noise.validate()?;
         self.mocap_link.validate()?;
         self.actuator_dynamics.validate()?;
-        self.ground_effect.validate()
+        self.ground_effect.validate()?;
+        self.torque_drift.validate()
     }
 }
 
@@ -210,6 +228,7 @@ mod tests {
         assert!(s.mocap_noise.enabled && s.mocap_link.enabled);
         assert!(!s.mass_properties.enabled && !s.vibration.enabled && !s.ground_effect.enabled);
         assert!(s.mocap_link.dropout_start_prob > 0.0);
+        assert!(s.torque_drift.enabled && s.takeoff.enabled);
     }
 
     #[test]

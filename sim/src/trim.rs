@@ -6,7 +6,8 @@
 //! hovers only with a standing attitude error that the P-D attitude law of the paper holds
 //! against those torques. The calibration here is what a lab does by hand, flown on the same
 //! vehicle (the same seed) the experiment will fly, in still air (D2 off: the lab trims with the
-//! arena's air calm; every draw of the vehicle itself is the seed's):
+//! arena's air calm; D11 off: the drift of the trim's minutes is not the experiment's; every
+//! draw of the vehicle itself is the seed's):
 //!
 //! 1. take off and hover at the paper's point for [`TrimPlan::hover_s`], with a slow attitude
 //!    integral (`K_I = 0.2 K_q /s`, SPEC §2.3's suggestion) so that the hover becomes level in
@@ -281,8 +282,11 @@ fn hover_tail(
     // Squared amplitudes of every flying tick, with their times; the tail is chosen afterwards,
     // when the window's end is known.
     let mut squares: Vec<(f64, [f64; WING_COUNT])> = Vec::new();
+    // The trim is flown before the experiment, in calm air; the D11 drift it met then is not the
+    // one the experiment will meet, so it trims without it (its mean is zero).
     let mut still_air = *scenario;
     still_air.wind.enabled = false;
+    still_air.torque_drift.enabled = false;
     let times = fly(flown.clone(), benchmark, &flight, &still_air, seed, |s| {
         squares.push((s.flight.time_s, s.flight.voltages_v.map(|v| v * v)));
     })?;

@@ -357,17 +357,15 @@ fn trajectory_change_in_flight_keeps_the_adaptive_force_flowing() {
 
 /// How far the MEKF's attitude drifts from the truth (rad, largest from the gap to 100 ms after
 /// it) and how many returning frames its gate rejects, for a 40-ms mocap gap (shorter than the
-/// 50-ms stale failsafe) at 6 s in the hover of the untrimmed golden vehicle (paper scenario,
-/// seed 7), whose misalignment the attitude loop holds with a standing torque of ≈ 0.5 µN·m.
+/// 50-ms stale failsafe) at 6 s in the hover of an untrimmed vehicle (paper scenario without
+/// the D11 drift and the placement, seed 7), whose misalignment the attitude loop holds with a
+/// standing torque of ≈ 0.5 µN·m.
 fn mekf_through_a_short_gap(config: FlightConfig) -> (f64, u64) {
-    let mut sim = Simulation::new(
-        config,
-        Mode::PAPER,
-        Trajectory::paper_hover(),
-        &Scenario::paper(),
-        7,
-    )
-    .expect("valid scenario");
+    let mut scenario = Scenario::paper();
+    scenario.torque_drift.enabled = false;
+    scenario.takeoff.enabled = false;
+    let mut sim = Simulation::new(config, Mode::PAPER, Trajectory::paper_hover(), &scenario, 7)
+        .expect("valid scenario");
     sim.arm_and_take_off().expect("take off");
     while sim.time_s() < 6.0 {
         sim.step();

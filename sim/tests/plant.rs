@@ -73,11 +73,12 @@ fn robot_at_rest_on_ground_stays_put_with_zero_thrust() {
 fn robot_at_rest_stays_put_under_paper_disturbances() {
     for seed in 0..3 {
         let mut p = plant(&Scenario::paper(), seed);
+        let placed_m = p.state().position_m;
         run(&mut p, [0.0; WING_COUNT], 4000);
         let s = p.state();
         assert!(p.is_on_ground(), "seed {seed}");
         assert!(
-            s.position_m.norm() < 1e-4,
+            (s.position_m - placed_m).norm() < 1e-4,
             "seed {seed}: {:?}",
             s.position_m
         );

@@ -46,6 +46,14 @@ fn hover_trim_recovers_each_wings_true_lift_gain() {
     }
 }
 
+/// The paper scenario with its standing torques only: without the D11 drift, which no trim can
+/// remove.
+fn standing_torques_only() -> Scenario {
+    let mut s = Scenario::paper();
+    s.torque_drift.enabled = false;
+    s
+}
+
 /// Mean |yaw| (rad) and mean |τ_z| (N·m) over the hover window of a paper hover on seed 1003.
 fn yaw_offset_and_torque(config: FlightConfig) -> (f64, f64) {
     let plan = FlightPlan::paper(Trajectory::paper_hover(), 8.0);
@@ -54,7 +62,7 @@ fn yaw_offset_and_torque(config: FlightConfig) -> (f64, f64) {
         ..Mode::PAPER
     };
     let mut samples = Vec::new();
-    let times = fly(config, benchmark, &plan, &Scenario::paper(), 1003, |s| {
+    let times = fly(config, benchmark, &plan, &standing_torques_only(), 1003, |s| {
         samples.push((
             s.flight.time_s,
             euler_zyx(&s.truth.attitude).z.abs(),
@@ -76,7 +84,7 @@ fn yaw_offset_and_torque(config: FlightConfig) -> (f64, f64) {
 #[test]
 fn a_trimmed_vehicle_hovers_on_its_yaw_setpoint_where_the_untrimmed_one_holds_an_offset() {
     let config = FlightConfig::paper();
-    let trim = calibrate_hover(&config, &Scenario::paper(), 1003, &TrimPlan::default())
+    let trim = calibrate_hover(&config, &standing_torques_only(), 1003, &TrimPlan::default())
         .expect("the calibration hover flies");
     let (yaw_untrimmed, tau_untrimmed) = yaw_offset_and_torque(config.clone());
     let (yaw_trimmed, tau_trimmed) = yaw_offset_and_torque(trim.applied_to(config));

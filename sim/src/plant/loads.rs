@@ -29,6 +29,8 @@ pub(crate) struct LoadInputs<'a> {
     pub ground_state: &'a GroundState,
     /// Wind, 𝒩, m/s.
     pub wind_m_s: Vec3,
+    /// D11 drifting torque at hover thrust, body, N·m.
+    pub drift_torque_nm: Vec3,
     /// Actuator wrench `[f_t (N), τ (N·m)]` before ground effect.
     pub actuator_wrench: Vector4<f64>,
 }
@@ -44,6 +46,8 @@ pub(crate) struct LoadBreakdown {
     pub tether: TetherLoads,
     /// D3 bias torque, body, N·m.
     pub bias_torque_nm: Vec3,
+    /// D11 drifting torque, body, N·m.
+    pub drift_torque_nm: Vec3,
     /// D6 force along b3, N.
     pub vibration_force_n: f64,
     /// D6 torque, body, N·m.
@@ -64,6 +68,7 @@ impl LoadBreakdown {
                 + self.drag.torque_body_nm
                 + self.tether.torque_body_nm
                 + self.bias_torque_nm
+                + self.drift_torque_nm
                 + self.vibration_torque_nm
                 + self.contact.torque_body_nm,
         }
@@ -94,6 +99,8 @@ pub(crate) fn evaluate(
         &x.body_rate_rad_s,
     );
     let tether = tether_loads(&scenario.tether, &x.position_m, &x.attitude, rotation);
+    // D11 scales with thrust like D3: a misalignment torque exists only while the wings lift.
+    let drift_torque_nm = bias_torque_nm(&inputs.drift_torque_nm, actuator_thrust_n, weight_n);
     let bias_torque_nm = bias_torque_nm(&truth.torque_bias_nm, actuator_thrust_n, weight_n);
     let (vibration_force_n, vibration_torque_nm) = if scenario.vibration.enabled {
         vibration_loads(
@@ -120,6 +127,7 @@ pub(crate) fn evaluate(
         drag,
         tether,
         bias_torque_nm,
+        drift_torque_nm,
         vibration_force_n,
         vibration_torque_nm,
         contact,

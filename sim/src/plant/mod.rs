@@ -4,15 +4,17 @@
 //! per control tick near the ground (default 5 × 0.1 ms at the 0.5 ms tick) and
 //! `free_flight_substeps_per_tick` above it (default one 0.5-ms step), driven by the four wing voltages held
 //! over the tick. It owns the true vehicle drawn for the flight ([`TruthParams`]), the actuator
-//! envelopes (§1.3), drag (§1.2), ground contact (§1.5), the disturbances D1–D10 (§5) and the
+//! envelopes (§1.3), drag (§1.2), ground contact (§1.5), the disturbances D1–D11 (§5) and the
 //! simulated mocap (§0, §6.1) that produces [`MocapFrame`]s.
 //!
-//! The robot starts at rest on the ground at r = [0, 0, 0] with zero thrust (SPEC §1.5).
+//! The robot starts at rest on the ground at r = [0, 0, 0] (or its drawn take-off placement)
+//! with zero thrust (SPEC §1.5).
 //! [`Plant::step`] and [`Plant::poll_mocap`] do not allocate. If the state ever becomes
 //! non-finite the plant keeps its last finite state, flags [`Plant::diverged`] and stops
 //! integrating (the clock still advances; no more mocap frames are captured).
 //!
-//! Modules: [`rigid_body`], [`actuators`], [`aero`], [`ground`], [`wind`], [`disturbances`],
+//! Modules: [`rigid_body`], [`actuators`], [`aero`], [`ground`], [`wind`], [`torque_drift`],
+//! [`disturbances`],
 //! [`true_vehicle`] (per-flight draws), [`mocap_model`].
 
 pub mod actuators;
@@ -21,6 +23,7 @@ pub mod ground;
 mod loads;
 pub mod mocap_model;
 pub mod rigid_body;
+pub mod torque_drift;
 pub mod true_vehicle;
 pub mod wind;
 
@@ -39,6 +42,7 @@ use loads::{LoadBreakdown, LoadInputs, evaluate};
 use mocap_model::{MocapModel, MocapParams, MocapStats};
 pub use rigid_body::RigidBodyState;
 use rigid_body::{RigidBodyParams, rk4_step};
+use torque_drift::TorqueDriftModel;
 pub use true_vehicle::TruthParams;
 use true_vehicle::streams;
 use wind::WindModel;
@@ -61,7 +65,7 @@ pub struct PlantWrench {
     pub aero_torque_nm: Vec3,
     /// External disturbance force (D1 tether), 𝒩, N.
     pub disturbance_force_world_n: Vec3,
-    /// Disturbance torque (D1 tether + D3 bias + D6 vibration), body frame, N·m.
+    /// Disturbance torque (D1 tether + D3 bias + D6 vibration + D11 drift), body frame, N·m.
     pub disturbance_torque_nm: Vec3,
     /// D6 vibration force along b3, N.
     pub vibration_force_n: f64,
@@ -84,6 +88,7 @@ impl PlantWrench {
             disturbance_force_world_n: b.tether.force_world_n,
             disturbance_torque_nm: b.tether.torque_body_nm
                 + b.bias_torque_nm
+                + b.drift_torque_nm
                 + b.vibration_torque_nm,
             vibration_force_n: b.vibration_force_n,
             ground_force_world_n: b.contact.force_world_n,
@@ -115,6 +120,7 @@ pub struct Plant {
     actuators: ActuatorState,
     ground: GroundState,
     wind: WindModel,
+    torque_drift: TorqueDriftModel,
     mocap: MocapModel,
     time_s: f64,
     wrench: PlantWrench,
@@ -177,13 +183,20 @@ impl Plant {
             actuators: ActuatorState::default(),
             ground: GroundState::default(),
             wind: WindModel::new(&scenario.wind, root.fork(streams::WIND)),
+            torque_drift: TorqueDriftModel::new(
+                &scenario.torque_drift,
+                root.fork(streams::TORQUE_DRIFT),
+            ),
             mocap,
             time_s: 0.0,
             wrench: PlantWrench::default(),
             legs_in_contact: 0,
             diverged: false,
         };
-        plant.set_state(RigidBodyState::default());
+        plant.set_state(RigidBodyState {
+            position_m: truth.placement_m,
+            ..RigidBodyState::default()
+        });
         Ok(plant)
     }
 
@@ -228,9 +241,10 @@ impl Plant {
                     break;
                 }
             }
-            // The OU wind moves once per control tick (0.5 ms ≪ its 0.5-s correlation time):
-            // held over the tick's substeps, it costs three normal draws per tick, not per substep.
+            // The OU wind and drift move once per control tick (0.5 ms ≪ their 0.5-s and 5-s
+            // correlation times): held over the tick's substeps, three normal draws per tick each.
             self.wind.advance(tick_dt_s);
+            self.torque_drift.advance(tick_dt_s);
         }
         self.time_s = start_s + tick_dt_s;
         self.refresh_wrench();
@@ -259,6 +273,7 @@ impl Plant {
             ground: &self.ground_params,
             ground_state: &self.ground,
             wind_m_s: self.wind.velocity_m_s(t0),
+            drift_torque_nm: self.torque_drift.torque_nm(),
             actuator_wrench: self.actuator_params.wrench(&lifts),
         };
         let next = rk4_step(&self.body_params, &self.state, t0, h, |t, x| {
@@ -301,6 +316,7 @@ impl Plant {
             ground: &self.ground_params,
             ground_state: &self.ground,
             wind_m_s,
+            drift_torque_nm: self.torque_drift.torque_nm(),
             actuator_wrench: self.actuator_params.wrench(&lifts),
         };
         let rotation = self.state.rotation();
@@ -366,6 +382,12 @@ impl Plant {
     #[must_use]
     pub fn applied_voltages_v(&self) -> [f64; WING_COUNT] {
         self.actuators.applied_voltage_v
+    }
+
+    /// The D11 drifting torque now at hover thrust, body frame, N·m (zero when disabled).
+    #[must_use]
+    pub fn drift_torque_nm(&self) -> Vec3 {
+        self.torque_drift.torque_nm()
     }
 
     /// Wind velocity now, 𝒩, m/s.

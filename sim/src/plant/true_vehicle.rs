@@ -1,7 +1,7 @@
 //! The true vehicle of one simulated flight: the nominal Bee++ (SPEC §1.1) perturbed by the
 //! per-flight draws of SPEC §5 — D3 torque bias and lift offsets, D4 actuator map
 //! (`M_true = S (I + E) S⁻¹ M`, SPEC §1.3), gains and drift, D5 mass and inertia, D6 vibration
-//! axes and phases, D9 per-wing τ_act, D7 body-frame definition error.
+//! axes and phases, D9 per-wing τ_act, D7 body-frame definition error, the take-off placement.
 //!
 //! Every disturbance draws from its own [`Rng::fork`] stream of the flight seed, so enabling,
 //! disabling or resizing one disturbance never changes the draws of another. A disabled
@@ -36,6 +36,10 @@ pub mod streams {
     pub const ACTUATOR_DYNAMICS: u64 = 9;
     /// Reported quaternion sign.
     pub const HEMISPHERE: u64 = 11;
+    /// D11 drifting torque process.
+    pub const TORQUE_DRIFT: u64 = 12;
+    /// Take-off placement.
+    pub const PLACEMENT: u64 = 13;
 }
 
 /// D6 flapping vibration of this flight, at hover thrust.
@@ -73,6 +77,8 @@ pub struct TruthParams {
     pub vibration: VibrationTruth,
     /// Mocap body-frame definition error: reported `q = q_NB ⊗ q_err`.
     pub mocap_frame_error: Quat,
+    /// Where the vehicle stands before take-off (CoM on the floor), 𝒩, m.
+    pub placement_m: Vec3,
 }
 
 /// A standard normal draw clipped to ±`clip`.
@@ -95,6 +101,18 @@ fn random_unit(rng: &mut Rng) -> Vec3 {
             return v / n;
         }
     }
+}
+
+/// Where the vehicle stands before take-off: Gaussian per horizontal axis, clipped at ±2.5 std.
+fn placement(scenario: &Scenario, root: &Rng) -> Vec3 {
+    let to = &scenario.takeoff;
+    if !to.enabled {
+        return Vec3::zeros();
+    }
+    let mut rng = root.fork(streams::PLACEMENT);
+    let x = to.placement_std_m * clipped_gaussian(&mut rng, 2.5);
+    let y = to.placement_std_m * clipped_gaussian(&mut rng, 2.5);
+    Vec3::new(x, y, 0.0)
 }
 
 impl TruthParams {
@@ -192,12 +210,6 @@ impl TruthParams {
             }
         }
 
-        let mocap_frame_error = if scenario.mocap_noise.enabled {
-            exp_map(&scenario.mocap_noise.body_frame_error_rad)
-        } else {
-            Quat::identity()
-        };
-
         Self {
             vehicle,
             inertia_kg_m2,
@@ -207,7 +219,12 @@ impl TruthParams {
             torque_bias_nm,
             actuator_time_constant_s,
             vibration,
-            mocap_frame_error,
+            mocap_frame_error: if scenario.mocap_noise.enabled {
+                exp_map(&scenario.mocap_noise.body_frame_error_rad)
+            } else {
+                Quat::identity()
+            },
+            placement_m: placement(scenario, root),
         }
     }
 

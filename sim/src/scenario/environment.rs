@@ -1,5 +1,5 @@
-//! Environment sections of a [`super::Scenario`]: ground contact (SPEC §1.5), D1 tether, D2 wind
-//! and D10 ground effect (SPEC §5).
+//! Environment sections of a [`super::Scenario`]: ground contact (SPEC §1.5), the take-off
+//! placement, D1 tether, D2 wind and D10 ground effect (SPEC §5).
 
 use serde::{Deserialize, Serialize};
 
@@ -35,6 +35,38 @@ impl Default for GroundConfig {
             tangential_damping_n_s_per_m: 0.01,
             leg_radius_m: 8e-3,
         }
+    }
+}
+
+/// Where the vehicle stands before take-off: the lab places it by hand on the floor under the
+/// target, a few millimetres off. The take-off climbs from where it stands and the transfer to
+/// the mission moves it across, which leaves the lateral integral ξ with a state the hover does
+/// not need and excites the slow lateral mode (SPEC §2: ≈ 3.5 s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TakeoffConfig {
+    /// Whether the placement is drawn (off: at the origin, under the paper's hover point).
+    pub enabled: bool,
+    /// Std of the placement per horizontal axis, m (5 mm; clipped at ±2.5 std).
+    pub placement_std_m: f64,
+}
+
+impl Default for TakeoffConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            placement_std_m: 5e-3,
+        }
+    }
+}
+
+impl TakeoffConfig {
+    /// Rejects non-finite or out-of-range values (field paths `takeoff.*`).
+    ///
+    /// # Errors
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        check("takeoff.placement_std_m", self.placement_std_m, 0.0, 0.1)
     }
 }
 

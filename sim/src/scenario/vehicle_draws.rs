@@ -1,6 +1,6 @@
 //! Sections of a [`super::Scenario`] that perturb the true vehicle, drawn per flight by the plant:
-//! D3 bias, D4 actuator map, D5 mass properties, D6 vibration and D9 actuator dynamics (SPEC §1.3,
-//! §1.4, §5).
+//! D3 bias, D4 actuator map, D5 mass properties, D6 vibration, D9 actuator dynamics (SPEC §1.3,
+//! §1.4, §5) and the D11 drifting torque (Beeline's addition to SPEC §5).
 
 use serde::{Deserialize, Serialize};
 
@@ -27,6 +27,48 @@ impl Default for BiasConfig {
             torque_std_nm: Vec3::new(0.15e-6, 0.15e-6, 0.05e-6),
             lift_offset_rel: 0.05,
         }
+    }
+}
+
+/// D11: a drifting body torque at hover thrust, per body axis an Ornstein–Uhlenbeck process
+/// (scaled by thrust/weight like D3): the part of the misalignment torque that changes during a
+/// flight — actuator creep, piezo heating, a tether whose pull changes — and that a trim made
+/// before the flight cannot remove.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TorqueDriftConfig {
+    /// Whether the drift acts.
+    pub enabled: bool,
+    /// Stationary standard deviation per body axis at hover thrust, N·m
+    /// (0.3, 0.3, 0.1 µN·m: a sixth of the ≈ 2 µN·m roll/pitch authority).
+    pub std_nm: Vec3,
+    /// Correlation time τ_c, s (5: seconds to tens of seconds).
+    pub correlation_time_s: f64,
+}
+
+impl Default for TorqueDriftConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            std_nm: Vec3::new(0.3e-6, 0.3e-6, 0.1e-6),
+            correlation_time_s: 5.0,
+        }
+    }
+}
+
+impl TorqueDriftConfig {
+    /// Rejects non-finite or out-of-range values (field paths `torque_drift.*`).
+    ///
+    /// # Errors
+    /// [`FieldError`] for the first offending field.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        check3("torque_drift.std_nm", &self.std_nm, 0.0, 1e-4)?;
+        check(
+            "torque_drift.correlation_time_s",
+            self.correlation_time_s,
+            1e-3,
+            1e4,
+        )
     }
 }
 
