@@ -5,7 +5,8 @@
 //!   in 3D and seen from above (cm);
 //! * `<protocol>_fad`: the adaptive force f_ad over time (µN) for the MRAC configurations;
 //! * `<protocol>_attitude`: roll, pitch, yaw over time (deg), actual and desired, MRAC+EKF;
-//! * `rms_bars`: mean ± ESD RMS error per axis (cm), every configuration, both protocols.
+//! * `rms_bars`: mean ± ESD RMS error per axis (cm), every configuration, both protocols;
+//! * `robustness_cdf` (robustness study): the CDF of the lateral RMS error over the vehicles.
 
 use std::error::Error;
 use std::path::Path;
@@ -367,6 +368,72 @@ where
     Ok(())
 }
 
+/// The robustness study's CDF of the lateral RMS error over the vehicles, one panel per
+/// protocol, one line per controller: the fraction of the vehicles that completed with at most
+/// that error (failed vehicles are not in it; their count is in the legend).
+fn robustness_cdf<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    experiment: &Experiment,
+    summary: &crate::robustness::Summary,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (title_area, body) = root.split_vertically(40);
+    title_area.titled(
+        &format!("Lateral RMS error over {} vehicles (CDF)", summary.vehicles),
+        (FONT, 24),
+    )?;
+    let panels = body.split_evenly((1, summary.protocols.len().max(1)));
+    for (panel, (protocol, table)) in panels.iter().zip(&summary.protocols) {
+        let right = table
+            .values()
+            .filter_map(|c| c.lateral_rms_sorted_cm.last().copied())
+            .fold(0.0f64, f64::max)
+            .max(1e-3)
+            * 1.05;
+        let mut chart = ChartBuilder::on(panel)
+            .caption(protocol, (FONT, 20))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..right, 0.0..1.0)?;
+        chart
+            .configure_mesh()
+            .x_desc("lateral RMS, cm")
+            .y_desc("fraction of vehicles")
+            .draw()?;
+        for (m, mode) in experiment.modes.iter().enumerate() {
+            let Some(c) = table.get(mode.key()) else {
+                continue;
+            };
+            let colour = COLOURS[m % COLOURS.len()];
+            let n = c
+                .failure_rate
+                .map_or(c.lateral_rms_sorted_cm.len(), |f| f.flown);
+            let failed = c.failure_rate.map_or(0, |f| f.failed);
+            // A step up of 1/n at each vehicle's error.
+            let steps = c
+                .lateral_rms_sorted_cm
+                .iter()
+                .enumerate()
+                .flat_map(|(i, x)| {
+                    let below = i as f64 / n as f64;
+                    [(*x, below), (*x, below + 1.0 / n as f64)]
+                });
+            chart
+                .draw_series(LineSeries::new(steps, colour.stroke_width(2)))?
+                .label(format!("{} ({failed} failed)", mode.key()))
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2))
+                });
+        }
+        legend(&mut chart, 14)?;
+    }
+    Ok(())
+}
+
 fn euler_deg(p: &TracePoint) -> [f64; 3] {
     [
         p.euler_rad.x.to_degrees(),
@@ -454,5 +521,8 @@ pub fn write_all(
         );
     }
     both!(dir, "rms_bars", rms_bars(experiment, results));
+    if let Some(summary) = &results.robustness {
+        both!(dir, "robustness_cdf", robustness_cdf(experiment, summary));
+    }
     Ok(())
 }

@@ -19,9 +19,13 @@
 
 pub mod figures;
 pub mod paired;
+pub mod population;
 pub mod recorded;
 pub mod report;
 pub mod results;
+pub mod robustness;
+pub mod saved;
+pub mod shard;
 
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -29,8 +33,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use controller::flight::{FlightConfig, Mode, PositionController, RateEstimator};
 use controller::math::Vec3;
 use controller::math::quat::euler_zyx;
-use controller::metrics::{EulerStdAccumulator, RmsAccumulator, TimeWindow};
+use controller::metrics::{EulerStdAccumulator, RmsAccumulator, RunningStats, TimeWindow};
 use controller::trajectory::Trajectory;
+use serde::{Deserialize, Serialize};
 use sim::scenario::Scenario;
 use sim::simulation::{FlightError, FlightPlan, PhaseTimes, SimSample, fly};
 use sim::trim::{HoverTrim, TrimPlan, calibrate_hover, trimmed};
@@ -92,6 +97,31 @@ pub struct Experiment {
     /// The study is of recorded flights ([`recorded::study`]), not flown here: what it was
     /// made from (`None`: the simulated study).
     pub recorded: Option<RecordedFrom>,
+    /// Each seed is another vehicle drawn from SPEC §1.1's ranges (the robustness study);
+    /// `None`: every seed flies the scenario as given.
+    pub population: Option<population::Population>,
+    /// Fly only the seeds of this shard ([`shard`]).
+    pub shard: shard::Shard,
+    /// Where the study came from, for `results.json` and the report.
+    pub provenance: Provenance,
+}
+
+/// What made a study: the software, the scenario and the command.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// Beeline's version.
+    pub software_version: String,
+    /// The git commit it was built from (`unknown` outside a checkout).
+    pub git_commit: String,
+    /// SHA-1 of the resolved scenario as JSON (the same for a file and a built-in with the same
+    /// values).
+    pub scenario_sha1: String,
+    /// The command line, argument by argument.
+    pub command_line: Vec<String>,
+    /// The shards a merged study was made of (empty: flown in one piece).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub merged_from: Vec<String>,
 }
 
 /// What a study of recorded flights was made of.
@@ -135,7 +165,18 @@ impl Experiment {
             trace_decimation: 20,
             trim: Some(TrimPlan::default()),
             recorded: None,
+            population: None,
+            shard: shard::Shard::WHOLE,
+            provenance: Provenance::default(),
         }
+    }
+
+    /// The scenario seed `seed` flies in: the experiment's, or with the seed's own vehicle in a
+    /// robustness study.
+    #[must_use]
+    pub fn scenario_for(&self, seed: u64) -> Scenario {
+        self.population
+            .map_or(self.scenario, |p| p.scenario_for(&self.scenario, seed))
     }
 
     /// Every (protocol, run) pair, each flown by every configuration.
@@ -143,12 +184,16 @@ impl Experiment {
         let mut jobs = Vec::new();
         for (p, protocol) in self.protocols.iter().enumerate() {
             for run in 0..protocol.runs {
+                let seed = self.seed + protocol.seed_offset + run as u64;
+                if !self.shard.contains(seed) {
+                    continue;
+                }
                 for mode in &self.modes {
                     jobs.push(Job {
                         protocol: p,
                         run,
                         mode: *mode,
-                        seed: self.seed + protocol.seed_offset + run as u64,
+                        seed,
                     });
                 }
             }
@@ -156,12 +201,13 @@ impl Experiment {
         jobs
     }
 
-    /// Simulated flight time of the whole experiment (mission windows only), s.
+    /// Simulated flight time of the experiment's flights (mission windows only; a shard's
+    /// own), s.
     #[must_use]
     pub fn mission_time_s(&self) -> f64 {
-        self.protocols
+        self.jobs()
             .iter()
-            .map(|p| p.mission_s * (p.runs * self.modes.len()) as f64)
+            .map(|j| self.protocols[j.protocol].mission_s)
             .sum()
     }
 }
@@ -175,7 +221,7 @@ struct Job {
 }
 
 /// A decimated point of a flight, for the figures (SI).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TracePoint {
     /// Flight time, s.
     pub t_s: f64,
@@ -191,8 +237,21 @@ pub struct TracePoint {
     pub desired_euler_rad: Vec3,
 }
 
+/// What one flight's window measured from one source: the true state, or the motion capture.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WindowMetrics {
+    /// Per-axis RMS of the position error (reference − position) over the window, m.
+    pub rms_m: Vec3,
+    /// Per-axis mean of the position error over the window, m (RMS² = mean² + variance).
+    pub mean_error_m: Vec3,
+    /// Per-axis sample standard deviation of the Euler angles over the window (ν), rad.
+    pub euler_std_rad: Vec3,
+    /// Mean roll, pitch, yaw over the window, rad (the paper's roll bias).
+    pub mean_euler_rad: Vec3,
+}
+
 /// The measured result of one flight.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunOutcome {
     /// Index into [`Experiment::protocols`].
     pub protocol: usize,
@@ -202,10 +261,13 @@ pub struct RunOutcome {
     pub mode: Mode,
     /// Seed of the disturbance realisation.
     pub seed: u64,
-    /// Per-axis RMS of the true position error over the window, m.
-    pub rms_m: Vec3,
-    /// Per-axis sample standard deviation of the true Euler angles over the window, rad.
-    pub euler_std_rad: Vec3,
+    /// The study's metrics: from the true state (simulated), or from the motion capture
+    /// (recorded flights, as the paper measured).
+    pub metrics: WindowMetrics,
+    /// A simulated flight's metrics from its motion-capture measurements, as the paper could
+    /// compute them: the measured position error at each new frame and the reported attitude
+    /// (`None` for recorded flights, whose `metrics` are these).
+    pub mocap: Option<WindowMetrics>,
     /// When the phases happened.
     pub times: PhaseTimes,
     /// The hover trim this seed's vehicle flew with (`None`: untrimmed).
@@ -277,11 +339,17 @@ pub fn measure(
     // The window is known only once the take-off is over, so the metrics are computed after the
     // flight from the in-window samples, kept compactly.
     let mut in_flight: Vec<(f64, Vec3, controller::math::Quat)> = Vec::new();
-    let times = fly(config, mode, &plan, &experiment.scenario, seed, |s| {
+    let mut measured: Vec<(f64, Vec3, controller::math::Quat)> = Vec::new();
+    let scenario = experiment.scenario_for(seed);
+    let times = fly(config, mode, &plan, &scenario, seed, |s| {
         if let Some(sink) = sink.as_mut() {
             sink(s);
         }
         in_flight.push((s.flight.time_s, s.position_error_m(), s.truth.attitude));
+        if let (true, Some(q)) = (s.flight.new_frame, s.flight.mocap_attitude) {
+            let error = s.flight.setpoint.position_m - s.flight.position_m;
+            measured.push((s.flight.time_s, error, q));
+        }
         if keep_trace && s.flight.tick % decimation == 0 {
             trace.push(TracePoint {
                 t_s: s.flight.time_s,
@@ -300,14 +368,13 @@ pub fn measure(
         seed,
         source,
     })?;
-    let (rms_m, euler_std_rad) = window_metrics(&times, &in_flight);
     Ok(RunOutcome {
         protocol: protocol_index,
         run,
         mode,
         seed,
-        rms_m,
-        euler_std_rad,
+        metrics: window_metrics(&times, &in_flight),
+        mocap: Some(window_metrics(&times, &measured)),
         times,
         trim,
         trace,
@@ -327,27 +394,38 @@ pub fn trims(outcomes: &Outcomes) -> Vec<(u64, HoverTrim)> {
     trims
 }
 
-/// RMS error and Euler-angle standard deviation over the measurement window of a flight.
+/// The metrics of the measurement window of a flight from `(time s, position error m,
+/// attitude)` samples: RMS and mean error, Euler-angle standard deviation and mean.
 #[must_use]
 pub fn window_metrics(
     times: &PhaseTimes,
     samples: &[(f64, Vec3, controller::math::Quat)],
-) -> (Vec3, Vec3) {
+) -> WindowMetrics {
     let window = TimeWindow::new(times.window_start_s, times.window_end_s).ok();
     let mut rms = window.map_or_else(RmsAccumulator::new, RmsAccumulator::with_window);
     let mut euler = EulerStdAccumulator::new();
+    let mut mean = [RunningStats::new(); 3];
     for (t, error, attitude) in samples {
         rms.push(*t, error);
         if window.is_none_or(|w| w.contains(*t)) {
             euler.push(attitude);
+            for (m, e) in mean.iter_mut().zip(error.iter()) {
+                m.push(*e);
+            }
         }
     }
     let nan = Vec3::repeat(f64::NAN);
-    (rms.rms().unwrap_or(nan), euler.std_rad().unwrap_or(nan))
+    let [x, y, z] = mean.map(|m| m.mean().unwrap_or(f64::NAN));
+    WindowMetrics {
+        rms_m: rms.rms().unwrap_or(nan),
+        mean_error_m: Vec3::new(x, y, z),
+        euler_std_rad: euler.std_rad().unwrap_or(nan),
+        mean_euler_rad: euler.mean_rad().unwrap_or(nan),
+    }
 }
 
 /// A run that did not complete (failsafe, kill, timeout): kept and reported, not hidden.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunFailure {
     /// Index into [`Experiment::protocols`].
     pub protocol: usize,
@@ -362,7 +440,7 @@ pub struct RunFailure {
 }
 
 /// Every run's result, in job order.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Outcomes {
     /// Completed runs.
     pub runs: Vec<RunOutcome>,
@@ -418,9 +496,14 @@ pub fn run_with_sinks(
         trims[slot_of[job]]
             .get_or_init(|| match &experiment.trim {
                 None => Ok(None),
-                Some(plan) => calibrate_hover(&experiment.config, &experiment.scenario, seed, plan)
-                    .map(Some)
-                    .map_err(|e| format!("hover trim: {e}")),
+                Some(plan) => calibrate_hover(
+                    &experiment.config,
+                    &experiment.scenario_for(seed),
+                    seed,
+                    plan,
+                )
+                .map(Some)
+                .map_err(|e| format!("hover trim: {e}")),
             })
             .clone()
     };

@@ -235,6 +235,45 @@ pub fn reductions_pct(a: &[f64], b: &[f64]) -> Option<Vec<f64>> {
         .collect()
 }
 
+/// A published mean ± experimental standard deviation over `n` runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Published {
+    /// The mean.
+    pub mean: f64,
+    /// The experimental standard deviation (N − 1).
+    pub esd: f64,
+    /// The number of runs.
+    pub n: usize,
+}
+
+/// The 95 % interval of the reduction `100 (1 − c/b)` % of a candidate `c` against a benchmark
+/// `b` from their published means ± ESD (independent samples): the delta method's standard
+/// error `100 √(s_c²/n_c / b² + c² s_b²/n_b / b⁴)` with Welch–Satterthwaite's degrees of
+/// freedom over its two terms. `None` for fewer than two runs on a side or a zero benchmark.
+#[must_use]
+pub fn reduction_interval_from_published(
+    candidate: Published,
+    benchmark: Published,
+) -> Option<Interval> {
+    if candidate.n < 2 || benchmark.n < 2 || benchmark.mean == 0.0 {
+        return None;
+    }
+    let (c, b) = (candidate.mean, benchmark.mean);
+    let nc = candidate.n as f64;
+    let nb = benchmark.n as f64;
+    let term_c = candidate.esd * candidate.esd / nc / (b * b);
+    let term_b = c * c * benchmark.esd * benchmark.esd / nb / (b * b * b * b);
+    let variance = term_c + term_b;
+    let df = variance * variance / (term_c * term_c / (nc - 1.0) + term_b * term_b / (nb - 1.0));
+    let half = student_t_quantile(0.975, df) * 100.0 * variance.sqrt();
+    let mean = 100.0 * (1.0 - c / b);
+    Some(Interval {
+        mean,
+        low: mean - half,
+        high: mean + half,
+    })
+}
+
 /// Wilson's 95 % score interval of a proportion `k` of `n` (`None` for n = 0).
 #[must_use]
 pub fn wilson(k: usize, n: usize) -> Option<Interval> {
@@ -272,7 +311,7 @@ pub struct AxisIntervals {
 }
 
 impl AxisIntervals {
-    fn of(axes: [Interval; 3]) -> Self {
+    pub(crate) fn of(axes: [Interval; 3]) -> Self {
         Self {
             mean: axes.map(|i| i.mean),
             ci95_low: axes.map(|i| i.low),
@@ -511,6 +550,29 @@ mod tests {
             reductions_pct(&[1.0], &[0.0]).is_none(),
             "no reduction of a zero baseline"
         );
+    }
+
+    #[test]
+    fn the_papers_reduction_intervals_follow_from_its_means_and_esds() {
+        // The paper's hover (n = 5) and circle (n = 3) rows, MRAC+EKF against benchmark+EKF;
+        // expected values computed independently (Simpson-integrated t density, bisection).
+        let p = |mean, esd, n| Published { mean, esd, n };
+        let cases = [
+            (p(2.32, 0.60, 5), p(2.74, 0.63, 5), [-15.0, 15.3, 45.6]),
+            (p(0.87, 0.39, 5), p(1.54, 0.26, 5), [12.6, 43.5, 74.4]),
+            (p(0.13, 0.03, 5), p(0.20, 0.02, 5), [16.7, 35.0, 53.3]),
+            (p(3.36, 0.07, 3), p(3.54, 0.26, 3), [-10.7, 5.1, 20.9]),
+            (p(1.32, 0.17, 3), p(2.09, 0.19, 3), [20.2, 36.8, 53.5]),
+            (p(0.25, 0.04, 3), p(0.35, 0.07, 3), [-1.3, 28.6, 58.5]),
+        ];
+        for (c, b, [low, mean, high]) in cases {
+            let i = reduction_interval_from_published(c, b).expect("two runs or more");
+            assert!(
+                close(i.low, low, 0.06) && close(i.mean, mean, 0.06) && close(i.high, high, 0.06),
+                "{c:?} vs {b:?}: {i:?}"
+            );
+        }
+        assert!(reduction_interval_from_published(p(1.0, 0.1, 1), p(2.0, 0.1, 5)).is_none());
     }
 
     #[test]

@@ -199,15 +199,14 @@ fn measure_window(
             });
         }
     }
-    let (rms_m, euler_std_rad) = crate::window_metrics(&times, &samples);
     Ok(RunOutcome {
         // Placed by `study`.
         protocol: 0,
         run: 0,
         mode,
         seed,
-        rms_m,
-        euler_std_rad,
+        metrics: crate::window_metrics(&times, &samples),
+        mocap: None,
         times,
         trim: None,
         trace,

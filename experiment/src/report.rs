@@ -14,6 +14,10 @@ use sim::trim::HoverTrim;
 use crate::Experiment;
 use crate::results::{ConfigResult, Results};
 
+mod fidelity;
+mod per_run;
+mod robustness;
+
 /// The report's template.
 const TEMPLATE: &str = include_str!("../templates/report.md.j2");
 const AXES: [&str; 3] = ["n1", "n2", "n3"];
@@ -82,6 +86,10 @@ struct PairedRow {
 #[derive(Serialize)]
 struct ProtocolSection<'a> {
     name: &'a str,
+    /// Run by run: the RMS split, the mocap's RMS, the window.
+    per_run_position: Vec<per_run::PositionRow>,
+    /// Run by run: ν, mean attitude, ν/RMS and ω_eff, the mocap's ν.
+    per_run_attitude: Vec<per_run::AttitudeRow>,
     rms: Vec<Row>,
     failures: Vec<Failure<'a>>,
     reductions: Vec<Row>,
@@ -135,8 +143,23 @@ struct Stiffness {
     paper_omega: String,
 }
 
+/// Where the study came from, formatted.
+#[derive(Serialize)]
+struct ProvenanceText {
+    version: String,
+    commit: String,
+    scenario_sha1: String,
+    command: String,
+    merged_from: String,
+}
+
 #[derive(Serialize)]
 struct Report<'a> {
+    provenance: ProvenanceText,
+    /// The extended study against the paper's intervals, axis by axis.
+    fidelity: Vec<fidelity::FidelityRow>,
+    /// The MEKF's ν criterion per protocol.
+    ekf_criterion: Vec<fidelity::EkfCriterion>,
     /// A study of recorded flights: how many, and the ones that are not runs.
     recorded: Option<&'a crate::RecordedFrom>,
     scenario: &'a str,
@@ -164,12 +187,19 @@ pub fn render(
     results: &Results,
     trims: &[(u64, HoverTrim)],
 ) -> Result<String, minijinja::Error> {
+    if let Some(summary) = &results.robustness {
+        return robustness::render(experiment, results, summary, &environment()?);
+    }
     let hover = results.protocols.get("hover");
+    let (fidelity, ekf_criterion) = fidelity::check(results);
     let paper_hover = results.paper.get("hover");
     // The discussion explains the simulation; a study of recorded flights has only its numbers
     // and the comparisons with the paper's.
     let simulated = experiment.recorded.is_none();
     let report = Report {
+        provenance: provenance_text(&results.provenance),
+        fidelity,
+        ekf_criterion,
         recorded: experiment.recorded.as_ref(),
         scenario: &results.scenario,
         seed: results.seed,
@@ -220,6 +250,11 @@ pub fn render(
             .filter(|_| simulated)
             .and_then(|h| stiffness(h, paper_hover?)),
     };
+    environment()?.render_str(TEMPLATE, minijinja::value::Serde(report))
+}
+
+/// The templates' environment: strict names, blocks that leave no blank lines.
+fn environment() -> Result<minijinja::Environment<'static>, minijinja::Error> {
     let mut env = minijinja::Environment::new();
     // A name the template uses and the context lacks is an error, not an empty string.
     env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
@@ -230,7 +265,25 @@ pub fn render(
             .keep_trailing_newline(true)
             .build()?,
     );
-    env.render_str(TEMPLATE, minijinja::value::Serde(report))
+    Ok(env)
+}
+
+/// The provenance as the report prints it.
+fn provenance_text(p: &crate::Provenance) -> ProvenanceText {
+    let or_unknown = |s: &str| {
+        if s.is_empty() {
+            "unknown".to_owned()
+        } else {
+            s.to_owned()
+        }
+    };
+    ProvenanceText {
+        version: or_unknown(&p.software_version),
+        commit: or_unknown(&p.git_commit),
+        scenario_sha1: or_unknown(&p.scenario_sha1),
+        command: p.command_line.join(" "),
+        merged_from: p.merged_from.join(", "),
+    }
 }
 
 /// How the vehicles were trimmed, and what each seed's trim found (`None`: untrimmed).
@@ -266,6 +319,15 @@ fn protocol_section<'a>(
         "Beeline"
     };
     let sources = [(ours, Some(sim)), ("paper", paper)];
+    // The paper's benchmark+lpf row is the earlier published scheme (Bena 2023): another
+    // prototype, another filter.
+    let label = |source: &'static str, key: &str| {
+        if source == "paper" && key == "benchmark+lpf" {
+            "earlier paper"
+        } else {
+            source
+        }
+    };
     let mut rms = Vec::new();
     let mut nu = Vec::new();
     for mode in &experiment.modes {
@@ -274,7 +336,7 @@ fn protocol_section<'a>(
             if let Some(r) = table.and_then(|t| t.get(key)) {
                 rms.push(Row {
                     key: key.to_owned(),
-                    source,
+                    source: label(source, key),
                     cells: (0..3).map(|a| cell(r, a)).collect(),
                 });
             }
@@ -286,7 +348,7 @@ fn protocol_section<'a>(
             if let Some(angles) = r.nu_deg {
                 nu.push(Row {
                     key: key.to_owned(),
-                    source,
+                    source: label(source, key),
                     cells: (0..3)
                         .map(|a| match r.nu_esd_deg {
                             Some(esd) => format!("{:.2} ± {:.2}", angles[a], esd[a]),
@@ -324,7 +386,29 @@ fn protocol_section<'a>(
             }
         }
     }
-    let failure_rates = experiment
+    let failure_rates = failure_rates(experiment, sim, ours);
+    let keys: Vec<&str> = experiment
+        .modes
+        .iter()
+        .map(controller::flight::Mode::key)
+        .collect();
+    let (per_run_position, per_run_attitude) = per_run::rows(sim, &keys);
+    ProtocolSection {
+        name,
+        per_run_position,
+        per_run_attitude,
+        rms,
+        failures,
+        reductions: rows,
+        nu,
+        paired: Vec::new(),
+        failure_rates,
+    }
+}
+
+/// Each configuration's failure rate with its Wilson interval.
+fn failure_rates(experiment: &Experiment, sim: &Table, ours: &'static str) -> Vec<Row> {
+    experiment
         .modes
         .iter()
         .filter_map(|mode| {
@@ -343,16 +427,7 @@ fn protocol_section<'a>(
                 ],
             })
         })
-        .collect();
-    ProtocolSection {
-        name,
-        rms,
-        failures,
-        reductions: rows,
-        nu,
-        paired: Vec::new(),
-        failure_rates,
-    }
+        .collect()
 }
 
 /// The paired comparisons' rows: mean reduction % [95 % interval], p.

@@ -21,6 +21,44 @@ pub struct RunEntry {
     pub rms_cm: [f64; 3],
     /// Per-axis standard deviation of roll, pitch, yaw, degrees.
     pub nu_deg: [f64; 3],
+    /// Per-axis mean position error, cm (RMS² = mean² + variance).
+    pub mean_error_cm: [f64; 3],
+    /// Mean roll, pitch, yaw, degrees.
+    pub mean_attitude_deg: [f64; 3],
+    /// The measured window, flight clock, s.
+    pub window_s: [f64; 2],
+    /// A simulated run's metrics from its motion-capture measurements (as the paper could
+    /// compute them); absent for recorded flights, whose metrics are these.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mocap: Option<MeasuredEntry>,
+}
+
+/// A run's metrics from the motion-capture measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeasuredEntry {
+    /// Per-axis RMS of the measured position error, cm.
+    pub rms_cm: [f64; 3],
+    /// Per-axis standard deviation of the measured roll, pitch, yaw, degrees.
+    pub nu_deg: [f64; 3],
+}
+
+impl RunEntry {
+    fn of(o: &crate::RunOutcome) -> Self {
+        let m = &o.metrics;
+        Self {
+            seed: o.seed,
+            rms_cm: arr(&report_cm3_from_m(&m.rms_m)),
+            nu_deg: arr(&report_deg3_from_rad(&m.euler_std_rad)),
+            mean_error_cm: arr(&report_cm3_from_m(&m.mean_error_m)),
+            mean_attitude_deg: arr(&report_deg3_from_rad(&m.mean_euler_rad)),
+            window_s: [o.times.window_start_s, o.times.window_end_s],
+            mocap: o.mocap.map(|m| MeasuredEntry {
+                rms_cm: arr(&report_cm3_from_m(&m.rms_m)),
+                nu_deg: arr(&report_deg3_from_rad(&m.euler_std_rad)),
+            }),
+        }
+    }
 }
 
 /// Mean and experimental standard deviation (N − 1) over runs; `esd` is null for one run.
@@ -86,8 +124,27 @@ pub struct Results {
     /// seeds every configuration completed ([`paired`](crate::paired)); absent without pairs.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub paired: BTreeMap<String, BTreeMap<String, PairedComparison>>,
+    /// The paper's own 95 % intervals of the MRAC's RMS reduction against the same-prototype
+    /// benchmark, from its means ± ESD (delta method, Welch–Satterthwaite), by protocol.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub paper_intervals: BTreeMap<String, PaperInterval>,
+    /// The robustness study's summary (absent for the paper's study).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robustness: Option<crate::robustness::Summary>,
+    /// Software version, git commit, scenario hash, command line.
+    pub provenance: crate::Provenance,
     /// Wall time of the whole experiment, figures included, s.
     pub wall_time_s: f64,
+}
+
+/// The paper's interval of the reduction `mrac+ekf/benchmark+ekf` in one protocol.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperInterval {
+    /// Runs per configuration in the paper.
+    pub runs: usize,
+    /// The reduction of the RMS error, %, per axis: mean and 95 % interval.
+    pub rms_reduction_pct: crate::paired::AxisIntervals,
 }
 
 fn arr(v: &Vec3) -> [f64; 3] {
@@ -117,10 +174,13 @@ pub fn tabulate(experiment: &Experiment, outcomes: &Outcomes, wall_time_s: f64) 
                 .collect();
             runs.sort_by_key(|o| o.run);
             let failure_rate = FailureRate::new(failures.len(), failures.len() + runs.len());
-            let rms_cm: Vec<Vec3> = runs.iter().map(|o| report_cm3_from_m(&o.rms_m)).collect();
+            let rms_cm: Vec<Vec3> = runs
+                .iter()
+                .map(|o| report_cm3_from_m(&o.metrics.rms_m))
+                .collect();
             let std_deg: Vec<Vec3> = runs
                 .iter()
-                .map(|o| report_deg3_from_rad(&o.euler_std_rad))
+                .map(|o| report_deg3_from_rad(&o.metrics.euler_std_rad))
                 .collect();
             let Ok(stats) = mean_and_esd_per_axis(&rms_cm) else {
                 // Every run failed: report the failures with no statistics.
@@ -144,15 +204,7 @@ pub fn tabulate(experiment: &Experiment, outcomes: &Outcomes, wall_time_s: f64) 
             table.insert(
                 mode.key().to_owned(),
                 ConfigResult {
-                    runs: runs
-                        .iter()
-                        .zip(rms_cm.iter().zip(&std_deg))
-                        .map(|(o, (r, n))| RunEntry {
-                            seed: o.seed,
-                            rms_cm: arr(r),
-                            nu_deg: arr(n),
-                        })
-                        .collect(),
+                    runs: runs.iter().map(|o| RunEntry::of(o)).collect(),
                     rms_cm: MeanEsd {
                         mean: arr(&stats.mean),
                         esd: stats.esd.as_ref().map(arr),
@@ -177,14 +229,58 @@ pub fn tabulate(experiment: &Experiment, outcomes: &Outcomes, wall_time_s: f64) 
         })
         .filter(|(_, c)| !c.is_empty())
         .collect();
-    Results {
+    let mut results = Results {
         scenario: experiment.scenario_name.clone(),
         seed: experiment.seed,
         protocols,
         paper: paper_numbers(),
         paired,
+        paper_intervals: paper_intervals(),
+        robustness: None,
+        provenance: experiment.provenance.clone(),
         wall_time_s,
-    }
+    };
+    results.robustness = experiment
+        .population
+        .map(|p| crate::robustness::summarize(experiment, &p, &results));
+    results
+}
+
+/// The paper's intervals of the MRAC's reduction against the same-prototype benchmark, per
+/// protocol, from `assets/paper_results.toml`'s means, ESDs and run counts.
+#[must_use]
+pub fn paper_intervals() -> BTreeMap<String, PaperInterval> {
+    let rows = paper_rows();
+    rows.iter()
+        .filter_map(|(protocol, rows)| {
+            let (m, b) = (rows.get("mrac+ekf")?, rows.get("benchmark+ekf")?);
+            let (m_esd, b_esd, m_n, b_n) = (m.esd_cm?, b.esd_cm?, m.runs?, b.runs?);
+            let intervals: Option<Vec<crate::paired::Interval>> = (0..3)
+                .map(|a| {
+                    crate::paired::reduction_interval_from_published(
+                        crate::paired::Published {
+                            mean: m.rms_cm[a],
+                            esd: m_esd[a],
+                            n: m_n,
+                        },
+                        crate::paired::Published {
+                            mean: b.rms_cm[a],
+                            esd: b_esd[a],
+                            n: b_n,
+                        },
+                    )
+                })
+                .collect();
+            let three: [crate::paired::Interval; 3] = intervals?.try_into().ok()?;
+            Some((
+                protocol.clone(),
+                PaperInterval {
+                    runs: m_n.min(b_n),
+                    rms_reduction_pct: crate::paired::AxisIntervals::of(three),
+                },
+            ))
+        })
+        .collect()
 }
 
 /// The paired comparisons of one protocol's `table` over its complete cases: the seeds that
@@ -233,6 +329,14 @@ struct PaperRow {
     rms_cm: [f64; 3],
     esd_cm: Option<[f64; 3]>,
     nu_deg: Option<[f64; 3]>,
+    /// Runs behind the mean and ESD.
+    runs: Option<usize>,
+}
+
+/// The rows of `assets/paper_results.toml`, by protocol and configuration.
+fn paper_rows() -> BTreeMap<String, BTreeMap<String, PaperRow>> {
+    toml::from_str(PAPER_RESULTS_TOML)
+        .expect("assets/paper_results.toml is compiled in and its reading is tested")
 }
 
 /// `assets/paper_results.toml`, compiled in.
@@ -246,9 +350,7 @@ const PAPER_RESULTS_TOML: &str = include_str!("../../assets/paper_results.toml")
 /// Never for the file shipped: it is compiled in, and a test reads it.
 #[must_use]
 pub fn paper_numbers() -> ProtocolTable {
-    let table: BTreeMap<String, BTreeMap<String, PaperRow>> = toml::from_str(PAPER_RESULTS_TOML)
-        .expect("assets/paper_results.toml is compiled in and its reading is tested");
-    table
+    paper_rows()
         .into_iter()
         .map(|(protocol, rows)| {
             let rows = rows
@@ -315,6 +417,10 @@ mod tests {
                     seed: *seed,
                     rms_cm: *rms_cm,
                     nu_deg: *nu_deg,
+                    mean_error_cm: [0.0; 3],
+                    mean_attitude_deg: [0.0; 3],
+                    window_s: [0.0, 20.0],
+                    mocap: None,
                 })
                 .collect(),
             rms_cm: MeanEsd {

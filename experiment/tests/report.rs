@@ -59,6 +59,15 @@ fn results() -> Results {
         protocols,
         paper: paper_numbers(),
         paired: BTreeMap::new(),
+        paper_intervals: experiment::results::paper_intervals(),
+        robustness: None,
+        provenance: experiment::Provenance {
+            software_version: "0.1.0".to_owned(),
+            git_commit: "0123456789abcdef0123456789abcdef01234567".to_owned(),
+            scenario_sha1: "89abcdef0123456789abcdef0123456789abcdef".to_owned(),
+            command_line: vec!["beeline".to_owned(), "experiment".to_owned()],
+            merged_from: Vec::new(),
+        },
         wall_time_s: 1.5,
     }
 }
@@ -167,7 +176,15 @@ fn without_a_hover_the_discussion_is_empty_and_the_report_still_renders() {
         report.contains("## circle — RMS position error"),
         "{report}"
     );
-    assert!(report.trim_end().ends_with("## Discussion"), "{report}");
+    // Only the library defaults, which are not facts of the hover, are discussed.
+    let discussion = report.split("## Discussion").nth(1).expect("a discussion");
+    assert!(
+        discussion
+            .trim()
+            .starts_with("* **Library defaults against SPEC.**"),
+        "{report}"
+    );
+    assert_eq!(discussion.matches("\n* **").count(), 1, "{report}");
 }
 
 #[test]

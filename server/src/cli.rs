@@ -5,7 +5,6 @@ use std::fs;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -19,13 +18,16 @@ use crate::flight_csv::CsvWriter;
 
 mod recordings;
 mod report;
+mod study;
 
 use crate::flight_setup;
 pub use crate::flight_setup::TrimArg;
-use experiment::{Experiment, window_metrics};
+use experiment::window_metrics;
+use recordings::fly_recording;
 pub use recordings::{ExportArgs, RecordingsCommand, run_export, run_recover};
-use recordings::{FlightMcap, fly_recording};
 pub use report::{ReportArgs, run_report};
+use study::write_study;
+pub use study::{MergeArgs, RobustnessArgs, run_experiment, run_merge, run_robustness};
 
 /// Beeline: ground station and flight control for insect-scale flapping-wing robots.
 #[derive(Debug, Parser)]
@@ -123,6 +125,13 @@ pub enum ExperimentCommand {
     /// The same study from recorded flights, real or simulated (MCAP files, or folders of
     /// them), measured from the motion capture as the paper measured its flights.
     Report(report::ReportArgs),
+    /// Beyond the paper: N vehicles drawn from SPEC §1.1's ranges, each flying the hover and
+    /// the circle with MRAC+EKF and benchmark+EKF; failure probabilities, RMS distributions,
+    /// the worst vehicles.
+    Robustness(RobustnessArgs),
+    /// One study from its shards (`--shard K/N` runs in the directories given): the same
+    /// results.json, report and figures as the study flown in one piece.
+    Merge(MergeArgs),
 }
 
 /// `beeline experiment paper`.
@@ -150,6 +159,10 @@ pub struct ExperimentArgs {
     /// a scenario on the hover with the circle held out.
     #[arg(long = "protocol", value_name = "NAME")]
     pub protocols: Vec<String>,
+    /// Fly only shard K of N (`K/N`): the seeds s with s mod N = K − 1, for a job array;
+    /// `beeline experiment merge` joins the shards' directories.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
     /// Hover trim on the vehicle before flying: `hover` (a calibration hover on the same seed)
     /// or `none`.
     #[arg(long, value_enum, default_value = "hover")]
@@ -188,6 +201,8 @@ pub fn main() -> ExitCode {
         Command::Fly(args) => run_fly(&args),
         Command::Experiment(ExperimentCommand::Paper(args)) => run_experiment(&args),
         Command::Experiment(ExperimentCommand::Report(args)) => report::run_report(&args),
+        Command::Experiment(ExperimentCommand::Robustness(args)) => run_robustness(&args),
+        Command::Experiment(ExperimentCommand::Merge(args)) => run_merge(&args),
         Command::Serve(args) => crate::serve::run_serve(&args),
         Command::Replay(args) => crate::serve::run_replay(&args),
         Command::Export(args) => run_export(&args),
@@ -269,7 +284,8 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
             .context("writing flight.mcap")?;
     }
     let times = times.context("the flight did not complete (the CSV holds it up to the end)")?;
-    let (rms_m, std_rad) = window_metrics(&times, &samples);
+    let metrics = window_metrics(&times, &samples);
+    let (rms_m, std_rad) = (metrics.rms_m, metrics.euler_std_rad);
     let summary = serde_json::json!({
         "trajectory": args.trajectory,
         "kind": trajectory.kind(),
@@ -300,147 +316,6 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
         times.window_start_s,
         times.window_end_s,
         csv_path.display()
-    );
-    Ok(())
-}
-
-/// The experiment's progress on stderr (drawn only on a terminal; a pipe or CI log gets none).
-/// Writes a study's files into `out`: `figures/`, `report.md` and `results.json` (its wall
-/// time counted from `started`); returns the results.
-fn write_study(
-    out: &Path,
-    exp: &Experiment,
-    outcomes: &experiment::Outcomes,
-    started: Instant,
-) -> anyhow::Result<experiment::results::Results> {
-    let mut results = experiment::results::tabulate(exp, outcomes, 0.0);
-    let figures = out.join("figures");
-    create_dir(&figures)?;
-    experiment::figures::write_all(&figures, exp, outcomes, &results)
-        .map_err(|e| anyhow::anyhow!("drawing the figures: {e}"))?;
-    results.wall_time_s = started.elapsed().as_secs_f64();
-    let report = experiment::report::render(exp, &results, &experiment::trims(outcomes))
-        .map_err(|e| anyhow::anyhow!("rendering report.md: {e}"))?;
-    fs::write(out.join("report.md"), report)?;
-    fs::write(
-        out.join("results.json"),
-        serde_json::to_string_pretty(&results)?,
-    )?;
-    Ok(results)
-}
-
-fn flights_progress() -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(0);
-    if let Ok(style) =
-        indicatif::ProgressStyle::with_template("flights {pos:>3}/{len} [{bar:30}] {elapsed}")
-    {
-        bar.set_style(style.progress_chars("#>-"));
-    }
-    bar
-}
-
-/// `beeline experiment paper`: every run, `results.json` and `report.md`.
-///
-/// # Errors
-/// Bad input, a run that aborts, or an unwritable output folder.
-pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
-    let started = Instant::now();
-    let scenario = flight_setup::scenario(&args.scenario)?;
-    let mut exp = Experiment::paper(&args.scenario, scenario, args.seed);
-    exp.config = flight_setup::flight_config(&args.params)?;
-    exp.param_overrides.clone_from(&args.params);
-    exp.trim = args.trim.plan();
-    if let Some(unknown) = args
-        .protocols
-        .iter()
-        .find(|name| !exp.protocols.iter().any(|p| p.name == name.as_str()))
-    {
-        bail!("--protocol {unknown}: the protocols are hover and circle");
-    }
-    if !args.protocols.is_empty() {
-        exp.protocols
-            .retain(|p| args.protocols.iter().any(|name| name == p.name));
-    }
-    for p in &mut exp.protocols {
-        if let Some(runs) = args.runs {
-            if runs == 0 {
-                bail!("--runs must be at least 1");
-            }
-            p.runs = runs;
-        }
-        if let Some(seconds) = args.seconds {
-            if !(seconds.is_finite() && seconds > 0.0) {
-                bail!("--seconds must be positive, got {seconds}");
-            }
-            p.mission_s = seconds;
-        }
-    }
-    let jobs = args.jobs.unwrap_or_else(|| {
-        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
-    });
-    create_dir(&args.out)?;
-    let bar = flights_progress();
-    // Flights finish on several threads, so their counts may arrive out of order: count them.
-    let recordings = args.out.join("recordings");
-    if args.mcap {
-        create_dir(&recordings)?;
-    }
-    let mcap_errors = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    let sinks = |label: &experiment::FlightLabel| -> Option<experiment::FlightSink> {
-        if !args.mcap {
-            return None;
-        }
-        let name = format!(
-            "{}-{}-{}.mcap",
-            label.protocol,
-            label.run,
-            label.mode.key().replace('+', "_")
-        );
-        match FlightMcap::create(&recordings.join(&name), args, label) {
-            Ok(sink) => Some(Box::new(
-                sink.into_sink(name, std::sync::Arc::clone(&mcap_errors)),
-            )),
-            Err(e) => {
-                crate::lock::lock(&mcap_errors).push(format!("{name}: {e:#}"));
-                None
-            }
-        }
-    };
-    let outcomes = experiment::run_with_sinks(
-        &exp,
-        jobs,
-        &|_done, total| {
-            bar.set_length(total as u64);
-            bar.inc(1);
-        },
-        &sinks,
-    );
-    if let Some(e) = crate::lock::lock(&mcap_errors).first() {
-        bail!("writing the recordings: {e}");
-    }
-    bar.finish_and_clear();
-    let flights_s = started.elapsed().as_secs_f64();
-    let results = write_study(&args.out, &exp, &outcomes, started)?;
-    for f in &outcomes.failures {
-        eprintln!(
-            "beeline: {} run {} ({}, seed {}) did not complete: {}",
-            exp.protocols[f.protocol].name,
-            f.run,
-            f.mode.key(),
-            f.seed,
-            f.reason
-        );
-    }
-    println!(
-        "{} flights ({} did not complete), {:.0} s of measured flight in {:.2} s (flights {:.2} s, \
-         figures and tables {:.2} s) → {}",
-        outcomes.runs.len() + outcomes.failures.len(),
-        outcomes.failures.len(),
-        exp.mission_time_s(),
-        results.wall_time_s,
-        flights_s,
-        results.wall_time_s - flights_s,
-        args.out.display()
     );
     Ok(())
 }

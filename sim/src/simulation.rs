@@ -201,6 +201,9 @@ pub struct FlightPlan {
     pub land: bool,
     /// Give up waiting for a phase after this long, s.
     pub timeout_s: f64,
+    /// The flight fails if the true CoM is lower than this inside the measured window, m (0: no
+    /// check): a vehicle that never lifted off or came down is not a run of the protocol.
+    pub floor_height_m: f64,
 }
 
 impl FlightPlan {
@@ -213,12 +216,14 @@ impl FlightPlan {
             mission_s,
             land: true,
             timeout_s: 30.0,
+            // The CoM stands ≈ 7 mm above the floor on the legs; the paper hovers at 10 cm.
+            floor_height_m: 0.02,
         }
     }
 }
 
 /// When the phases of a scripted flight happened (flight clock, s).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct PhaseTimes {
     /// Take-off commanded.
     pub takeoff_s: f64,
@@ -245,6 +250,17 @@ pub enum FlightError {
         time_s: f64,
         /// Why.
         error: CommandError,
+    },
+    /// The vehicle was on (or at) the floor inside the measured window, with no failsafe.
+    #[error(
+        "the vehicle was at the floor at t = {time_s:.3} s inside the measured window (CoM \
+         {height_mm:.1} mm high): it never lifted off or came down"
+    )]
+    OnTheFloor {
+        /// When it was first below the plan's floor height.
+        time_s: f64,
+        /// How high its CoM was then, mm.
+        height_mm: f64,
     },
     /// The vehicle left the scripted phases (failsafe, kill) or a phase timed out.
     #[error(
@@ -330,13 +346,30 @@ pub fn fly(
     times.window_end_s = times.window_start_s + plan.mission_s;
     // The tick nearest the window's end closes it (tick times are multiples of T_s).
     let end = times.window_end_s - 0.5 * sim.flight().config().dt_s;
+    let on_floor = std::cell::Cell::new(None);
+    let window_start_s = times.window_start_s;
     run_until(
         &mut sim,
-        &mut on_sample,
-        |s| s.flight.time_s >= end,
+        &mut |s: &SimSample| {
+            on_sample(s);
+            let z = s.truth.position_m.z;
+            if on_floor.get().is_none()
+                && s.flight.time_s >= window_start_s
+                && z < plan.floor_height_m
+            {
+                on_floor.set(Some((s.flight.time_s, z)));
+            }
+        },
+        |s| s.flight.time_s >= end || on_floor.get().is_some(),
         plan.mission_s + blend_s + 1.0,
         "mission",
     )?;
+    if let Some((time_s, z)) = on_floor.get() {
+        return Err(FlightError::OnTheFloor {
+            time_s,
+            height_mm: z * 1e3,
+        });
+    }
     if plan.land {
         let time_s = sim.time_s();
         sim.command(StateCommand::Land)

@@ -411,6 +411,28 @@ fn a_short_mocap_gap_does_not_spin_up_the_mekf_prediction_on_a_biased_vehicle() 
 }
 
 #[test]
+fn a_vehicle_that_cannot_lift_off_fails_its_run_instead_of_completing_it_on_the_floor() {
+    // The drive electronics give 150 V of the 210 V the nominal hover needs: the wings never
+    // lift the 95 mg, the take-off ramp ends with the vehicle on its legs, and no failsafe
+    // fires (it is level and sees fresh frames).
+    let mut config = FlightConfig::paper();
+    config.vehicle.voltage_max_v = 150.0;
+    let plan = FlightPlan::paper(Trajectory::paper_hover(), 5.0);
+    let err = fly(config, Mode::PAPER, &plan, &Scenario::calm(), 1, |_| {})
+        .expect_err("no run on the floor");
+    match err {
+        sim::simulation::FlightError::OnTheFloor { time_s, height_mm } => {
+            assert!(height_mm < 10.0, "{height_mm} mm");
+            assert!(
+                time_s > 2.0,
+                "inside the window, after the take-off: {time_s}"
+            );
+        }
+        other => panic!("{other}"),
+    }
+}
+
+#[test]
 fn losing_mocap_in_flight_triggers_the_tracking_lost_failsafe_and_a_descent() {
     let mut sim = hovering_sim(Mode::PAPER);
     let last_arrival_s = sim.flight().last_frame().unwrap().arrival_time_s;

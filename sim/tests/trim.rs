@@ -62,13 +62,20 @@ fn yaw_offset_and_torque(config: FlightConfig) -> (f64, f64) {
         ..Mode::PAPER
     };
     let mut samples = Vec::new();
-    let times = fly(config, benchmark, &plan, &standing_torques_only(), 1003, |s| {
-        samples.push((
-            s.flight.time_s,
-            euler_zyx(&s.truth.attitude).z.abs(),
-            s.flight.torque_nm.z.abs(),
-        ));
-    })
+    let times = fly(
+        config,
+        benchmark,
+        &plan,
+        &standing_torques_only(),
+        1003,
+        |s| {
+            samples.push((
+                s.flight.time_s,
+                euler_zyx(&s.truth.attitude).z.abs(),
+                s.flight.torque_nm.z.abs(),
+            ));
+        },
+    )
     .expect("the hover flies");
     let window: Vec<_> = samples
         .iter()
@@ -84,8 +91,13 @@ fn yaw_offset_and_torque(config: FlightConfig) -> (f64, f64) {
 #[test]
 fn a_trimmed_vehicle_hovers_on_its_yaw_setpoint_where_the_untrimmed_one_holds_an_offset() {
     let config = FlightConfig::paper();
-    let trim = calibrate_hover(&config, &standing_torques_only(), 1003, &TrimPlan::default())
-        .expect("the calibration hover flies");
+    let trim = calibrate_hover(
+        &config,
+        &standing_torques_only(),
+        1003,
+        &TrimPlan::default(),
+    )
+    .expect("the calibration hover flies");
     let (yaw_untrimmed, tau_untrimmed) = yaw_offset_and_torque(config.clone());
     let (yaw_trimmed, tau_trimmed) = yaw_offset_and_torque(trim.applied_to(config));
     // Untrimmed, the P-only yaw law holds the wings' yaw torque with a standing offset.

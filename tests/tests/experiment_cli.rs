@@ -20,6 +20,8 @@ fn experiment(out: &Path) -> Value {
         runs: Some(RUNS),
         seconds: Some(SECONDS),
         params: Vec::new(),
+        protocols: Vec::new(),
+        shard: None,
         trim: TrimArg::Hover,
         mcap: false,
     })
@@ -48,8 +50,19 @@ fn check_config_shape(c: &Value, expect_runs: bool) {
     }
     for r in runs {
         assert!(r["seed"].is_u64());
-        triple(&r["rms_cm"]);
+        let rms = triple(&r["rms_cm"]);
         triple(&r["nu_deg"]);
+        // Issue 16: the RMS splits into the mean and a spread (|mean| ≤ RMS), the window is the
+        // protocol's, and the motion capture's metrics stand beside the true ones.
+        let mean = triple(&r["mean_error_cm"]);
+        assert!((0..3).all(|a| mean[a].abs() <= rms[a] + 1e-9), "{r}");
+        triple(&r["mean_attitude_deg"]);
+        let (start, end) = triple_or_pair(&r["window_s"]);
+        assert!((end - start - SECONDS).abs() < 1e-3, "{r}");
+        let mocap = triple(&r["mocap"]["rms_cm"]);
+        // The measurement differs from the truth by noise and latency, not by its size.
+        assert!((0..2).all(|a| (mocap[a] / rms[a] - 1.0).abs() < 0.5), "{r}");
+        triple(&r["mocap"]["nu_deg"]);
     }
     triple(&c["rms_cm"]["mean"]);
     assert!(c["rms_cm"]["esd"].is_null() || c["rms_cm"]["esd"].is_array());
@@ -111,6 +124,26 @@ fn shortened_paper_experiment_writes_consistent_deterministic_results() {
     // wall_time_s.
     assert_eq!(results["scenario"], "paper");
     assert_eq!(results["seed"], 5);
+    // Provenance: the build, the resolved scenario's hash, the command line.
+    let provenance = &results["provenance"];
+    assert_eq!(provenance["software_version"], env!("CARGO_PKG_VERSION"));
+    for key in ["git_commit", "scenario_sha1"] {
+        let hex = provenance[key].as_str().expect("a string");
+        assert!(
+            hex == "unknown" || (hex.len() == 40 && hex.chars().all(|c| c.is_ascii_hexdigit())),
+            "{key}: {hex}"
+        );
+    }
+    assert!(
+        provenance["command_line"]
+            .as_array()
+            .is_some_and(|a| !a.is_empty())
+    );
+    // The paper's own intervals of the MRAC's reduction (5 hovers, 3 circles).
+    let hover = &results["paper_intervals"]["hover"];
+    assert_eq!(hover["runs"], 5);
+    let low = triple(&hover["rms_reduction_pct"]["ci95_low"]);
+    assert!((low[0] + 15.0).abs() < 0.1, "{hover}");
     assert!(
         results["wall_time_s"]
             .as_f64()
@@ -372,6 +405,8 @@ fn with_mcap_the_experiment_writes_every_flight_as_a_complete_recording() {
         runs: Some(1),
         seconds: Some(1.0),
         params: Vec::new(),
+        protocols: Vec::new(),
+        shard: None,
         trim: TrimArg::None,
         mcap: true,
     })

@@ -119,7 +119,7 @@ pub fn run_report(args: &ReportArgs) -> anyhow::Result<()> {
         );
     }
     create_dir(&args.out)?;
-    let results = write_study(&args.out, &exp, &outcomes, started)?;
+    let results = write_study(&args.out, &exp, &outcomes, started, None)?;
     for f in &outcomes.failures {
         eprintln!(
             "beeline: {} run {} ({}) is not measured: {}",
