@@ -90,19 +90,21 @@ fn control_tick_without_replay(c: &mut Criterion) {
     bench_hover(c, "control_tick_no_replay", flight, tick, template);
 }
 
-fn plant_tick(c: &mut Criterion) {
+/// One plant tick hovering open loop at `height_m` (put back when it drifts 5 cm away or below
+/// 1 cm): free flight at 10 cm takes one RK4 step per tick, near the ground five.
+fn bench_plant(c: &mut Criterion, name: &str, height_m: f64) {
     let vehicle = VehicleParams::bee_plus_plus();
-    let hover = RigidBodyState::at_rest(Vec3::new(0.0, 0.0, 0.1));
+    let hover = RigidBodyState::at_rest(Vec3::new(0.0, 0.0, height_m));
     let mut plant = Plant::new(&vehicle, &Scenario::paper(), 1)
         .expect("paper scenario")
         .with_initial_state(hover);
     let v = nominal_hover_voltage_v(&vehicle);
-    c.bench_function("plant_tick", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             plant.step(black_box(&[v; 4]), 5e-4);
-            // Open loop the vehicle drifts away; put it back to keep measuring free flight.
+            // Open loop the vehicle drifts away; put it back to keep measuring the same regime.
             let z = plant.state().position_m.z;
-            if !(0.05..0.15).contains(&z) || plant.diverged() {
+            if !(height_m - 0.05..height_m + 0.05).contains(&z) || z < 0.01 || plant.diverged() {
                 plant.set_state(hover);
             }
             black_box(plant.poll_mocap())
@@ -110,10 +112,19 @@ fn plant_tick(c: &mut Criterion) {
     });
 }
 
+fn plant_tick(c: &mut Criterion) {
+    bench_plant(c, "plant_tick", 0.1);
+}
+
+fn plant_tick_near_ground(c: &mut Criterion) {
+    bench_plant(c, "plant_tick_near_ground", 0.02);
+}
+
 criterion_group!(
     benches,
     control_tick,
     control_tick_without_replay,
-    plant_tick
+    plant_tick,
+    plant_tick_near_ground
 );
 criterion_main!(benches);

@@ -216,7 +216,7 @@ impl FlightPlan {
             mission_s,
             land: true,
             timeout_s: 30.0,
-            // The CoM stands ≈ 7 mm above the floor on the legs; the paper hovers at 10 cm.
+            // At rest on its legs the CoM is at z = 0; the paper hovers at 10 cm.
             floor_height_m: 0.02,
         }
     }
