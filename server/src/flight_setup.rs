@@ -144,8 +144,10 @@ pub fn scenario(spec: &str) -> Result<Scenario, InputError> {
     let scenario = match spec {
         "calm" => Scenario::calm(),
         "nominal" => Scenario::nominal(),
-        "paper" => parse("assets/scenarios/paper.toml", PAPER_SCENARIO_TOML)?,
-        path if Path::new(path).is_file() => parse(path, &read(Path::new(path))?)?,
+        "paper" => return scenario_from_text("assets/scenarios/paper.toml", PAPER_SCENARIO_TOML),
+        path if Path::new(path).is_file() => {
+            return scenario_from_text(path, &read(Path::new(path))?);
+        }
         other => {
             return Err(InputError::Unknown {
                 what: "scenario",
@@ -159,6 +161,40 @@ pub fn scenario(spec: &str) -> Result<Scenario, InputError> {
         source,
     })?;
     Ok(scenario)
+}
+
+/// A scenario from the text of a file called `name` (JSON when it ends in `.json`, else TOML),
+/// validated.
+///
+/// # Errors
+/// Unparsable text (unknown keys are errors) or an out-of-range value, named.
+pub fn scenario_from_text(name: &str, text: &str) -> Result<Scenario, InputError> {
+    let scenario: Scenario = parse(name, text)?;
+    scenario.validate().map_err(|source| InputError::Scenario {
+        name: name.to_owned(),
+        source,
+    })?;
+    Ok(scenario)
+}
+
+/// A trajectory from the text of a file called `name` (JSON or TOML), validated against
+/// `limits`.
+///
+/// # Errors
+/// Unparsable text or a trajectory outside the limits, named.
+pub fn trajectory_from_text(
+    name: &str,
+    text: &str,
+    limits: &TrajectoryLimits,
+) -> Result<Trajectory, InputError> {
+    let trajectory: Trajectory = parse(name, text)?;
+    trajectory
+        .validate(limits)
+        .map_err(|source| InputError::Trajectory {
+            name: name.to_owned(),
+            source,
+        })?;
+    Ok(trajectory)
 }
 
 /// The figure-eight flown by `--trajectory figure8`: 10 cm × 5 cm around the hover point,
@@ -184,7 +220,9 @@ pub fn trajectory(spec: &str, limits: &TrajectoryLimits) -> Result<Trajectory, I
         "hover" => Trajectory::paper_hover(),
         "circle" => Trajectory::paper_circle(),
         "figure8" => figure_eight(),
-        path if Path::new(path).is_file() => parse(path, &read(Path::new(path))?)?,
+        path if Path::new(path).is_file() => {
+            return trajectory_from_text(path, &read(Path::new(path))?, limits);
+        }
         other => {
             return Err(InputError::Unknown {
                 what: "trajectory",

@@ -95,6 +95,7 @@ impl Setpoint {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Waypoint {
     /// Time at which the waypoint is reached, s after the trajectory's start (≥ 0, increasing).
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0))]
     pub time_s: f64,
     /// Position in 𝒩, m.
     #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
@@ -122,6 +123,7 @@ pub enum Trajectory {
         #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
         center_m: Vec3,
         /// Radius, m (> 0).
+        #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         radius_m: f64,
         /// Angular rate ω, rad/s; positive is counter-clockwise seen from above (n3 up).
         rate_rad_s: f64,
@@ -137,8 +139,10 @@ pub enum Trajectory {
         #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
         center_m: Vec3,
         /// Half-width a along n1, m (> 0).
+        #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         amplitude_x_m: f64,
         /// Half-width b along n2, m (> 0); each lobe is b wide.
+        #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         amplitude_y_m: f64,
         /// Angular rate ω of the n1 oscillation, rad/s (period 2π/|ω|).
         rate_rad_s: f64,
@@ -149,6 +153,7 @@ pub enum Trajectory {
     /// acceleration at each waypoint); holds the first point before its time and the last after.
     Waypoints {
         /// The waypoints, non-empty, with strictly increasing times.
+        #[cfg_attr(feature = "openapi", schema(min_items = 1))]
         points: Vec<Waypoint>,
     },
     /// Quintic from one setpoint to another over `duration_s`, matching position, velocity and
@@ -159,6 +164,7 @@ pub enum Trajectory {
         /// Setpoint at t = `duration_s`; held at rest afterwards.
         to: Setpoint,
         /// Duration, s (> 0).
+        #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         duration_s: f64,
     },
     /// Rest-to-rest climb along the straight line `from_m → to_m` (vertical when they share n1, n2).
@@ -170,6 +176,7 @@ pub enum Trajectory {
         #[cfg_attr(feature = "openapi", schema(value_type = crate::math::Vec3Schema))]
         to_m: Vec3,
         /// Duration, s (> 0).
+        #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         duration_s: f64,
         /// Constant heading, rad (0 when absent from JSON).
         #[serde(default)]
@@ -183,6 +190,7 @@ pub enum Trajectory {
         /// Final height z, m: the ground (0) or a few mm below it to ensure contact.
         to_ground_m: f64,
         /// Duration, s (> 0).
+        #[cfg_attr(feature = "openapi", schema(exclusive_minimum = 0.0))]
         duration_s: f64,
         /// Constant heading, rad (0 when absent from JSON).
         #[serde(default)]

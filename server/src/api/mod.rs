@@ -12,6 +12,7 @@ pub mod foxglove;
 pub mod openapi;
 pub mod recordings;
 pub mod rest;
+mod upgrade_headers;
 pub mod ws;
 
 use std::sync::Arc;

@@ -70,6 +70,68 @@ impl Modify for ClosedTrajectoryKinds {
     }
 }
 
+/// `PATCH /api/params` takes an object of registry keys, each with its own type and bounds, and
+/// refuses any other key: the request body is that closed object (component `ParamsPatch`),
+/// generated from [`controller::params::REGISTRY`], not the free-form map the handler reads.
+struct ClosedParamsPatch;
+
+/// The JSON schema of one parameter's value: its type, and its bounds or its choices.
+fn param_value_schema(spec: &controller::params::ParamSpec) -> utoipa::openapi::schema::Schema {
+    use controller::params::ParamKind;
+    use utoipa::openapi::schema::{ObjectBuilder, Type};
+    let described = ObjectBuilder::new().description(Some(format!("{} [{}]", spec.doc, spec.unit)));
+    let object = match spec.kind {
+        ParamKind::Real => described
+            .schema_type(Type::Number)
+            .minimum(Some(spec.min))
+            .maximum(Some(spec.max)),
+        ParamKind::Integer => described
+            .schema_type(Type::Integer)
+            .minimum(Some(spec.min))
+            .maximum(Some(spec.max)),
+        ParamKind::Bool => described.schema_type(Type::Boolean),
+        ParamKind::Choice(names) => described
+            .schema_type(Type::String)
+            .enum_values(Some(names.iter().copied())),
+    };
+    object.build().into()
+}
+
+impl Modify for ClosedParamsPatch {
+    fn modify(&self, openapi: &mut Document) {
+        use utoipa::openapi::schema::{AdditionalProperties, ObjectBuilder, Type};
+        let mut patch = ObjectBuilder::new()
+            .schema_type(Type::Object)
+            .description(Some(
+                "Parameters to change, by registry key (`GET /api/params/schema`); all or none \
+                 change (an empty object changes nothing). In flight, keys that may change only \
+                 on the ground are refused.",
+            ))
+            .additional_properties(Some(AdditionalProperties::FreeForm(false)));
+        for spec in controller::params::REGISTRY {
+            patch = patch.property(spec.key, param_value_schema(spec));
+        }
+        openapi
+            .components
+            .get_or_insert_with(Default::default)
+            .schemas
+            .insert("ParamsPatch".to_owned(), patch.build().into());
+        let body = openapi
+            .paths
+            .paths
+            .get_mut("/api/params")
+            .and_then(|item| item.patch.as_mut())
+            .and_then(|op| op.request_body.as_mut())
+            .and_then(|body| match body {
+                RefOr::T(body) => body.content.get_mut("application/json"),
+                RefOr::Ref(_) => None,
+            });
+        if let Some(RefOr::T(content)) = body {
+            content.schema = Some(Ref::from_schema_name("ParamsPatch").into());
+        }
+    }
+}
+
 /// The answers every write route may give before its content is looked at, each with the
 /// [`protocol::ErrorBody`] shape.
 pub struct WriteErrors;
@@ -123,6 +185,7 @@ pub fn document() -> &'static Document {
     DOCUMENT.get_or_init(|| {
         let mut document = routes().split_for_parts().1;
         ClosedTrajectoryKinds.modify(&mut document);
+        ClosedParamsPatch.modify(&mut document);
         document
     })
 }
@@ -243,5 +306,64 @@ mod tests {
             rate["schema"]["maximum"].as_f64(),
             Some(protocol::ws::MAX_TELEMETRY_RATE_HZ)
         );
+    }
+
+    #[test]
+    fn the_params_patch_is_the_registry_closed_with_each_bound() {
+        let doc = json();
+        let patch = &doc["components"]["schemas"]["ParamsPatch"];
+        assert_eq!(patch["additionalProperties"], false, "{patch}");
+        let properties = patch["properties"].as_object().expect("properties");
+        assert_eq!(properties.len(), controller::params::REGISTRY.len());
+        let kp = &properties["position.kp_xy"];
+        let (_, spec) = controller::params::spec("position.kp_xy").expect("a key");
+        assert_eq!(kp["type"], "number");
+        assert_eq!(kp["minimum"].as_f64(), Some(spec.min));
+        assert_eq!(kp["maximum"].as_f64(), Some(spec.max));
+        assert_eq!(properties["ekf.drag_torque_input"]["type"], "boolean");
+        assert_eq!(
+            properties["ekf.latency_mode"]["enum"],
+            serde_json::json!(["none", "extrapolate", "replay"])
+        );
+        let body = &doc["paths"]["/api/params"]["patch"]["requestBody"]["content"]["application/json"]
+            ["schema"]["$ref"];
+        assert_eq!(body, "#/components/schemas/ParamsPatch");
+    }
+
+    #[test]
+    fn trajectory_bounds_and_the_upgrade_handshake_are_in_the_document() {
+        let doc = json();
+        let kinds = doc["components"]["schemas"]["Trajectory"]["oneOf"]
+            .as_array()
+            .expect("Trajectory is a oneOf");
+        for kind in kinds {
+            if let Some(d) = kind["properties"].get("duration_s") {
+                assert_eq!(d["exclusiveMinimum"].as_f64(), Some(0.0), "{kind}");
+            }
+        }
+        for (path, extra) in [
+            ("/api/ws", None),
+            ("/foxglove", Some("Sec-WebSocket-Protocol")),
+        ] {
+            let params = doc["paths"][path]["get"]["parameters"]
+                .as_array()
+                .expect("parameters");
+            let headers: Vec<&str> = params
+                .iter()
+                .filter(|p| p["in"] == "header" && p["required"] == true)
+                .map(|p| p["name"].as_str().expect("a name"))
+                .collect();
+            for name in [
+                "Upgrade",
+                "Connection",
+                "Sec-WebSocket-Version",
+                "Sec-WebSocket-Key",
+            ]
+            .into_iter()
+            .chain(extra)
+            {
+                assert!(headers.contains(&name), "{path} lacks {name}: {headers:?}");
+            }
+        }
     }
 }

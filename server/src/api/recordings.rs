@@ -134,7 +134,7 @@ pub(crate) async fn download(
     security(("operator" = [])),
     params(("name" = String, Path, description = "The recording's name, as listed")),
     responses(
-        (status = 200, description = "Deleted: the name", body = String),
+        (status = 200, description = "Deleted: the name, as a JSON string", body = String, content_type = "application/json"),
         (status = 404, description = "No such recording", body = ErrorBody),
         (status = 409, description = "It is being recorded", body = ErrorBody),
         WriteErrors,

@@ -64,7 +64,7 @@ const SKIP_REPORT_EVERY: Duration = Duration::from_secs(1);
 pub struct FoxgloveQuery {
     /// Messages per second of every sample channel a subscription does not give its own rate
     /// (default: the record 100, the poses and the transform 200, the scene 10).
-    #[param(minimum = 0, maximum = 2000)]
+    #[param(exclusive_minimum = 0, maximum = 2000)]
     rate_hz: Option<f64>,
     /// The operator token: a connection that gives it may set parameters (`setParameters`).
     token: Option<String>,
@@ -113,7 +113,7 @@ fn checked_rate(rate_hz: f64) -> Option<f64> {
 /// `advertise`, then the subscribed channels' messages (binary, CDR with `ros2msg` schemas).
 #[utoipa::path(get, path = "/foxglove",
     operation_id = "foxglove_upgrade",
-    params(FoxgloveQuery),
+    params(FoxgloveQuery, crate::api::upgrade_headers::FoxgloveHeaders),
     responses(
         (status = 101, description = "Switching protocols (to the subprotocol chosen)"),
         (status = 400, description = "Not a WebSocket upgrade, neither subprotocol offered, or a bad query", body = ErrorBody),

@@ -97,7 +97,7 @@ fn checked_rate(rate_hz: f64) -> Result<f64, ErrorBody> {
 /// `GET /api/ws`: the station speaks first (the hello), telemetry follows at the chosen rate;
 /// writes need the operator token (`auth`). The messages are `protocol::ws`'s.
 #[utoipa::path(get, path = "/api/ws",
-    params(WsQuery),
+    params(WsQuery, crate::api::upgrade_headers::WebSocketHeaders),
     responses(
         (status = 101, description = "Switching protocols"),
         (status = 400, description = "Not a WebSocket upgrade, or a bad query", body = ErrorBody),
