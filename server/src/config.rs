@@ -54,16 +54,73 @@ pub struct ServerSection {
     pub token: Option<String>,
     /// Largest request body, bytes.
     pub body_limit_bytes: usize,
+    /// WebSocket connections open at once (live, replay and Foxglove together).
+    pub max_ws_clients: usize,
+    /// Messages a WebSocket client may send in one second before it is closed.
+    pub max_ws_messages_per_s: u32,
+    /// Wrong `auth` messages on one WebSocket before it is closed.
+    pub max_failed_auth: u32,
     /// Serve the dashboard from this folder instead of the embedded build.
     pub dashboard_dir: Option<PathBuf>,
 }
 
+impl ServerSection {
+    /// The connection limits, each checked against its range.
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`] naming the first limit out of its range.
+    fn limits(&self) -> Result<crate::api::limits::ConnectionLimits, ConfigError> {
+        let within = |key, value: u64, range: std::ops::RangeInclusive<u64>| {
+            if range.contains(&value) {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid {
+                    key,
+                    value: value.to_string(),
+                    reason: format!("must be in [{}, {}]", range.start(), range.end()),
+                })
+            }
+        };
+        let wide = |n: usize| u64::try_from(n).unwrap_or(u64::MAX);
+        within(
+            "server.body_limit_bytes",
+            wide(self.body_limit_bytes),
+            1024..=16 * 1024 * 1024,
+        )?;
+        within(
+            "server.max_ws_clients",
+            wide(self.max_ws_clients),
+            1..=10_000,
+        )?;
+        within(
+            "server.max_ws_messages_per_s",
+            u64::from(self.max_ws_messages_per_s),
+            1..=100_000,
+        )?;
+        within(
+            "server.max_failed_auth",
+            u64::from(self.max_failed_auth),
+            1..=1000,
+        )?;
+        Ok(crate::api::limits::ConnectionLimits {
+            body_limit_bytes: self.body_limit_bytes,
+            max_ws_clients: self.max_ws_clients,
+            max_ws_messages_per_s: self.max_ws_messages_per_s,
+            max_failed_auth: self.max_failed_auth,
+        })
+    }
+}
+
 impl Default for ServerSection {
     fn default() -> Self {
+        let limits = crate::api::limits::ConnectionLimits::default();
         Self {
             addr: "127.0.0.1:8080".to_owned(),
             token: None,
-            body_limit_bytes: 64 * 1024,
+            body_limit_bytes: limits.body_limit_bytes,
+            max_ws_clients: limits.max_ws_clients,
+            max_ws_messages_per_s: limits.max_ws_messages_per_s,
+            max_failed_auth: limits.max_failed_auth,
             dashboard_dir: None,
         }
     }
@@ -270,8 +327,9 @@ pub struct Resolved {
     pub token: String,
     /// True when the token was generated (and must be printed).
     pub token_generated: bool,
-    /// Request body limit, bytes.
-    pub body_limit_bytes: usize,
+    /// What each client and all clients together may do (request bodies, WebSocket
+    /// connections, message rate, failed authentications).
+    pub limits: crate::api::limits::ConnectionLimits,
     /// Where the dashboard comes from.
     pub dashboard: crate::api::DashboardSource,
     /// Loop pacing.
@@ -401,11 +459,7 @@ impl ServerConfig {
                 ))
             }
         };
-        within(
-            "server.body_limit_bytes",
-            self.server.body_limit_bytes,
-            1024..=16 * 1024 * 1024,
-        )?;
+        let limits = self.server.limits()?;
         let l = &self.flight_loop;
         let pacing = l.pacing()?;
         within("loop.telemetry_ring", l.telemetry_ring, 16..=1 << 20)?;
@@ -433,7 +487,7 @@ impl ServerConfig {
             addr,
             token,
             token_generated,
-            body_limit_bytes: self.server.body_limit_bytes,
+            limits,
             dashboard: self.server.dashboard_dir.clone().map_or(
                 crate::api::DashboardSource::Embedded,
                 crate::api::DashboardSource::Dir,
@@ -545,6 +599,24 @@ mod tests {
             .resolve(&Overrides::default())
             .unwrap_err();
         assert!(e.to_string().contains("loop.speed"), "{e}");
+    }
+
+    #[test]
+    fn a_connection_limit_out_of_its_range_is_refused_by_name() {
+        for (key, value) in [
+            ("max_ws_clients", "0"),
+            ("max_ws_messages_per_s", "0"),
+            ("max_failed_auth", "100000"),
+        ] {
+            let text = format!("[server]\n{key} = {value}\n");
+            let e = ServerConfig::parse("x.toml", &text)
+                .unwrap()
+                .resolve(&Overrides::default())
+                .unwrap_err();
+            assert!(e.to_string().starts_with(&format!("server.{key}")), "{e}");
+        }
+        let e = ServerConfig::parse("x.toml", "[server]\nmax_ws_clients = -1\n").unwrap_err();
+        assert!(e.to_string().contains("max_ws_clients"), "{e}");
     }
 
     #[test]

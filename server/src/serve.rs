@@ -355,7 +355,7 @@ impl Station {
         let router = api::app(
             Arc::clone(&hub),
             resolved.dashboard.clone(),
-            resolved.body_limit_bytes,
+            resolved.limits,
         );
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
         let server = tokio::spawn(async move {

@@ -175,7 +175,7 @@ pub async fn request(
     let app = server::api::app(
         station.hub.clone(),
         server::api::DashboardSource::Embedded,
-        64 * 1024,
+        server::api::limits::ConnectionLimits::default(),
     );
     let mut b = Request::builder().method(method).uri(path);
     if let Some(t) = token {

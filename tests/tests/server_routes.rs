@@ -450,7 +450,7 @@ async fn unknown_routes_methods_and_the_missing_dashboard_answer_clearly() {
     let app = server::api::app(
         station.hub.clone(),
         server::api::DashboardSource::Dir(tests::no_dashboard_dir()),
-        64 * 1024,
+        server::api::limits::ConnectionLimits::default(),
     );
     let request = axum::http::Request::get("/")
         .body(axum::body::Body::empty())
@@ -477,7 +477,7 @@ async fn the_embedded_dashboard_is_served_compressed() {
     let app = server::api::app(
         station.hub.clone(),
         server::api::DashboardSource::Embedded,
-        64 * 1024,
+        server::api::limits::ConnectionLimits::default(),
     );
     for (path, content_type) in [
         ("/", "text/html"),

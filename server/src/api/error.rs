@@ -32,8 +32,21 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status =
             StatusCode::from_u16(self.0.http_status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
-        (status, Json(self.0)).into_response()
+        (status, Json(capped(self.0))).into_response()
     }
+}
+
+/// `body` with at most [`MAX_ERROR_DETAILS`](super::limits::MAX_ERROR_DETAILS) details, its
+/// message saying how many there were: a request with thousands of bad keys gets a short answer.
+#[must_use]
+pub fn capped(mut body: ErrorBody) -> ErrorBody {
+    let n = body.details.len();
+    let max = super::limits::MAX_ERROR_DETAILS;
+    if n > max {
+        body.details.truncate(max);
+        body.message = format!("{} (the first {max} of {n} problems)", body.message);
+    }
+    body
 }
 
 /// A JSON request body; any problem with it is an [`ApiError`] naming what was wrong.

@@ -9,6 +9,7 @@ pub mod auth;
 pub mod dashboard;
 pub mod error;
 pub mod foxglove;
+pub mod limits;
 pub mod openapi;
 pub mod recordings;
 pub mod rest;
@@ -34,12 +35,38 @@ pub struct AppState {
     pub hub: Arc<Hub>,
     /// Where the dashboard comes from.
     pub dashboard: DashboardSource,
+    /// What each client and all clients together may do.
+    pub limits: limits::ConnectionLimits,
 }
 
-/// The router: the whole API over `hub`, the dashboard from `dashboard`, with `body_limit`
-/// bytes per request body.
-pub fn app(hub: Arc<Hub>, dashboard: DashboardSource, body_limit: usize) -> Router {
-    let state = Arc::new(AppState { hub, dashboard });
+impl AppState {
+    /// Refuses one more WebSocket connection when `limits.max_ws_clients` are open.
+    ///
+    /// # Errors
+    /// 503 naming the limit.
+    pub fn admit_ws_client(&self) -> Result<(), ApiError> {
+        let open = self.hub.client_count();
+        if open >= self.limits.max_ws_clients {
+            return Err(ApiError::new(
+                ErrorCode::Unavailable,
+                format!(
+                    "{open} WebSocket clients are connected, the most this station serves \
+                     (server.max_ws_clients); try again when one leaves"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The router: the whole API over `hub`, the dashboard from `dashboard`, within `limits`.
+pub fn app(hub: Arc<Hub>, dashboard: DashboardSource, limits: limits::ConnectionLimits) -> Router {
+    let body_limit = limits.body_limit_bytes;
+    let state = Arc::new(AppState {
+        hub,
+        dashboard,
+        limits,
+    });
     // The routes and their documentation come from one list: a route is served only if it is
     // documented.
     let (api, _document) = openapi::routes().split_for_parts();

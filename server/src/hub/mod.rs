@@ -215,8 +215,7 @@ impl Hub {
     /// True when `token` is the operator token (compared in constant time).
     #[must_use]
     pub fn is_operator_token(&self, token: &str) -> bool {
-        let (a, b) = (self.token.as_bytes(), token.as_bytes());
-        a.len() == b.len() && a.iter().zip(b).fold(0_u8, |acc, (x, y)| acc | (x ^ y)) == 0
+        tokens_equal(self.token.as_bytes(), token.as_bytes())
     }
 
     /// New telemetry batches.
@@ -229,6 +228,12 @@ impl Hub {
     #[must_use]
     pub fn subscribe_events(&self) -> broadcast::Receiver<Arc<Event>> {
         self.events.subscribe()
+    }
+
+    /// WebSocket clients connected now (live, replay and Foxglove).
+    #[must_use]
+    pub fn client_count(&self) -> usize {
+        self.clients.load(Ordering::Relaxed)
     }
 
     /// Registers a WebSocket client; the guard unregisters it. Returns its number too.
@@ -308,5 +313,35 @@ pub struct ClientGuard(Arc<Hub>);
 impl Drop for ClientGuard {
     fn drop(&mut self) {
         self.0.clients.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+/// `a == b` in a time that depends on the longer length only, not on where the two differ or on
+/// whether their lengths do (an early return on a length mismatch would tell a prober the
+/// token's length).
+#[must_use]
+pub fn tokens_equal(a: &[u8], b: &[u8]) -> bool {
+    let n = a.len().max(b.len());
+    let mut diff = u8::from(a.len() != b.len());
+    for i in 0..n {
+        let x = a.get(i).copied().unwrap_or(0);
+        let y = b.get(i).copied().unwrap_or(0);
+        diff |= x ^ y;
+    }
+    std::hint::black_box(diff) == 0
+}
+
+#[cfg(test)]
+mod token_tests {
+    use super::tokens_equal;
+
+    #[test]
+    fn tokens_are_equal_only_when_every_byte_and_the_length_are() {
+        assert!(tokens_equal(b"secret-token", b"secret-token"));
+        assert!(!tokens_equal(b"secret-token", b"secret-tokex"));
+        assert!(!tokens_equal(b"secret-token", b"secret-token\0"));
+        assert!(!tokens_equal(b"secret-token", b"secret"));
+        assert!(!tokens_equal(b"", b"x"));
+        assert!(tokens_equal(b"", b""));
     }
 }

@@ -119,6 +119,7 @@ fn checked_rate(rate_hz: f64) -> Option<f64> {
         (status = 400, description = "Not a WebSocket upgrade, neither subprotocol offered, or a bad query", body = ErrorBody),
         (status = 401, description = "A wrong operator token", body = ErrorBody),
         (status = 422, description = "rate_hz out of (0, 2000]", body = ErrorBody),
+        (status = 503, description = "server.max_ws_clients connected", body = ErrorBody),
     ))]
 pub(crate) async fn upgrade(
     State(app): State<Arc<AppState>>,
@@ -129,6 +130,7 @@ pub(crate) async fn upgrade(
 ) -> Result<Response, ApiError> {
     let ws = ws.map_err(|e| bad(format!("GET /foxglove needs a WebSocket upgrade: {e}")))?;
     let Query(q) = query.map_err(|e| bad(format!("bad query: {}", e.body_text())))?;
+    app.admit_ws_client()?;
     let rate_hz = match q.rate_hz {
         None => None,
         Some(r) => Some(checked_rate(r).ok_or_else(|| {
@@ -154,6 +156,7 @@ pub(crate) async fn upgrade(
     Ok(ws
         .protocols([subprotocol])
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
+        .max_frame_size(MAX_CLIENT_MESSAGE_BYTES)
         .on_upgrade(move |socket| async move {
             Box::pin(run_connection(hub, peer, access, socket)).await;
         })

@@ -19,7 +19,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
 use axum::response::{IntoResponse, Response};
 use controller::flight::StateCommand;
@@ -30,7 +30,7 @@ use protocol::ws::{DEFAULT_TELEMETRY_RATE_HZ, MAX_TELEMETRY_RATE_HZ, TelemetrySu
 use protocol::{ClientMessage, ClientRequest, PROTOCOL_VERSION, ServerMessage, TelemetryFormat};
 use serde::Deserialize;
 use tokio::sync::broadcast::error::{RecvError, TryRecvError};
-use tokio::sync::{mpsc, watch};
+use tokio::sync::{mpsc, oneshot, watch};
 
 mod replay;
 
@@ -39,6 +39,7 @@ use replay::ReplayAnswer;
 use super::AppState;
 use super::auth::Peer;
 use super::error::ApiError;
+use super::limits::{ConnectionLimits, MessageRate};
 use crate::hub::{Hub, TelemetryBatch};
 
 /// A client that accepts nothing for this long is disconnected.
@@ -52,6 +53,41 @@ const REQUEST_QUEUE: usize = 32;
 const FRAME_SAMPLES: usize = 4096;
 /// Largest client message accepted, bytes.
 const MAX_CLIENT_MESSAGE_BYTES: usize = 64 * 1024;
+/// How long a connection closed for a broken limit waits for its close frame to go out.
+const CLOSE_GRACE: Duration = Duration::from_millis(500);
+
+/// The receiving half of a connection.
+type Stream = futures_util::stream::SplitStream<WebSocket>;
+
+/// Closes a connection with `frame` (RFC 6455 §7.1.2): the writer `writer` sends it after the
+/// replies already queued, then the client's own close is awaited on `stream`, so that the
+/// socket is not dropped with the client's unread messages in it (a reset that would lose the
+/// frame); all within [`CLOSE_GRACE`].
+async fn close_with<T>(
+    frame: CloseFrame,
+    close: oneshot::Sender<CloseFrame>,
+    writer: &mut tokio::task::JoinHandle<T>,
+    mut stream: Stream,
+) {
+    let _ = close.send(frame);
+    let _ = tokio::time::timeout(CLOSE_GRACE, async {
+        let _ = writer.await;
+        while let Some(Ok(m)) = stream.next().await {
+            if matches!(m, Message::Close(_)) {
+                break;
+            }
+        }
+    })
+    .await;
+}
+
+/// The reader's ends of a connection's channels: the subscription it changes, the replies it
+/// queues and the writes it hands on.
+type ReaderChannels = (
+    watch::Sender<TelemetrySubscription>,
+    mpsc::Sender<ServerMessage>,
+    mpsc::Sender<(Option<u64>, ClientRequest)>,
+);
 /// Ticks per flight second (the loop's 2 kHz).
 const TICKS_PER_S: f64 = 2000.0;
 
@@ -104,7 +140,7 @@ fn checked_rate(rate_hz: f64) -> Result<f64, ErrorBody> {
         (status = 404, description = "No such recording to replay", body = ErrorBody),
         (status = 409, description = "The recording to replay is still being written", body = ErrorBody),
         (status = 422, description = "rate_hz out of range, or a recording that cannot be replayed (no index: recover it first)", body = ErrorBody),
-        (status = 503, description = "Too many replays open", body = ErrorBody),
+        (status = 503, description = "Too many replays open, or server.max_ws_clients connected", body = ErrorBody),
     ))]
 pub(crate) async fn upgrade(
     State(app): State<Arc<AppState>>,
@@ -115,6 +151,8 @@ pub(crate) async fn upgrade(
     let ws =
         ws.map_err(|e| ApiError(bad(format!("GET /api/ws needs a WebSocket upgrade: {e}"))))?;
     let Query(q) = query.map_err(|e| ApiError(bad(format!("bad query: {}", e.body_text()))))?;
+    app.admit_ws_client()?;
+    let limits = app.limits;
     let rate_hz = checked_rate(q.rate_hz.unwrap_or(DEFAULT_TELEMETRY_RATE_HZ))?;
     let subscription = TelemetrySubscription {
         rate_hz,
@@ -128,17 +166,25 @@ pub(crate) async fn upgrade(
     };
     Ok(ws
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
+        .max_frame_size(MAX_CLIENT_MESSAGE_BYTES)
         .on_upgrade(move |socket| async move {
             match replay {
                 None => {
-                    Box::pin(run_connection(hub, peer, (subscription, history), socket)).await;
+                    Box::pin(run_connection(
+                        hub,
+                        peer,
+                        (subscription, history),
+                        limits,
+                        socket,
+                    ))
+                    .await;
                 }
                 Some(replay) => {
                     Box::pin(replay::run_connection(
                         hub,
                         peer,
                         subscription,
-                        replay,
+                        (replay, limits),
                         socket,
                     ))
                     .await;
@@ -153,6 +199,7 @@ async fn run_connection(
     hub: Arc<Hub>,
     peer: Peer,
     (subscription, with_history): (TelemetrySubscription, bool),
+    limits: ConnectionLimits,
     socket: WebSocket,
 ) {
     let (n, guard) = hub.client_connected();
@@ -173,28 +220,41 @@ async fn run_connection(
     let (subscription_tx, subscription_rx) = watch::channel(subscription);
     tracing::info!(who = %who, "WebSocket client connected");
     let writer = Writer::new(subscription_rx, &who);
-    let mut writer =
-        tokio::spawn(writer.run(sink, (hello, history), replies_rx, events, telemetry));
+    let (close_tx, close_rx) = oneshot::channel();
+    let mut writer = tokio::spawn(writer.run(
+        sink,
+        (hello, history),
+        (replies_rx, close_rx),
+        events,
+        telemetry,
+    ));
     let executor = tokio::spawn(execute_all(
         Arc::clone(&hub),
         who.clone(),
         requests_rx,
         replies_tx.clone(),
     ));
-    let reader = Reader {
+    // Held until the connection ends: the writer must not see the replies end (when the
+    // reader and the executor have gone) before it has sent a close frame.
+    let replies_open = replies_tx.clone();
+    let reader = Reader::new(
         hub,
-        who: who.clone(),
-        operator: false,
-        replay: None,
-        subscription: subscription_tx,
-        replies: replies_tx,
-        requests: requests_tx,
-    };
+        who.clone(),
+        None,
+        limits,
+        (subscription_tx, replies_tx, requests_tx),
+    );
     tokio::select! {
-        () = reader.run(stream) => {}
+        (closing, stream) = reader.run(stream) => {
+            // A client closed for breaking a limit gets the close frame with the reason.
+            if let Some(frame) = closing {
+                close_with(frame, close_tx, &mut writer, stream).await;
+            }
+        }
         _ = &mut writer => {}
     }
     writer.abort();
+    drop(replies_open);
     // A write the executor was carrying is settled by the hub whether or not it is polled.
     executor.abort();
     drop(guard);
@@ -217,6 +277,7 @@ fn hello(hub: &Hub, who: &str, subscription: TelemetrySubscription) -> ServerMes
 }
 
 fn reply(id: Option<u64>, result: Result<serde_json::Value, ErrorBody>) -> ServerMessage {
+    let result = result.map_err(super::error::capped);
     match result {
         Ok(value) => ServerMessage::Reply {
             id,
@@ -238,6 +299,14 @@ struct Reader {
     hub: Arc<Hub>,
     who: String,
     operator: bool,
+    /// What this client may send.
+    limits: ConnectionLimits,
+    /// Its messages in the current second.
+    rate: MessageRate,
+    /// Its wrong `auth` messages so far.
+    failed_auth: u32,
+    /// Set when a message broke a limit: the connection closes with this frame.
+    closing: Option<CloseFrame>,
     /// The recording this connection replays: its controls and status requests go to the
     /// player (through `requests`), and flight commands are refused.
     replay: Option<String>,
@@ -247,8 +316,41 @@ struct Reader {
 }
 
 impl Reader {
-    async fn run(mut self, mut stream: futures_util::stream::SplitStream<WebSocket>) {
+    fn new(
+        hub: Arc<Hub>,
+        who: String,
+        replay: Option<String>,
+        limits: ConnectionLimits,
+        (subscription, replies, requests): ReaderChannels,
+    ) -> Self {
+        Self {
+            hub,
+            who,
+            operator: false,
+            limits,
+            rate: MessageRate::new(),
+            failed_auth: 0,
+            closing: None,
+            replay,
+            subscription,
+            replies,
+            requests,
+        }
+    }
+
+    /// Reads until the client goes or breaks a limit; then returns the close frame to send (and
+    /// the stream, to read the client's answer to it).
+    async fn run(mut self, mut stream: Stream) -> (Option<CloseFrame>, Stream) {
         while let Some(incoming) = stream.next().await {
+            if !matches!(incoming, Ok(Message::Ping(_) | Message::Pong(_)))
+                && !self.rate.admit(self.limits.max_ws_messages_per_s)
+            {
+                let frame = self.close_for(format!(
+                    "more than {} messages in a second (server.max_ws_messages_per_s)",
+                    self.limits.max_ws_messages_per_s
+                ));
+                return (Some(frame), stream);
+            }
             let answer = match incoming {
                 Ok(Message::Text(text)) => self.on_text(text.as_str()),
                 Ok(Message::Binary(_)) => Some(reply(
@@ -266,6 +368,26 @@ impl Reader {
                 tracing::warn!(who = %self.who, "client reads no replies; disconnecting");
                 break;
             }
+            if self.closing.is_some() {
+                return (self.closing.take(), stream);
+            }
+        }
+        (None, stream)
+    }
+
+    /// The close frame for a broken limit (policy violation, RFC 6455 §7.4.1), reported as a
+    /// warning event.
+    fn close_for(&self, why: String) -> CloseFrame {
+        tracing::warn!(who = %self.who, "closing the connection: {why}");
+        self.hub.emit_now(
+            &self.who,
+            protocol::EventKind::Warning {
+                message: format!("{} closed: {why}", self.who),
+            },
+        );
+        CloseFrame {
+            code: axum::extract::ws::close_code::POLICY,
+            reason: why.into(),
         }
     }
 
@@ -287,6 +409,13 @@ impl Reader {
                 if self.operator {
                     Ok(serde_json::json!({"operator": true}))
                 } else {
+                    self.failed_auth += 1;
+                    if self.failed_auth >= self.limits.max_failed_auth {
+                        self.closing = Some(self.close_for(format!(
+                            "{} wrong auth messages (server.max_failed_auth)",
+                            self.failed_auth
+                        )));
+                    }
                     Err(ErrorBody::new(
                         ErrorCode::Unauthorized,
                         "wrong operator token",
@@ -437,7 +566,7 @@ impl Writer {
         mut self,
         mut sink: Sink,
         (hello, history): (ServerMessage, Vec<protocol::TelemetrySample>),
-        mut replies: mpsc::Receiver<ServerMessage>,
+        (mut replies, mut close): (mpsc::Receiver<ServerMessage>, oneshot::Receiver<CloseFrame>),
         mut events: tokio::sync::broadcast::Receiver<Arc<protocol::Event>>,
         mut telemetry: tokio::sync::broadcast::Receiver<TelemetryBatch>,
     ) {
@@ -455,6 +584,12 @@ impl Writer {
                     Some(m) => send_json(&mut sink, &m).await,
                     None => return,
                 },
+                frame = &mut close => {
+                    if let Ok(frame) = frame {
+                        let _ = send(&mut sink, Message::Close(Some(frame))).await;
+                    }
+                    return;
+                }
                 event = events.recv() => match event {
                     Ok(event) => {
                         let m = ServerMessage::Event { event: (*event).clone() };

@@ -15,7 +15,7 @@ use protocol::api::{ErrorBody, ErrorCode};
 use protocol::ws::TelemetrySubscription;
 use protocol::{ClientRequest, PROTOCOL_VERSION, ServerMessage};
 use recorder::ReplayError;
-use tokio::sync::{mpsc, watch};
+use tokio::sync::{mpsc, oneshot, watch};
 
 use super::{
     REPLY_QUEUE, REQUEST_QUEUE, Reader, Sink, Writer, bad, reply, send, send_json, to_json,
@@ -133,7 +133,7 @@ pub(super) async fn run_connection(
     hub: Arc<Hub>,
     peer: Peer,
     subscription: TelemetrySubscription,
-    opened: Opened,
+    (opened, limits): (Opened, crate::api::limits::ConnectionLimits),
     socket: WebSocket,
 ) {
     let Opened {
@@ -155,21 +155,26 @@ pub(super) async fn run_connection(
         player: Some(player),
         seeks: 0,
     };
-    let mut playing = tokio::spawn(playback.run(sink, hello, replies_rx, requests_rx));
-    let reader = Reader {
+    let (close_tx, close_rx) = oneshot::channel();
+    let mut playing = tokio::spawn(playback.run(sink, hello, (replies_rx, close_rx), requests_rx));
+    let replies_open = replies_tx.clone();
+    let reader = Reader::new(
         hub,
-        who: who.clone(),
-        operator: false,
-        replay: Some(name),
-        subscription: subscription_tx,
-        replies: replies_tx,
-        requests: requests_tx,
-    };
+        who.clone(),
+        Some(name),
+        limits,
+        (subscription_tx, replies_tx, requests_tx),
+    );
     tokio::select! {
-        () = reader.run(stream) => {}
+        (closing, stream) = reader.run(stream) => {
+            if let Some(frame) = closing {
+                super::close_with(frame, close_tx, &mut playing, stream).await;
+            }
+        }
         _ = &mut playing => {}
     }
     playing.abort();
+    drop(replies_open);
     drop(client);
     tracing::info!(who = %who, "WebSocket client disconnected (replay)");
 }
@@ -208,7 +213,7 @@ impl Playback {
         mut self,
         mut sink: Sink,
         hello: ServerMessage,
-        mut replies: mpsc::Receiver<ServerMessage>,
+        (mut replies, mut close): (mpsc::Receiver<ServerMessage>, oneshot::Receiver<CloseFrame>),
         mut requests: mpsc::Receiver<(Option<u64>, ClientRequest)>,
     ) {
         let Some(info) = self.player.as_ref().map(Player::info) else {
@@ -239,6 +244,12 @@ impl Playback {
                     Some(m) => send_json(&mut sink, &m).await.map_err(|_| Ended),
                     None => return,
                 },
+                frame = &mut close => {
+                    if let Ok(frame) = frame {
+                        let _ = sink.send(Message::Close(Some(frame))).await;
+                    }
+                    return;
+                }
                 r = requests.recv() => match r {
                     Some((id, request)) => self.control(&mut sink, id, request).await,
                     None => return,

@@ -1,0 +1,143 @@
+//! Issue 17 §2: connections that cannot hurt the loop or each other, over real sockets. One
+//! WebSocket more than `server.max_ws_clients` is refused at the upgrade (503, with the reason);
+//! a client that sends faster than `server.max_ws_messages_per_s` or repeats wrong `auth`
+//! messages is closed with 1008 and the reason, and the station says so in an event; an error
+//! about thousands of bad keys lists the first twenty and says how many there were.
+
+use std::time::Duration;
+
+use futures_util::{SinkExt, StreamExt};
+use protocol::EventKind;
+use serde_json::json;
+use tests::{TOKEN, WsClient, request, start, test_config};
+use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
+
+/// Reads `socket` until the server closes it; the close frame's code and reason.
+async fn close_of(
+    socket: &mut tokio_tungstenite::WebSocketStream<
+        tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>,
+    >,
+) -> Option<(CloseCode, String)> {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+    while let Ok(Some(message)) = tokio::time::timeout_at(deadline, socket.next()).await {
+        match message {
+            Ok(Message::Close(frame)) => return frame.map(|f| (f.code, f.reason.to_string())),
+            Ok(_) => {}
+            Err(_) => return None,
+        }
+    }
+    None
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_websocket_more_than_the_limit_is_refused_with_503() {
+    let mut config = test_config(4.0);
+    config.server.max_ws_clients = 2;
+    let station = start(&config).await;
+    let first = WsClient::connect(&station, "").await;
+    let second = WsClient::connect(&station, "?history=false").await;
+    assert_eq!(tests::ws_refusal(station.addr, "").await, Some(503));
+    // The refusal says why, in the API's error shape.
+    let a = request(&station, "GET", "/api/status", None, None).await;
+    assert_eq!(a.json["clients"], 2, "{}", a.json);
+    // A place frees when a client leaves.
+    drop(first);
+    let mut freed = false;
+    for _ in 0..100 {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        if station.hub.client_count() < 2 {
+            freed = true;
+            break;
+        }
+    }
+    assert!(freed, "the first client never left");
+    let third = WsClient::connect(&station, "").await;
+    drop((second, third));
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_sends_too_fast_or_guesses_the_token_is_closed_with_the_reason() {
+    let mut config = test_config(4.0);
+    config.server.max_ws_messages_per_s = 20;
+    config.server.max_failed_auth = 3;
+    let station = start(&config).await;
+    let mut events = station.hub.subscribe_events();
+    let url = format!("ws://{}/api/ws?history=false&rate_hz=0", station.addr);
+
+    let (mut fast, _) = tokio_tungstenite::connect_async(&url)
+        .await
+        .expect("connects");
+    for i in 0..50 {
+        let m = json!({"id": i, "type": "get_status"}).to_string();
+        if fast.send(Message::Text(m.into())).await.is_err() {
+            break;
+        }
+    }
+    let (code, reason) = close_of(&mut fast).await.expect("a close frame");
+    assert_eq!(code, CloseCode::Policy);
+    assert!(
+        reason.contains("more than 20 messages in a second"),
+        "{reason}"
+    );
+
+    let (mut guesser, _) = tokio_tungstenite::connect_async(&url)
+        .await
+        .expect("connects");
+    for guess in ["a", "b", "c"] {
+        let m = json!({"type": "auth", "token": guess}).to_string();
+        guesser.send(Message::Text(m.into())).await.expect("sends");
+    }
+    let (code, reason) = close_of(&mut guesser).await.expect("a close frame");
+    assert_eq!(code, CloseCode::Policy);
+    assert!(reason.contains("3 wrong auth messages"), "{reason}");
+
+    // Both closings are in the event log.
+    let mut warnings = Vec::new();
+    while let Ok(Ok(e)) = tokio::time::timeout(Duration::from_millis(500), events.recv()).await {
+        if let EventKind::Warning { message } = &e.kind {
+            warnings.push(message.clone());
+        }
+    }
+    assert!(
+        warnings.iter().any(|w| w.contains("messages in a second"))
+            && warnings.iter().any(|w| w.contains("wrong auth messages")),
+        "{warnings:?}"
+    );
+    // The right token still works on a new connection, and a slow client is not closed.
+    let mut op = WsClient::connect(&station, "?history=false").await;
+    let (ok, _) = op.call(json!({"type": "auth", "token": TOKEN})).await;
+    assert!(ok);
+    for _ in 0..10 {
+        let (ok, _) = op.call(json!({"type": "get_status"})).await;
+        assert!(ok);
+        tokio::time::sleep(Duration::from_millis(60)).await;
+    }
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_error_about_thousands_of_keys_lists_twenty_and_says_how_many() {
+    let station = start(&test_config(4.0)).await;
+    let keys: serde_json::Map<String, serde_json::Value> =
+        (0..3000).map(|i| (format!("k{i}"), json!(1))).collect();
+    let body = serde_json::to_vec(&serde_json::Value::Object(keys)).expect("JSON");
+    let a = request(&station, "PATCH", "/api/params", Some(TOKEN), Some(body)).await;
+    assert_eq!(a.status, 422, "{}", a.text);
+    assert_eq!(
+        a.json["details"].as_array().map(Vec::len),
+        Some(20),
+        "{}",
+        a.text
+    );
+    assert!(
+        a.json["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("the first 20 of 3000 problems")),
+        "{}",
+        a.json["message"]
+    );
+    assert!(a.text.len() < 8 * 1024, "{} bytes", a.text.len());
+    station.stop().await;
+}
