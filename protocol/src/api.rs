@@ -26,6 +26,8 @@ pub enum ErrorCode {
     PayloadTooLarge,
     /// The content type is not `application/json` (415).
     UnsupportedMediaType,
+    /// Too many wrong tokens from this address: wait `retry_after_s` (429).
+    TooManyAttempts,
     /// Well-formed, but a value is out of bounds, not finite or not certifiable (422).
     Invalid,
     /// A flight command or change sent to a replay, which flies nothing (409).
@@ -51,6 +53,10 @@ pub struct ErrorBody {
     /// The flight state, for command errors (409).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub state: Option<FlightState>,
+    /// Seconds to wait before trying again, for `too_many_attempts` (429; also the
+    /// `Retry-After` header).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub retry_after_s: Option<u64>,
 }
 
 impl ErrorBody {
@@ -62,6 +68,7 @@ impl ErrorBody {
             message: message.into(),
             details: Vec::new(),
             state: None,
+            retry_after_s: None,
         }
     }
 
@@ -77,6 +84,7 @@ impl ErrorBody {
             ErrorCode::PayloadTooLarge => 413,
             ErrorCode::UnsupportedMediaType => 415,
             ErrorCode::Invalid => 422,
+            ErrorCode::TooManyAttempts => 429,
             ErrorCode::Internal => 500,
             ErrorCode::Unavailable => 503,
         }

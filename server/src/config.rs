@@ -60,6 +60,8 @@ pub struct ServerSection {
     pub max_ws_messages_per_s: u32,
     /// Wrong `auth` messages on one WebSocket before it is closed.
     pub max_failed_auth: u32,
+    /// Wrong tokens in a row from one address over REST before a back-off (429).
+    pub rest_auth_backoff_after: u32,
     /// Serve the dashboard from this folder instead of the embedded build.
     pub dashboard_dir: Option<PathBuf>,
 }
@@ -102,11 +104,17 @@ impl ServerSection {
             u64::from(self.max_failed_auth),
             1..=1000,
         )?;
+        within(
+            "server.rest_auth_backoff_after",
+            u64::from(self.rest_auth_backoff_after),
+            1..=1000,
+        )?;
         Ok(crate::api::limits::ConnectionLimits {
             body_limit_bytes: self.body_limit_bytes,
             max_ws_clients: self.max_ws_clients,
             max_ws_messages_per_s: self.max_ws_messages_per_s,
             max_failed_auth: self.max_failed_auth,
+            rest_auth_backoff_after: self.rest_auth_backoff_after,
         })
     }
 }
@@ -121,6 +129,7 @@ impl Default for ServerSection {
             max_ws_clients: limits.max_ws_clients,
             max_ws_messages_per_s: limits.max_ws_messages_per_s,
             max_failed_auth: limits.max_failed_auth,
+            rest_auth_backoff_after: limits.rest_auth_backoff_after,
             dashboard_dir: None,
         }
     }
@@ -278,15 +287,41 @@ pub struct Overrides {
 }
 
 impl Overrides {
-    /// `BEELINE_ADDR` and `BEELINE_TOKEN`, overridden in turn by `cli` where it gives a value.
-    #[must_use]
-    pub fn from_env_and(cli: &Self) -> Self {
+    /// `BEELINE_ADDR` and `BEELINE_TOKEN` (or the first line of the file `BEELINE_TOKEN_FILE`
+    /// names, so that the token is in no process listing or environment dump), overridden in
+    /// turn by `cli` where it gives a value.
+    ///
+    /// # Errors
+    /// `BEELINE_TOKEN_FILE` names a file that cannot be read or holds no token.
+    pub fn from_env_and(cli: &Self) -> Result<Self, ConfigError> {
         let env = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
-        Self {
+        let token = match (cli.token.clone(), env("BEELINE_TOKEN")) {
+            (Some(t), _) | (None, Some(t)) => Some(t),
+            (None, None) => env("BEELINE_TOKEN_FILE")
+                .map(|path| token_from_file(&path))
+                .transpose()?,
+        };
+        Ok(Self {
             addr: cli.addr.clone().or_else(|| env("BEELINE_ADDR")),
-            token: cli.token.clone().or_else(|| env("BEELINE_TOKEN")),
-        }
+            token,
+        })
     }
+}
+
+/// The token in the first line of `path`, trimmed.
+fn token_from_file(path: &str) -> Result<String, ConfigError> {
+    let invalid = |reason: String| ConfigError::Invalid {
+        key: "BEELINE_TOKEN_FILE",
+        value: path.to_owned(),
+        reason,
+    };
+    let text =
+        std::fs::read_to_string(path).map_err(|e| invalid(format!("cannot be read ({e})")))?;
+    let token = text.lines().next().unwrap_or_default().trim();
+    if token.is_empty() {
+        return Err(invalid("holds no token on its first line".to_owned()));
+    }
+    Ok(token.to_owned())
 }
 
 /// A configuration that cannot be used.
@@ -599,6 +634,35 @@ mod tests {
             .resolve(&Overrides::default())
             .unwrap_err();
         assert!(e.to_string().contains("loop.speed"), "{e}");
+    }
+
+    #[test]
+    fn a_token_file_gives_its_first_line_and_a_bad_one_is_refused_by_name() {
+        let dir = std::env::temp_dir().join(format!("beeline-token-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = dir.join("token");
+        std::fs::write(&good, "  s3cret-operator-token \nignored\n").unwrap();
+        assert_eq!(
+            token_from_file(good.to_str().unwrap()).unwrap(),
+            "s3cret-operator-token"
+        );
+        let empty = dir.join("empty");
+        std::fs::write(&empty, "\n").unwrap();
+        let e = token_from_file(empty.to_str().unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("BEELINE_TOKEN_FILE") && e.contains("no token"),
+            "{e}"
+        );
+        let e = token_from_file(dir.join("absent").to_str().unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("BEELINE_TOKEN_FILE") && e.contains("cannot be read"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -474,7 +474,7 @@ fn run_station(args: &ServeArgs, replay: Option<PathBuf>) -> anyhow::Result<()> 
     let overrides = Overrides::from_env_and(&Overrides {
         addr: args.addr.clone(),
         token: args.token.clone(),
-    });
+    })?;
     let mut resolved = config.resolve(&overrides)?;
     if replay.is_some() {
         // A replay station records nothing and drives nothing.

@@ -7,9 +7,11 @@ use std::sync::Arc;
 use axum::extract::{ConnectInfo, FromRequestParts};
 use axum::http::header::AUTHORIZATION;
 use axum::http::request::Parts;
-use protocol::api::ErrorCode;
+use protocol::EventKind;
+use protocol::api::{ErrorBody, ErrorCode};
 
 use super::AppState;
+use super::auth_guard::Verdict;
 use super::error::ApiError;
 
 /// The client's address, when the server runs with connection info.
@@ -63,14 +65,56 @@ impl FromRequestParts<Arc<AppState>> for Operator {
             .get(AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.strip_prefix("Bearer "));
+        let peer = Peer::of(parts);
+        let ip = peer.0.map(|a| a.ip());
+        let now = std::time::Instant::now();
+        if let (Some(ip), Some(_)) = (ip, token)
+            && let Verdict::LockedOut(wait) = state.auth_guard.verdict(ip, now)
+        {
+            // Whole seconds, rounded up (Retry-After has no fractions).
+            let seconds = wait.as_secs() + u64::from(wait.subsec_nanos() > 0);
+            return Err(ApiError(ErrorBody {
+                retry_after_s: Some(seconds.max(1)),
+                ..ErrorBody::new(
+                    ErrorCode::TooManyAttempts,
+                    format!(
+                        "too many wrong operator tokens from {ip}: try again in {} s; nothing \
+                         was changed",
+                        seconds.max(1)
+                    ),
+                )
+            }));
+        }
         match token {
             Some(t) if state.hub.is_operator_token(t.trim()) => {
-                Ok(Self(Peer::of(parts).who("rest")))
+                if let Some(ip) = ip {
+                    state.auth_guard.succeeded(ip);
+                }
+                Ok(Self(peer.who("rest")))
             }
-            Some(_) => Err(ApiError::new(
-                ErrorCode::Unauthorized,
-                "wrong operator token; nothing was changed",
-            )),
+            Some(_) => {
+                if let Some(ip) = ip
+                    && let Some(backoff) =
+                        state
+                            .auth_guard
+                            .failed(ip, now, state.limits.rest_auth_backoff_after)
+                {
+                    state.hub.emit_now(
+                        &peer.who("rest"),
+                        EventKind::Warning {
+                            message: format!(
+                                "{} wrong operator tokens in a row from {ip}: refused for {} s",
+                                state.limits.rest_auth_backoff_after,
+                                backoff.as_secs()
+                            ),
+                        },
+                    );
+                }
+                Err(ApiError::new(
+                    ErrorCode::Unauthorized,
+                    "wrong operator token; nothing was changed",
+                ))
+            }
             None => Err(ApiError::new(
                 ErrorCode::Unauthorized,
                 "writes need the operator token as `Authorization: Bearer <token>`; nothing was changed",

@@ -1,7 +1,8 @@
 //! What the station allows a client, and all clients together (`[server]` of the
 //! configuration), so that no client can hurt the loop or the others: request bodies, the
 //! number of WebSocket connections (live, replay and Foxglove together), each WebSocket's
-//! message rate and its failed `auth` messages, and the size of an error's list of details.
+//! message rate and its failed `auth` messages, wrong tokens over REST per address
+//! ([`super::auth_guard`]), and the size of an error's list of details.
 
 /// The limits in force; see the module documentation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -14,6 +15,9 @@ pub struct ConnectionLimits {
     pub max_ws_messages_per_s: u32,
     /// Wrong `auth` messages on one WebSocket before it is closed (1008).
     pub max_failed_auth: u32,
+    /// Wrong tokens in a row from one address over REST before it is answered 429 for a
+    /// back-off (1 s, doubling, at most 60 s).
+    pub rest_auth_backoff_after: u32,
 }
 
 impl Default for ConnectionLimits {
@@ -23,6 +27,7 @@ impl Default for ConnectionLimits {
             max_ws_clients: 64,
             max_ws_messages_per_s: 100,
             max_failed_auth: 3,
+            rest_auth_backoff_after: 10,
         }
     }
 }

@@ -6,6 +6,7 @@
 //! nothing from here reaches the flight loop except through the hub's validated operations.
 
 pub mod auth;
+pub mod auth_guard;
 pub mod dashboard;
 pub mod error;
 pub mod foxglove;
@@ -37,6 +38,8 @@ pub struct AppState {
     pub dashboard: DashboardSource,
     /// What each client and all clients together may do.
     pub limits: limits::ConnectionLimits,
+    /// Wrong tokens over REST, per address.
+    pub auth_guard: auth_guard::AuthGuard,
 }
 
 impl AppState {
@@ -66,6 +69,7 @@ pub fn app(hub: Arc<Hub>, dashboard: DashboardSource, limits: limits::Connection
         hub,
         dashboard,
         limits,
+        auth_guard: auth_guard::AuthGuard::default(),
     });
     // The routes and their documentation come from one list: a route is served only if it is
     // documented.

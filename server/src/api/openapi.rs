@@ -143,6 +143,10 @@ impl IntoResponses for WriteErrors {
             ("401", "No or a wrong operator token; nothing applied"),
             ("413", "Body larger than the server accepts"),
             ("415", "Body is not application/json"),
+            (
+                "429",
+                "Too many wrong operator tokens from this address: wait Retry-After seconds",
+            ),
             ("503", "The flight loop did not answer in time"),
         ]
         .into_iter()

@@ -1,0 +1,97 @@
+//! Issue 17 §2: wrong operator tokens over REST, per address. After
+//! `server.rest_auth_backoff_after` wrong tokens in a row the address is answered 429 with
+//! `Retry-After` — even with the right token — for a back-off that doubles with each lock-out;
+//! each lock-out is an event; a request without a token is not a guess; the right token after
+//! the back-off works and starts the count afresh. Over a real socket, where the station sees
+//! the client's address.
+
+use std::time::Duration;
+
+use protocol::EventKind;
+use tests::{TOKEN, start, test_config};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+/// `PUT /api/mode` with `token` (none: no header); the status, the `Retry-After` header and the
+/// body.
+async fn put_mode(
+    addr: std::net::SocketAddr,
+    token: Option<&str>,
+) -> (u16, Option<String>, String) {
+    let body = r#"{"controller":"mrac","estimator":"ekf"}"#;
+    let auth = token.map_or_else(String::new, |t| format!("authorization: Bearer {t}\r\n"));
+    let request = format!(
+        "PUT /api/mode HTTP/1.1\r\nhost: {addr}\r\n{auth}content-type: application/json\r\n\
+         content-length: {}\r\nconnection: close\r\n\r\n{body}",
+        body.len()
+    );
+    let mut tcp = tokio::net::TcpStream::connect(addr)
+        .await
+        .expect("connects");
+    tcp.write_all(request.as_bytes()).await.expect("writes");
+    let mut answer = String::new();
+    tcp.read_to_string(&mut answer).await.expect("reads");
+    let status = answer
+        .split_whitespace()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .expect("a status line");
+    let retry = answer.lines().find_map(|l| {
+        l.to_ascii_lowercase()
+            .strip_prefix("retry-after:")
+            .map(|v| v.trim().to_owned())
+    });
+    let body = answer
+        .split("\r\n\r\n")
+        .nth(1)
+        .unwrap_or_default()
+        .to_owned();
+    (status, retry, body)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn wrong_tokens_in_a_row_earn_a_doubling_backoff_that_the_right_one_waits_out() {
+    let mut config = test_config(4.0);
+    config.server.rest_auth_backoff_after = 3;
+    let station = start(&config).await;
+    let mut events = station.hub.subscribe_events();
+    let addr = station.addr;
+
+    // No token: not a guess, never counted.
+    for _ in 0..5 {
+        assert_eq!(put_mode(addr, None).await.0, 401);
+    }
+    for _ in 0..3 {
+        assert_eq!(put_mode(addr, Some("wrong-token-1")).await.0, 401);
+    }
+    // Locked out: even the right token waits.
+    let (status, retry, body) = put_mode(addr, Some(TOKEN)).await;
+    assert_eq!(status, 429, "{body}");
+    assert_eq!(retry.as_deref(), Some("1"), "{body}");
+    let json: serde_json::Value = serde_json::from_str(&body).expect("the error shape");
+    assert_eq!(json["code"], "too_many_attempts");
+    assert_eq!(json["retry_after_s"], 1);
+    let mut warned = false;
+    while let Ok(Ok(e)) = tokio::time::timeout(Duration::from_millis(300), events.recv()).await {
+        if let EventKind::Warning { message } = &e.kind {
+            warned |= message.contains("3 wrong operator tokens in a row");
+        }
+    }
+    assert!(warned, "the lock-out is an event");
+
+    // After the back-off, three more wrong ones lock out for twice as long.
+    tokio::time::sleep(Duration::from_millis(1100)).await;
+    for _ in 0..3 {
+        assert_eq!(put_mode(addr, Some("wrong-token-2")).await.0, 401);
+    }
+    let (status, retry, _) = put_mode(addr, Some("wrong-token-3")).await;
+    assert_eq!((status, retry.as_deref()), (429, Some("2")));
+
+    // The right token after the back-off works and forgives the run.
+    tokio::time::sleep(Duration::from_millis(2100)).await;
+    assert_eq!(put_mode(addr, Some(TOKEN)).await.0, 200);
+    for _ in 0..2 {
+        assert_eq!(put_mode(addr, Some("wrong-token-4")).await.0, 401);
+    }
+    assert_eq!(put_mode(addr, Some(TOKEN)).await.0, 200);
+    station.stop().await;
+}
