@@ -14,6 +14,8 @@ pub enum ErrorCode {
     BadRequest,
     /// No or a wrong operator token (401).
     Unauthorized,
+    /// The `Host` or the page's `Origin` is not one this station serves (403).
+    Forbidden,
     /// No such route (404).
     NotFound,
     /// The route exists but not with this method (405).
@@ -78,6 +80,7 @@ impl ErrorBody {
         match self.code {
             ErrorCode::BadRequest => 400,
             ErrorCode::Unauthorized => 401,
+            ErrorCode::Forbidden => 403,
             ErrorCode::NotFound => 404,
             ErrorCode::MethodNotAllowed => 405,
             ErrorCode::InvalidTransition | ErrorCode::NotReady | ErrorCode::Replaying => 409,

@@ -62,6 +62,10 @@ pub struct ServerSection {
     pub max_failed_auth: u32,
     /// Wrong tokens in a row from one address over REST before a back-off (429).
     pub rest_auth_backoff_after: u32,
+    /// DNS names the station answers to besides IP addresses and `localhost` (`Host`).
+    pub allowed_hosts: Vec<String>,
+    /// Origins (`scheme://host[:port]`) whose pages may open `/api/ws` besides the station's own.
+    pub allowed_origins: Vec<String>,
     /// Serve the dashboard from this folder instead of the embedded build.
     pub dashboard_dir: Option<PathBuf>,
 }
@@ -130,6 +134,8 @@ impl Default for ServerSection {
             max_ws_messages_per_s: limits.max_ws_messages_per_s,
             max_failed_auth: limits.max_failed_auth,
             rest_auth_backoff_after: limits.rest_auth_backoff_after,
+            allowed_hosts: Vec::new(),
+            allowed_origins: Vec::new(),
             dashboard_dir: None,
         }
     }
@@ -308,6 +314,13 @@ impl Overrides {
     }
 }
 
+fn lower(names: &[String]) -> Vec<String> {
+    names
+        .iter()
+        .map(|n| n.trim().to_ascii_lowercase())
+        .collect()
+}
+
 /// The token in the first line of `path`, trimmed.
 fn token_from_file(path: &str) -> Result<String, ConfigError> {
     let invalid = |reason: String| ConfigError::Invalid {
@@ -365,6 +378,8 @@ pub struct Resolved {
     /// What each client and all clients together may do (request bodies, WebSocket
     /// connections, message rate, failed authentications).
     pub limits: crate::api::limits::ConnectionLimits,
+    /// The names and origins the station answers besides IP addresses and localhost.
+    pub origins: crate::api::origins::AllowedOrigins,
     /// Where the dashboard comes from.
     pub dashboard: crate::api::DashboardSource,
     /// Loop pacing.
@@ -523,6 +538,10 @@ impl ServerConfig {
             token,
             token_generated,
             limits,
+            origins: crate::api::origins::AllowedOrigins {
+                hosts: lower(&self.server.allowed_hosts),
+                origins: lower(&self.server.allowed_origins),
+            },
             dashboard: self.server.dashboard_dir.clone().map_or(
                 crate::api::DashboardSource::Embedded,
                 crate::api::DashboardSource::Dir,

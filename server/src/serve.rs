@@ -356,6 +356,7 @@ impl Station {
             Arc::clone(&hub),
             resolved.dashboard.clone(),
             resolved.limits,
+            resolved.origins.clone(),
         );
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
         let server = tokio::spawn(async move {

@@ -1,10 +1,11 @@
-//! Issue 17 §1: the decoders of the files a lab hands the station — its configuration, scenario
-//! and trajectory files (TOML and JSON) — on input from outside. The shipped files with random
-//! edits, and arbitrary text, never panic; a refusal says what was wrong, naming the file; what
-//! is accepted is valid.
+//! Issue 17 §1: the decoders of what comes from outside — a WebSocket client's messages, and the
+//! files a lab hands the station: its configuration, scenario and trajectory files (TOML and
+//! JSON). Valid input with random edits, and arbitrary text, never panic; a refusal says what
+//! was wrong (naming the file); what is accepted is valid, and a message round-trips.
 
 use controller::trajectory::TrajectoryLimits;
 use proptest::prelude::*;
+use protocol::ws::ClientMessage;
 use server::config::ServerConfig;
 use server::flight_setup::{PAPER_SCENARIO_TOML, scenario_from_text, trajectory_from_text};
 
@@ -14,6 +15,28 @@ const TRAJECTORY_TOML: &str = "kind = \"circle\"\ncenter_m = [0.0, 0.0, 0.1]\nra
 const TRAJECTORY_JSON: &str = r#"{"kind": "waypoints", "points": [
     {"time_s": 0.0, "position_m": [0.0, 0.0, 0.1], "yaw_rad": 0.0},
     {"time_s": 2.0, "position_m": [0.1, 0.0, 0.1], "yaw_rad": 0.5}]}"#;
+
+/// Valid WebSocket client messages of every shape, to be edited.
+const MESSAGES: [&str; 6] = [
+    r#"{"id": 4, "type": "command", "command": "arm"}"#,
+    r#"{"type": "get_status"}"#,
+    r#"{"id": 1, "type": "auth", "token": "abc"}"#,
+    r#"{"id": 2, "type": "set_params", "params": {"position.kp_xy": 0.018}}"#,
+    r#"{"id": 3, "type": "subscribe", "rate_hz": 50, "format": "json"}"#,
+    r#"{"id": 9, "type": "set_trajectory", "trajectory": {"kind": "hover", "position_m": [0, 0, 0.1], "yaw_rad": 0}}"#,
+];
+
+/// A message is accepted as a request that round-trips, or refused with a reason.
+fn check_message(text: &str) -> Result<(), TestCaseError> {
+    match ClientMessage::parse(text) {
+        Ok(m) => {
+            let again = ClientMessage::parse(&m.to_text());
+            prop_assert_eq!(again.ok(), Some(m));
+        }
+        Err((_, e)) => prop_assert!(!e.message.trim().is_empty(), "a refusal without a reason"),
+    }
+    Ok(())
+}
 
 /// Applies `edits` (position, operation, character) to `text`, character by character.
 fn edited(text: &str, edits: &[(usize, u8, char)]) -> String {
@@ -49,6 +72,14 @@ fn edits() -> impl Strategy<Value = Vec<(usize, u8, char)>> {
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn edited_websocket_messages_are_refused_with_a_reason_or_round_trip(
+        which in 0..MESSAGES.len(),
+        e in edits(),
+    ) {
+        check_message(&edited(MESSAGES[which], &e))?;
+    }
 
     #[test]
     fn edited_station_configurations_are_refused_by_name_or_valid(e in edits()) {
@@ -87,7 +118,8 @@ proptest! {
     }
 
     #[test]
-    fn arbitrary_text_in_any_input_file_never_panics(text in any::<String>()) {
+    fn arbitrary_text_in_any_input_never_panics(text in any::<String>()) {
+        check_message(&text)?;
         let limits = TrajectoryLimits::default();
         let _ = ServerConfig::parse("beeline.toml", &text);
         for name in ["s.toml", "s.json"] {

@@ -176,6 +176,7 @@ pub async fn request(
         station.hub.clone(),
         server::api::DashboardSource::Embedded,
         server::api::limits::ConnectionLimits::default(),
+        server::api::origins::AllowedOrigins::default(),
     );
     let mut b = Request::builder().method(method).uri(path);
     if let Some(t) = token {

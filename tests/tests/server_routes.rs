@@ -451,6 +451,7 @@ async fn unknown_routes_methods_and_the_missing_dashboard_answer_clearly() {
         station.hub.clone(),
         server::api::DashboardSource::Dir(tests::no_dashboard_dir()),
         server::api::limits::ConnectionLimits::default(),
+        server::api::origins::AllowedOrigins::default(),
     );
     let request = axum::http::Request::get("/")
         .body(axum::body::Body::empty())
@@ -478,6 +479,7 @@ async fn the_embedded_dashboard_is_served_compressed() {
         station.hub.clone(),
         server::api::DashboardSource::Embedded,
         server::api::limits::ConnectionLimits::default(),
+        server::api::origins::AllowedOrigins::default(),
     );
     for (path, content_type) in [
         ("/", "text/html"),

@@ -12,6 +12,7 @@ pub mod error;
 pub mod foxglove;
 pub mod limits;
 pub mod openapi;
+pub mod origins;
 pub mod recordings;
 pub mod rest;
 mod upgrade_headers;
@@ -40,6 +41,8 @@ pub struct AppState {
     pub limits: limits::ConnectionLimits,
     /// Wrong tokens over REST, per address.
     pub auth_guard: auth_guard::AuthGuard,
+    /// The names and origins served.
+    pub origins: origins::AllowedOrigins,
 }
 
 impl AppState {
@@ -62,14 +65,21 @@ impl AppState {
     }
 }
 
-/// The router: the whole API over `hub`, the dashboard from `dashboard`, within `limits`.
-pub fn app(hub: Arc<Hub>, dashboard: DashboardSource, limits: limits::ConnectionLimits) -> Router {
+/// The router: the whole API over `hub`, the dashboard from `dashboard`, within `limits`,
+/// answering the names and origins of `origins`.
+pub fn app(
+    hub: Arc<Hub>,
+    dashboard: DashboardSource,
+    limits: limits::ConnectionLimits,
+    origins: origins::AllowedOrigins,
+) -> Router {
     let body_limit = limits.body_limit_bytes;
     let state = Arc::new(AppState {
         hub,
         dashboard,
         limits,
         auth_guard: auth_guard::AuthGuard::default(),
+        origins,
     });
     // The routes and their documentation come from one list: a route is served only if it is
     // documented.
@@ -78,6 +88,10 @@ pub fn app(hub: Arc<Hub>, dashboard: DashboardSource, limits: limits::Connection
     api.merge(dashboard::routes())
         .fallback(dashboard::fallback)
         .layer(DefaultBodyLimit::max(body_limit))
+        .layer(axum::middleware::from_fn_with_state(
+            Arc::clone(&state),
+            origins::check_host,
+        ))
         .layer(CatchPanicLayer::custom(panic_response))
         .with_state(state)
 }

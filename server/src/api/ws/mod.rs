@@ -140,17 +140,20 @@ fn checked_rate(rate_hz: f64) -> Result<f64, ErrorBody> {
         (status = 404, description = "No such recording to replay", body = ErrorBody),
         (status = 409, description = "The recording to replay is still being written", body = ErrorBody),
         (status = 422, description = "rate_hz out of range, or a recording that cannot be replayed (no index: recover it first)", body = ErrorBody),
+        (status = 403, description = "A browser page of another origin (server.allowed_origins)", body = ErrorBody),
         (status = 503, description = "Too many replays open, or server.max_ws_clients connected", body = ErrorBody),
     ))]
 pub(crate) async fn upgrade(
     State(app): State<Arc<AppState>>,
     peer: Peer,
+    headers: axum::http::HeaderMap,
     query: Result<Query<WsQuery>, axum::extract::rejection::QueryRejection>,
     ws: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
     let ws =
         ws.map_err(|e| ApiError(bad(format!("GET /api/ws needs a WebSocket upgrade: {e}"))))?;
     let Query(q) = query.map_err(|e| ApiError(bad(format!("bad query: {}", e.body_text()))))?;
+    super::origins::check_origin(&app, &headers)?;
     app.admit_ws_client()?;
     let limits = app.limits;
     let rate_hz = checked_rate(q.rate_hz.unwrap_or(DEFAULT_TELEMETRY_RATE_HZ))?;

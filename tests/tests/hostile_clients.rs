@@ -1,9 +1,12 @@
-//! Issue 17 §2: wrong operator tokens over REST, per address. After
+//! Issue 17 §2: hostile clients over a real socket, where the station sees the client's address
+//! and headers.
+//!
+//! Wrong operator tokens over REST, per address: after
 //! `server.rest_auth_backoff_after` wrong tokens in a row the address is answered 429 with
 //! `Retry-After` — even with the right token — for a back-off that doubles with each lock-out;
 //! each lock-out is an event; a request without a token is not a guess; the right token after
-//! the back-off works and starts the count afresh. Over a real socket, where the station sees
-//! the client's address.
+//! the back-off works and starts the count afresh. A request under a DNS name the station does
+//! not serve (DNS rebinding) and a WebSocket upgrade from another origin's page get 403.
 
 use std::time::Duration;
 
@@ -93,5 +96,81 @@ async fn wrong_tokens_in_a_row_earn_a_doubling_backoff_that_the_right_one_waits_
         assert_eq!(put_mode(addr, Some("wrong-token-4")).await.0, 401);
     }
     assert_eq!(put_mode(addr, Some(TOKEN)).await.0, 200);
+    station.stop().await;
+}
+
+/// `GET path` with `headers`; the status and body.
+async fn get_with(addr: std::net::SocketAddr, path: &str, headers: &str) -> (u16, String) {
+    let request = format!("GET {path} HTTP/1.1\r\n{headers}connection: close\r\n\r\n");
+    let mut tcp = tokio::net::TcpStream::connect(addr)
+        .await
+        .expect("connects");
+    tcp.write_all(request.as_bytes()).await.expect("writes");
+    let mut answer = String::new();
+    tcp.read_to_string(&mut answer).await.expect("reads");
+    let status = answer
+        .split_whitespace()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .expect("a status line");
+    (
+        status,
+        answer
+            .split("\r\n\r\n")
+            .nth(1)
+            .unwrap_or_default()
+            .to_owned(),
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_foreign_host_or_a_foreign_pages_websocket_is_refused() {
+    let mut config = test_config(4.0);
+    config.server.allowed_hosts = vec!["Station.Lab".to_owned()];
+    config.server.allowed_origins = vec!["http://dev.lab:5173".to_owned()];
+    let station = start(&config).await;
+    let addr = station.addr;
+    let ok = |host: &str| format!("host: {host}\r\n");
+    assert_eq!(
+        get_with(addr, "/api/status", &ok(&addr.to_string()))
+            .await
+            .0,
+        200
+    );
+    assert_eq!(get_with(addr, "/api/status", &ok("localhost")).await.0, 200);
+    assert_eq!(
+        get_with(addr, "/api/status", &ok("station.lab:8080"))
+            .await
+            .0,
+        200
+    );
+    // DNS rebinding: a page of evil.example reaching the station under that name.
+    let (status, body) = get_with(addr, "/api/status", &ok("evil.example:8080")).await;
+    assert_eq!(status, 403, "{body}");
+    assert!(
+        body.contains("forbidden") && body.contains("evil.example"),
+        "{body}"
+    );
+    // A hostile page's WebSocket: refused before the upgrade; the station's own page and an
+    // allowed origin are not.
+    let upgrade = |origin: &str| {
+        format!(
+            "host: {addr}\r\norigin: {origin}\r\nupgrade: websocket\r\nconnection: Upgrade\r\n\
+             sec-websocket-version: 13\r\nsec-websocket-key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+        )
+    };
+    let (status, body) = get_with(addr, "/api/ws", &upgrade("http://evil.example")).await;
+    assert_eq!(status, 403, "{body}");
+    assert!(body.contains("http://evil.example"), "{body}");
+    for origin in [format!("http://{addr}"), "http://dev.lab:5173".to_owned()] {
+        let mut tcp = tokio::net::TcpStream::connect(addr)
+            .await
+            .expect("connects");
+        let request = format!("GET /api/ws HTTP/1.1\r\n{}\r\n", upgrade(&origin));
+        tcp.write_all(request.as_bytes()).await.expect("writes");
+        let mut head = [0_u8; 12];
+        tcp.read_exact(&mut head).await.expect("a status line");
+        assert_eq!(&head, b"HTTP/1.1 101", "{origin}");
+    }
     station.stop().await;
 }
