@@ -343,7 +343,8 @@ async fn writes_from_clients_that_hang_up_leave_the_station_agreeing_with_the_lo
             .await
             .expect("connects");
         let head = format!(
-            "PUT /api/mode HTTP/1.1\r\nhost: x\r\nauthorization: Bearer {TOKEN}\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{body}",
+            "PUT /api/mode HTTP/1.1\r\nhost: {}\r\nauthorization: Bearer {TOKEN}\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{body}",
+            station.addr,
             body.len()
         );
         tcp.write_all(head.as_bytes()).await.expect("writes");
