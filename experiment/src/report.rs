@@ -559,8 +559,7 @@ fn stiffness(hover: &Table, paper: &Table) -> Option<Stiffness> {
         scaled_nu: format!("{:.0}", sim[0] * published.rms_cm.mean[0]),
         paper_nu: format!("{:.1}–{:.1}", nu[0].min(nu[1]), nu[0].max(nu[1])),
         paper_omega: {
-            // °/cm → rad/m, then ω² = g ν/RMS.
-            let omega = spread.map(|s| (9.81 * s.to_radians() / 0.01).sqrt());
+            let omega = spread.map(per_run::omega_eff);
             format!(
                 "{:.1}–{:.1}",
                 omega[0].min(omega[1]),

@@ -27,17 +27,7 @@ async fn put_mode(
          content-length: {}\r\nconnection: close\r\n\r\n{body}",
         body.len()
     );
-    let mut tcp = tokio::net::TcpStream::connect(addr)
-        .await
-        .expect("connects");
-    tcp.write_all(request.as_bytes()).await.expect("writes");
-    let mut answer = String::new();
-    tcp.read_to_string(&mut answer).await.expect("reads");
-    let status = answer
-        .split_whitespace()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .expect("a status line");
+    let (status, answer) = exchange(addr, &request).await;
     let retry = answer.lines().find_map(|l| {
         l.to_ascii_lowercase()
             .strip_prefix("retry-after:")
@@ -99,9 +89,9 @@ async fn wrong_tokens_in_a_row_earn_a_doubling_backoff_that_the_right_one_waits_
     station.stop().await;
 }
 
-/// `GET path` with `headers`; the status and body.
-async fn get_with(addr: std::net::SocketAddr, path: &str, headers: &str) -> (u16, String) {
-    let request = format!("GET {path} HTTP/1.1\r\n{headers}connection: close\r\n\r\n");
+/// Sends `request` on a new connection and reads the answer to its end; the status and the
+/// whole answer.
+async fn exchange(addr: std::net::SocketAddr, request: &str) -> (u16, String) {
     let mut tcp = tokio::net::TcpStream::connect(addr)
         .await
         .expect("connects");
@@ -113,6 +103,13 @@ async fn get_with(addr: std::net::SocketAddr, path: &str, headers: &str) -> (u16
         .nth(1)
         .and_then(|s| s.parse().ok())
         .expect("a status line");
+    (status, answer)
+}
+
+/// `GET path` with `headers`; the status and body.
+async fn get_with(addr: std::net::SocketAddr, path: &str, headers: &str) -> (u16, String) {
+    let request = format!("GET {path} HTTP/1.1\r\n{headers}connection: close\r\n\r\n");
+    let (status, answer) = exchange(addr, &request).await;
     (
         status,
         answer
