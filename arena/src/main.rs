@@ -16,8 +16,8 @@ use signal_hook::consts::{SIGINT, SIGTERM};
 #[command(name = "beeline-arena", version)]
 struct Args {
     /// The tracker and where to serve it, as the station's `[arena] mocap` names it:
-    /// NAME@HOST[:PORT] (both VRPN modes are served on that port; a `tcp://` prefix is
-    /// accepted and changes nothing).
+    /// NAME@HOST[:PORT] (both VRPN modes are served on that port; a transport after the `@`,
+    /// as in NAME@tcp://HOST:PORT, is accepted and changes nothing).
     #[arg(long, default_value = "Bee@127.0.0.1:3883")]
     mocap: String,
     /// Where the drive packets arrive, as the station's `[arena] drive` names it.

@@ -34,6 +34,8 @@ pub enum ErrorCode {
     Invalid,
     /// A flight command or change sent to a replay, which flies nothing (409).
     Replaying,
+    /// Another client has control: take control first (409).
+    NotInControl,
     /// The flight loop did not answer in time (503).
     Unavailable,
     /// A bug in the server (500); the loop is unaffected.
@@ -83,7 +85,10 @@ impl ErrorBody {
             ErrorCode::Forbidden => 403,
             ErrorCode::NotFound => 404,
             ErrorCode::MethodNotAllowed => 405,
-            ErrorCode::InvalidTransition | ErrorCode::NotReady | ErrorCode::Replaying => 409,
+            ErrorCode::InvalidTransition
+            | ErrorCode::NotReady
+            | ErrorCode::Replaying
+            | ErrorCode::NotInControl => 409,
             ErrorCode::PayloadTooLarge => 413,
             ErrorCode::UnsupportedMediaType => 415,
             ErrorCode::Invalid => 422,
@@ -212,8 +217,16 @@ pub struct Status {
     pub tick: u64,
     /// Flight-clock time of that tick, s.
     pub time_s: f64,
-    /// Time since the current (or last) take-off, s; 0 before the first.
+    /// Duration of the current flight, or of the last one (from its take-off until it landed,
+    /// was killed or failed safe), s; 0 before the first take-off.
     pub flight_time_s: f64,
+    /// RMS of the position error over every `flying` tick of that flight, per axis, m: the
+    /// station's own figure, the same for every viewer.
+    #[cfg_attr(feature = "openapi", schema(value_type = controller::math::Vec3Schema))]
+    pub flight_rms_m: [f64; 3],
+    /// The pre-arm checks that fail now (empty: the vehicle may be armed); arm and take-off
+    /// are refused with these as the details.
+    pub pre_arm: Vec<controller::flight::PreArmCheck>,
     /// Measured position, 𝒩, m.
     #[cfg_attr(feature = "openapi", schema(value_type = crate::nullable::MeasuredVec3))]
     #[serde(deserialize_with = "crate::nullable::deserialize")]
@@ -234,6 +247,11 @@ pub struct Status {
     pub timing: LoopTiming,
     /// WebSocket clients connected now.
     pub clients: usize,
+    /// Of those, the ones that hold the operator token.
+    pub operators: usize,
+    /// Who has control (`null`: nobody; the next client with the token to change something
+    /// takes it).
+    pub control: Option<ControlHolder>,
     /// The vehicle: `sim` (the simulated Bee++) or `arena` (a real one, over VRPN and the drive
     /// link).
     pub vehicle: String,
@@ -250,6 +268,27 @@ pub struct Status {
     pub links: Option<crate::links::Links>,
     /// The flight recorder.
     pub recording: crate::recordings::RecordingStatus,
+}
+
+/// The client that has control: only it may change what the vehicle does (anyone with the
+/// token may kill).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ControlHolder {
+    /// The client, as events name it (`ws#3 127.0.0.1:51240`, `rest 127.0.0.1:40112`).
+    pub who: String,
+    /// Since when, Unix time, ms.
+    pub since_unix_ms: u64,
+}
+
+/// The answer of `GET`/`POST`/`DELETE /api/control`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ControlState {
+    /// Who has control now (`null`: nobody).
+    pub holder: Option<ControlHolder>,
 }
 
 /// The failsafe's box in 𝒩: leaving it fires the geofence failsafe.

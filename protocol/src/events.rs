@@ -133,6 +133,14 @@ pub enum EventKind {
         /// One sentence: what happened.
         detail: String,
     },
+    /// The control lease changed hands: taken (`from` null: nobody had it), taken over from
+    /// another client, or given up (`to` null).
+    ControlChanged {
+        /// The client that had control.
+        from: Option<String>,
+        /// The client that has it now.
+        to: Option<String>,
+    },
     /// Something an operator should see that changed nothing (e.g. loop overruns).
     Warning {
         /// One sentence.

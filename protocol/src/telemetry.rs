@@ -18,7 +18,7 @@
 //! ([`crate::nullable`]). A vector that is NaN throughout reads back as absent.
 #![doc = include_str!("../RECORD.md")]
 
-use controller::flight::{FailsafeReason, FlightSample, FlightState, Mode};
+use controller::flight::{FailsafeReason, FlightSample, FlightState, Mode, PreArm, PreArmCheck};
 use controller::math::quat::euler_zyx;
 use controller::math::{Quat, Vec3};
 use controller::vehicle::RigidBodyState;
@@ -133,6 +133,8 @@ crate::record! {
             "True attitude q_NB of a simulated vehicle, scalar first.";
         true_rate_rad_s: Option<[f32; 3]> => Unit::RadianPerSecond, XYZ,
             "True body rate of a simulated vehicle, ℬ.";
+        pre_arm: u16 => Unit::None, SCALAR,
+            "Pre-arm checks that fail after the tick: arm and take-off are refused unless it is 0 (bits below; appended in layout version 3, so a reader of the shorter record skips it).";
     }
 }
 
@@ -255,6 +257,7 @@ impl TelemetrySample {
             true_velocity_m_s: truth.map(|t| vec3(&t.velocity_m_s)),
             true_attitude_wxyz: truth.map(|t| wxyz(&t.attitude)),
             true_rate_rad_s: truth.map(|t| vec3(&t.body_rate_rad_s)),
+            pre_arm: s.pre_arm.bits(),
         }
     }
 
@@ -278,6 +281,12 @@ impl TelemetrySample {
             // Every other field is zero in an all-zero record, whose codes all name values.
             ..Self::read_record(&[0; RECORD_BYTES]).unwrap_or_else(|_| unreachable!())
         }
+    }
+
+    /// The pre-arm checks that fail after the tick.
+    #[must_use]
+    pub fn pre_arm(&self) -> PreArm {
+        PreArm::from_bits(self.pre_arm)
     }
 
     /// True when the given bit of [`flags`] is set.
@@ -327,6 +336,16 @@ pub fn layout_markdown() -> String {
             "| {} | `{name}` | {} |",
             bit.trailing_zeros(),
             doc.trim()
+        );
+    }
+    out.push_str("\n**`pre_arm` bits** (set: the check fails):\n\n| bit | name | fails when |\n|---:|---|---|\n");
+    for c in PreArmCheck::ALL {
+        let _ = writeln!(
+            out,
+            "| {} | `{}` | {} |",
+            c.bit().trailing_zeros(),
+            c.name(),
+            c.failure()
         );
     }
     out
@@ -458,6 +477,7 @@ mod tests {
         let mut s = TelemetrySample::resting(tick, tick as f64 * 5e-4, FlightState::Failsafe);
         s.unix_time_ns = 1_800_000_000_000_000_000 + tick;
         s.failsafe = Some(FailsafeReason::NonFinite);
+        s.pre_arm = 0b10_0101;
         s.mode.controller = PositionController::Benchmark;
         s.mode.estimator = RateEstimator::Lpf;
         s.flags = flags::NEW_FRAME | flags::SATURATED_MIXER | flags::EKF_REINITIALISED;
@@ -480,7 +500,10 @@ mod tests {
         assert_eq!(out[0], 0xAA);
         let sum: usize = TelemetrySample::FIELDS.iter().map(|f| f.bytes).sum();
         assert_eq!(sum, RECORD_BYTES);
-        assert_eq!(RECORD_BYTES, 358, "layout version 3 is 358 bytes");
+        assert_eq!(
+            RECORD_BYTES, 360,
+            "layout version 3 is 360 bytes since `pre_arm` was appended (358 before)"
+        );
     }
 
     #[test]

@@ -92,6 +92,10 @@ pub enum ClientRequest {
         /// True blocks.
         blocked: bool,
     },
+    /// Take control (from whoever holds it: they see it as an event); needs the token.
+    TakeControl {},
+    /// Give control up, when this connection holds it.
+    ReleaseControl {},
     /// Ask for the status document.
     GetStatus {},
     /// List the flight recordings, as `GET /api/recordings` does.
@@ -173,6 +177,9 @@ pub struct TelemetrySubscription {
     pub format: TelemetryFormat,
 }
 
+/// Events a new connection's hello carries at most ([`ServerMessage::Hello`]'s `recent_events`).
+pub const RECENT_EVENTS: usize = 200;
+
 /// What the server sends (as JSON text).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
@@ -199,6 +206,11 @@ pub enum ServerMessage {
         telemetry: TelemetrySubscription,
         /// Whether this connection may write (token given in the URL or not required).
         operator: bool,
+        /// The station's most recent events, oldest first (at most
+        /// [`RECENT_EVENTS`]): a client that joins mid-flight sees what happened before it
+        /// came. The live events follow, none of them twice.
+        #[serde(default)]
+        recent_events: Vec<Event>,
     },
     /// The answer to one client message.
     Reply {

@@ -12,6 +12,7 @@ pub mod config;
 pub mod flight_csv;
 pub mod flight_loop;
 pub mod flight_setup;
+mod flight_tally;
 pub mod hub;
 pub mod lock;
 pub mod recording;

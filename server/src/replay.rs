@@ -20,6 +20,7 @@ use protocol::replay::{
 use protocol::{ClientRequest, Event, TelemetrySample};
 use recorder::{Cursor, ReplayError, ReplayFile};
 
+use crate::flight_tally::FlightTally;
 use crate::hub::HISTORY_EVERY_TICKS;
 
 /// Events re-sent after a seek (the newest before the new position): the log's depth.
@@ -53,6 +54,8 @@ pub struct Player {
     next_event: usize,
     /// The newest record played.
     current: TelemetrySample,
+    /// The played flight's RMS so far (from the history after a seek).
+    tally: FlightTally,
     /// The tick period, s.
     dt_s: f64,
 }
@@ -97,6 +100,7 @@ impl Player {
             anchor_s: first.time_s,
             next_event: 0,
             current: first,
+            tally: FlightTally::default(),
             dt_s,
         })
     }
@@ -170,6 +174,8 @@ impl Player {
             tick: s.tick,
             time_s: s.time_s,
             flight_time_s: s.time_s - self.file.first().time_s,
+            flight_rms_m: self.tally.rms_m(),
+            pre_arm: s.pre_arm().iter().collect(),
             position_m: f64s(s.position_m),
             reference_m: f64s(s.reference_m),
             attitude_rpy_rad: f64s(s.attitude_rpy_rad),
@@ -288,6 +294,7 @@ impl Player {
                 Some(s) => {
                     self.file.next(&mut self.cursor)?;
                     self.current = s;
+                    self.tally.push(&s);
                     played.samples.push(s);
                 }
             }
@@ -344,6 +351,11 @@ impl Player {
         self.state.seeks += 1;
         self.state.position_s = landed.time_s;
         self.state.tick = landed.tick;
+        // The RMS goes on from the history (every 20th tick: an estimate of the same figure).
+        self.tally = FlightTally::default();
+        for s in history.iter().chain(std::iter::once(&landed)) {
+            self.tally.push(s);
+        }
         played.history = history;
         played.samples.push(landed);
         let events = self.file.events();

@@ -34,7 +34,7 @@ pub struct Station {
     server: JoinHandle<()>,
     shutdown: Option<tokio::sync::oneshot::Sender<()>>,
     /// The VRPN client and the acknowledgement reader, for the arena's vehicle.
-    arena_tasks: Option<(tokio::sync::watch::Sender<bool>, [JoinHandle<()>; 2])>,
+    arena_tasks: Option<ArenaTasks>,
     /// The flight recorder's thread.
     recorder: Option<(Arc<RecorderLink>, std::thread::JoinHandle<()>)>,
 }
@@ -252,6 +252,36 @@ pub struct MocapLink {
     pub ack_socket: std::net::UdpSocket,
 }
 
+/// What a station flying a real vehicle runs beside the loop: the VRPN client and the reader of
+/// the drive side's acknowledgements, with the sender that stops both.
+type ArenaTasks = (tokio::sync::watch::Sender<bool>, [JoinHandle<()>; 2]);
+
+/// Starts the VRPN client and the acknowledgement reader of `link`.
+fn spawn_arena_tasks(link: MocapLink, hub: &Arc<Hub>) -> anyhow::Result<ArenaTasks> {
+    let (stop, stopped) = tokio::sync::watch::channel(false);
+    tracing::info!(
+        "motion capture from {} (VRPN); drive packets to {}",
+        link.config.address,
+        link.links.drive_address
+    );
+    let acks = tokio::net::UdpSocket::from_std(link.ack_socket)
+        .context("cannot read the drive link's acknowledgements")?;
+    let client = tokio::spawn(vrpn_client::run(
+        link.config,
+        link.poses,
+        link.health,
+        hub.recorder().cloned(),
+        stopped.clone(),
+    ));
+    let acks = tokio::spawn(links::read_acks(
+        acks,
+        link.links.acks,
+        link.links.drive,
+        stopped,
+    ));
+    Ok((stop, [client, acks]))
+}
+
 /// A file that cannot be replayed fails here, by name, before anything listens.
 async fn check_replayable(path: &std::path::Path) -> anyhow::Result<()> {
     let (file, shown) = (path.to_path_buf(), path.display().to_string());
@@ -315,25 +345,7 @@ impl Station {
         };
         let arena_tasks = match mocap {
             None => None,
-            Some(link) => {
-                let (stop, stopped) = tokio::sync::watch::channel(false);
-                tracing::info!(
-                    "motion capture from {} (VRPN); drive packets to {}",
-                    link.config.address,
-                    link.links.drive_address
-                );
-                let acks = tokio::net::UdpSocket::from_std(link.ack_socket)
-                    .context("cannot read the drive link's acknowledgements")?;
-                let client = tokio::spawn(vrpn_client::run(
-                    link.config,
-                    link.poses,
-                    link.health,
-                    hub.recorder().cloned(),
-                    stopped.clone(),
-                ));
-                let acks = tokio::spawn(links::read_acks(acks, link.links.acks, stopped));
-                Some((stop, [client, acks]))
-            }
+            Some(link) => Some(spawn_arena_tasks(link, &hub)?),
         };
         let (flight_loop, pump) = if resolved.replay.is_some() {
             // A replay station flies nothing: no loop, no pump.
@@ -509,6 +521,8 @@ fn run_station(args: &ServeArgs, replay: Option<PathBuf>) -> anyhow::Result<()> 
         } else {
             // The signal thread has killed already; disarm, then stop.
             let who = format!("signal {signal}");
+            // The station's own terminal outranks every client's lease.
+            station.hub.take_control(&who);
             let disarm = station.hub.flight_command(StateCommand::Reset, &who).await;
             tracing::info!(
                 "{signal}: killed{}; shutting down",

@@ -156,18 +156,21 @@ impl Simulation {
         self.flight.command(command)
     }
 
-    /// Steps on the ground until the attitude estimator has warmed up, then arms and takes off.
+    /// Steps on the ground until every pre-arm check passes (the attitude estimator warmed up
+    /// and converged, the vehicle level), then arms and takes off.
     ///
     /// # Errors
-    /// As [`FlightController::command`], and [`CommandError::NotReady`] when the estimator has
-    /// not warmed up within 30 s (no mocap frames, say).
+    /// As [`FlightController::command`], and [`CommandError::NotReady`] with the checks that
+    /// still fail when they have not all passed within 30 s (no mocap frames, say).
     pub fn arm_and_take_off(&mut self) -> Result<FlightState, CommandError> {
         let deadline_s = self.time_s() + WARM_UP_TIMEOUT_S;
-        while !self.step().flight.ekf_running {
+        loop {
+            let failing = self.step().flight.pre_arm;
+            if failing.is_ready() {
+                break;
+            }
             if self.time_s() > deadline_s {
-                return Err(CommandError::NotReady(
-                    "the attitude estimator did not warm up within 30 s",
-                ));
+                return Err(CommandError::NotReady(failing));
             }
         }
         self.command(StateCommand::Arm)?;

@@ -244,6 +244,28 @@ impl Browser {
             .await
     }
 
+    /// Holds the letter key `key` down for `held`, then releases it (the dashboard's arm and
+    /// take-off keys act only when held).
+    ///
+    /// # Errors
+    /// As [`Browser::call`].
+    pub async fn hold(&mut self, key: char, held: Duration) -> Result<(), String> {
+        let upper = key.to_ascii_uppercase();
+        let (text, code, vk) = (key.to_string(), format!("Key{upper}"), u32::from(upper));
+        self.call(
+            "Input.dispatchKeyEvent",
+            json!({"type": "keyDown", "key": text, "code": code, "windowsVirtualKeyCode": vk, "text": text}),
+        )
+        .await?;
+        tokio::time::sleep(held).await;
+        self.call(
+            "Input.dispatchKeyEvent",
+            json!({"type": "keyUp", "key": text, "code": code, "windowsVirtualKeyCode": vk}),
+        )
+        .await?;
+        Ok(())
+    }
+
     /// Presses and releases the key named `key` (DOM `KeyboardEvent.key`: `" "`,
     /// `"ArrowRight"`, …) with DOM `code` and Windows virtual key code `vk`.
     ///

@@ -209,37 +209,7 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
     );
     let load_s = opened.elapsed().as_secs_f64();
 
-    // The operator arms and takes off from the keyboard (focus the canvas first).
-    browser.click(700.0, 250.0).await.unwrap();
-    let mut flying = String::new();
-    let deadline = Instant::now() + Duration::from_secs(30);
-    let mut pressed_takeoff = false;
-    while Instant::now() < deadline {
-        let state = request(&station, "GET", "/api/status", None, None)
-            .await
-            .json["state"]
-            .as_str()
-            .unwrap_or_default()
-            .to_owned();
-        match state.as_str() {
-            "disarmed" => browser.press('a').await.unwrap(),
-            "armed" if !pressed_takeoff => {
-                browser.press('t').await.unwrap();
-                pressed_takeoff = true;
-            }
-            "taking_off" | "flying" => {
-                flying = state;
-                break;
-            }
-            _ => {}
-        }
-        tokio::time::sleep(Duration::from_millis(300)).await;
-    }
-    assert!(
-        !flying.is_empty(),
-        "the keyboard did not take off; page: {}",
-        status(&mut browser).await
-    );
+    take_off_from_the_keyboard(&mut browser, &station).await;
     // `BEELINE_MEASURE=1` keeps flying until the plots hold a full 30-s window at 500 Hz (the
     // performance figures of the README); otherwise a few seconds suffice for the assertions.
     let settle = if std::env::var_os("BEELINE_MEASURE").is_some() {
@@ -264,6 +234,9 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
     );
 
     let s = status(&mut browser).await;
+    let measured = s.clone();
+    mocap_dropout_then_a_late_viewer(&mut browser, &station).await;
+    let s = measured;
     eprintln!(
         "dashboard ({name}, {}): loaded and connected in {load_s:.1} s; first telemetry {} ms after page start; \
          app p95 {} ms (panels, 3D, plots: {}); whole frame p95 {} ms; {} fps (headless, SwiftShader); \
@@ -277,6 +250,134 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
     );
     close_clean(browser, station, &s).await;
     Some(s)
+}
+
+/// The operator arms and takes off from the keyboard (focus the canvas first). A tap of A
+/// arms nothing: arming and take-off need the key held.
+#[expect(clippy::unwrap_used, reason = "part of the tests' body")]
+async fn take_off_from_the_keyboard(browser: &mut Browser, station: &server::serve::Station) {
+    browser.click(700.0, 250.0).await.unwrap();
+    browser.press('a').await.unwrap();
+    tokio::time::sleep(Duration::from_millis(800)).await;
+    assert_eq!(
+        request(station, "GET", "/api/status", None, None)
+            .await
+            .json["state"],
+        "disarmed",
+        "a tap of A armed the vehicle"
+    );
+    let mut flying = String::new();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut pressed_takeoff = false;
+    // Longer than the 0.6 s the page needs: software WebGPU draws 3 frames a second here, and
+    // the page must see the key down in two frames 0.6 s apart.
+    let hold = Duration::from_secs(2);
+    while Instant::now() < deadline {
+        let state = request(station, "GET", "/api/status", None, None)
+            .await
+            .json["state"]
+            .as_str()
+            .unwrap_or_default()
+            .to_owned();
+        match state.as_str() {
+            "disarmed" => browser.hold('a', hold).await.unwrap(),
+            "armed" if !pressed_takeoff => {
+                browser.hold('t', hold).await.unwrap();
+                pressed_takeoff = true;
+            }
+            "taking_off" | "flying" => {
+                flying = state;
+                break;
+            }
+            _ => {}
+        }
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
+    assert!(
+        !flying.is_empty(),
+        "the keyboard did not take off; page: {}",
+        status(browser).await
+    );
+}
+
+/// Motion capture is lost in flight: the page shows the failsafe banner in words and how long
+/// the frames have been missing. Then the page is opened again without the token — a viewer
+/// joining late — and shows the same flight figures and the events from before it came.
+#[expect(clippy::unwrap_used, reason = "part of the tests' body")]
+async fn mocap_dropout_then_a_late_viewer(browser: &mut Browser, station: &server::serve::Station) {
+    // The page has control (it flew): the drill takes it over, and the page hears of it.
+    let taken = request(station, "POST", "/api/control", Some(TOKEN), None).await;
+    assert_eq!(taken.status, 200, "{}", taken.text);
+    let blocked = request(
+        station,
+        "PUT",
+        "/api/sim/mocap",
+        Some(TOKEN),
+        tests::json(&serde_json::json!({"blocked": true})),
+    )
+    .await;
+    assert_eq!(blocked.status, 200, "{}", blocked.text);
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut s = Value::Null;
+    while Instant::now() < deadline {
+        s = status(browser).await;
+        if s["banner"]
+            .as_str()
+            .is_some_and(|b| b.starts_with("FAILSAFE: motion capture lost"))
+            && s["mocap_lost_s"].as_f64().is_some_and(|a| a > 0.5)
+        {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+    assert!(
+        s["banner"]
+            .as_str()
+            .is_some_and(|b| b.starts_with("FAILSAFE: motion capture lost")),
+        "no failsafe banner: {s}"
+    );
+    assert!(s["mocap_lost_s"].as_f64().is_some_and(|a| a > 0.5), "{s}");
+    assert!(
+        s["notice"]
+            .as_str()
+            .is_some_and(|n| n.starts_with("rest") && n.contains("took control")),
+        "the page was not told it lost control: {s}"
+    );
+    // Not flying any more: the station's figures are final.
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let first = status(browser).await;
+    browser
+        .open(&format!("http://{}/", station.addr))
+        .await
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_mins(1);
+    let mut late = Value::Null;
+    while Instant::now() < deadline {
+        late = status(browser).await;
+        if late["connected"] == true && late["rms_m"] == first["rms_m"] {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+    assert_eq!(late["operator"], false, "{late}");
+    assert_eq!(
+        late["rms_m"], first["rms_m"],
+        "late: {late}; first: {first}"
+    );
+    assert!(
+        first["rms_m"][0].as_f64().is_some_and(|x| x > 0.0),
+        "{first}"
+    );
+    let said = |v: &Value, what: &str| {
+        v["event_sentences"].as_array().is_some_and(|a| {
+            a.iter()
+                .any(|e| e.as_str().is_some_and(|e| e.contains(what)))
+        })
+    };
+    for what in ["taking off, was armed", "FAILSAFE: motion capture lost"] {
+        assert!(said(&first, what), "{what}: {first}");
+        assert!(said(&late, what), "the late viewer lacks {what}: {late}");
+    }
 }
 
 /// The page decoded every frame and logged no console error; then the browser and the station

@@ -423,7 +423,42 @@ async fn parameters_are_the_registry_and_only_the_operator_token_sets_them_throu
         value_of(&done, "ekf.latency_mode"),
         Some(&json!("extrapolate"))
     );
+    control_is_given_up_when_the_client_leaves(&station, operator).await;
     station.stop().await;
+}
+
+/// Setting parameters took control (one operator in control); the client's going away gives
+/// it up.
+async fn control_is_given_up_when_the_client_leaves(
+    station: &server::serve::Station,
+    client: FoxgloveClient,
+) {
+    let holder = |c: &Value| c["holder"].clone();
+    let control = request(station, "GET", "/api/control", None, None)
+        .await
+        .json;
+    assert!(
+        holder(&control)["who"]
+            .as_str()
+            .is_some_and(|w| w.starts_with("foxglove#")),
+        "{control}"
+    );
+    drop(client);
+    let mut freed = false;
+    for _ in 0..100 {
+        let control = request(station, "GET", "/api/control", None, None)
+            .await
+            .json;
+        if holder(&control).is_null() {
+            freed = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(
+        freed,
+        "a Foxglove client that went away still holds control"
+    );
 }
 
 /// The panels of a Foxglove layout: the mosaic's leaves.

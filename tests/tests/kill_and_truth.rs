@@ -173,7 +173,10 @@ async fn a_change_whose_requester_went_away_is_mirrored_and_audited() {
         .into_iter()
         .any(|k| matches!(k, EventKind::ModeChanged { new, .. } if new == OTHER_MODE));
     assert!(audited, "the change is in the event log");
-    // The next write starts from what the loop flies, so it does not revert the change.
+    // The connection's end gives its control up (as a closing WebSocket does); the next
+    // write, another client's, starts from what the loop flies, so it does not revert the
+    // change.
+    b.hub.release_control("ws#9 gone");
     let hub = Arc::clone(&b.hub);
     let patch = tokio::spawn(async move {
         let changes = [(

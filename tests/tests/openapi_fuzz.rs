@@ -55,7 +55,8 @@ async fn schemathesis_finds_nothing_the_document_does_not_say() {
         output.status.success(),
         "schemathesis found failures:\n{report}"
     );
-    // It tested every operation (a document it could not read would test none).
-    assert!(report.contains("Tested: 16"), "{report}");
+    // It tested every operation (a document it could not read would test none): the 19 of
+    // `server_routes.rs`' list.
+    assert!(report.contains("Tested: 19"), "{report}");
     station.stop().await;
 }

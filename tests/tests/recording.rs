@@ -194,6 +194,49 @@ async fn a_recorder_that_cannot_write_stops_with_an_event_and_the_flight_goes_on
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_always_a_recorder_that_failed_records_again_once_it_can() {
+    let dir = scratch_dir("recording-always-retry");
+    let target = dir.join("later-a-folder");
+    std::fs::write(&target, b"").expect("a file where the folder should be");
+    let mut config = test_config(4.0);
+    config.recording.enabled = true;
+    config.recording.always = true;
+    config.recording.dir.clone_from(&target);
+    let station = start(&config).await;
+    let state = |station: &server::serve::Station| station.hub.status().recording.state;
+    let mut failed = false;
+    for _ in 0..100 {
+        if state(&station) == RecorderState::Failed {
+            failed = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(
+        failed,
+        "the recorder did not fail: {:?}",
+        station.hub.status().recording
+    );
+    // The disk is writable again: the recorder tries again on its own (after 5 s on the
+    // ground), instead of staying failed until a restart.
+    std::fs::remove_file(&target).expect("remove the file");
+    std::fs::create_dir(&target).expect("a folder");
+    let mut recording = false;
+    for _ in 0..300 {
+        if state(&station) == RecorderState::Recording {
+            recording = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(recording, "{:?}", station.hub.status().recording);
+    station.stop().await;
+    let files = std::fs::read_dir(&target).expect("the folder").count();
+    assert!(files >= 1, "no file was written");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_long_flight_rotates_into_files_that_continue_tick_for_tick() {
     let dir = scratch_dir("recording-rotate");
     let mut config = test_config(4.0);

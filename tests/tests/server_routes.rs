@@ -79,8 +79,10 @@ async fn status_schema_and_values_describe_the_running_station() {
 
 /// The API as its users know it (the README's), independently of the router and the document
 /// that are generated together: each must be documented and served.
-const ROUTES: [(&str, &str); 17] = [
+const ROUTES: [(&str, &str); 20] = [
+    ("delete", "/api/control"),
     ("delete", "/api/recordings/{name}"),
+    ("get", "/api/control"),
     ("get", "/api/mode"),
     ("get", "/api/openapi.json"),
     ("get", "/api/params"),
@@ -93,6 +95,7 @@ const ROUTES: [(&str, &str); 17] = [
     ("get", "/api/ws"),
     ("get", "/foxglove"),
     ("patch", "/api/params"),
+    ("post", "/api/control"),
     ("post", "/api/flight/{command}"),
     ("put", "/api/mode"),
     ("put", "/api/sim/mocap"),

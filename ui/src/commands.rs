@@ -28,6 +28,8 @@ pub enum Pending {
     Recordings,
     /// A replay control (play, pause, speed, step, seek).
     Replay,
+    /// Taking or giving up control.
+    Control,
 }
 
 /// Numbers outgoing messages and remembers what they were for.
@@ -52,6 +54,7 @@ impl Outbox {
             ClientRequest::Subscribe { .. } => Pending::Subscribe,
             ClientRequest::GetStatus {} | ClientRequest::SetMocapBlocked { .. } => Pending::Status,
             ClientRequest::ListRecordings {} => Pending::Recordings,
+            ClientRequest::TakeControl {} | ClientRequest::ReleaseControl {} => Pending::Control,
             ClientRequest::ReplayPlay {}
             | ClientRequest::ReplayPause {}
             | ClientRequest::ReplaySpeed { .. }

@@ -1,30 +1,127 @@
-//! Events as a person reads them: `armed → taking off, by ws#1 127.0.0.1`, with the whole event
+//! Events as a person reads them: `taking off, was armed, by ws#1 127.0.0.1`, with the whole event
 //! (its JSON) kept for the hover. Formatted once, when the event arrives.
 
 use protocol::events::{EstimatorIssue, Event, EventKind};
 use protocol::links::LinkName;
 use protocol::{FailsafeReason, FlightState};
 
+/// How much an event matters to the operator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Severity {
+    /// Something changed as asked.
+    Info,
+    /// Something to look at.
+    Warning,
+    /// The flight is in danger or over.
+    Critical,
+}
+
+impl Severity {
+    /// The log's word for it.
+    #[must_use]
+    pub fn word(self) -> &'static str {
+        match self {
+            Self::Info => "info",
+            Self::Warning => "WARNING",
+            Self::Critical => "CRITICAL",
+        }
+    }
+}
+
 /// One row of the event log.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct EventLine {
-    /// `#seq t=…s`.
+    /// Wall-clock time (`10:58:12`) and flight time.
     pub head: String,
     /// The event as a sentence.
     pub sentence: String,
     /// The whole event as JSON.
     pub detail: String,
+    /// How much it matters.
+    pub severity: Severity,
+    /// Events folded into this line (1: itself alone).
+    pub count: u32,
+    /// Repeats of a warning fold: the warning's sentence without its numbers.
+    fold_key: Option<String>,
 }
 
 impl EventLine {
-    /// The row of `e`.
+    /// The row of `e` as this page (`me`, its connection's name) reads it, its wall-clock time
+    /// `utc_offset_min` minutes from UTC.
     #[must_use]
-    pub fn of(e: &Event) -> Self {
+    pub fn of(e: &Event, utc_offset_min: i32, me: &str) -> Self {
+        let sentence = sentence_for(e, me);
+        let severity = severity(&e.kind);
+        let fold_key = (severity == Severity::Warning).then(|| {
+            sentence
+                .chars()
+                .filter(|c| !c.is_ascii_digit() && *c != '.')
+                .collect()
+        });
         Self {
-            head: format!("#{} t={:.2}s", e.seq, e.time_s),
-            sentence: sentence(e),
+            head: format!(
+                "{} · t={:.2}s",
+                wall_clock(e.unix_ms, utc_offset_min),
+                e.time_s
+            ),
+            sentence,
             detail: serde_json::to_string(e).unwrap_or_default(),
+            severity,
+            count: 1,
+            fold_key,
         }
+    }
+
+    /// True when `newer` repeats this line's warning (and folds into it).
+    #[must_use]
+    pub fn folds(&self, newer: &Self) -> bool {
+        self.fold_key.is_some() && self.fold_key == newer.fold_key
+    }
+
+    /// Folds `newer`, a repeat, into this line: the newest's time and numbers, one more count.
+    pub fn fold(&mut self, newer: Self) {
+        let count = self.count + newer.count;
+        *self = Self { count, ..newer };
+    }
+}
+
+/// `HH:MM:SS` of a Unix time in ms, `utc_offset_min` from UTC (`--:--:--` for 0: no clock).
+#[must_use]
+pub fn wall_clock(unix_ms: u64, utc_offset_min: i32) -> String {
+    if unix_ms == 0 {
+        return "--:--:--".to_owned();
+    }
+    let local_s = i64::try_from(unix_ms / 1000).unwrap_or(0) + i64::from(utc_offset_min) * 60;
+    let day_s = local_s.rem_euclid(86_400);
+    format!(
+        "{:02}:{:02}:{:02}",
+        day_s / 3600,
+        (day_s / 60) % 60,
+        day_s % 60
+    )
+}
+
+/// How much an event of `kind` matters.
+#[must_use]
+pub fn severity(kind: &EventKind) -> Severity {
+    match kind {
+        EventKind::Failsafe { .. }
+        | EventKind::LoopStalled { .. }
+        | EventKind::LoopEnded { .. }
+        | EventKind::EventsLost { .. }
+        | EventKind::LinkChanged { up: false, .. }
+        | EventKind::StateChanged {
+            to: FlightState::Killed | FlightState::Failsafe,
+            ..
+        } => Severity::Critical,
+        EventKind::ControlChanged {
+            from: Some(_),
+            to: Some(_),
+        }
+        | EventKind::Warning { .. }
+        | EventKind::Estimator { .. }
+        | EventKind::MocapBlocked { blocked: true } => Severity::Warning,
+        _ => Severity::Info,
     }
 }
 
@@ -62,22 +159,31 @@ fn issue_words(i: EstimatorIssue) -> &'static str {
     }
 }
 
-/// `by ws#1 …`, or `by the flight loop` for the loop's own decisions.
-fn by(who: &str) -> String {
+/// `by ws#1 …`, `by this page` for the reader's own, or `by the flight loop` for the loop's
+/// own decisions.
+fn by(who: &str, me: &str) -> String {
     if who == "loop" {
         "by the flight loop".to_owned()
+    } else if !me.is_empty() && who == me {
+        "by this page".to_owned()
     } else {
         format!("by {who}")
     }
 }
 
-/// The event as a sentence.
+/// The event as a sentence (as a page that is none of its authors reads it).
 #[must_use]
 pub fn sentence(e: &Event) -> String {
-    let by = by(&e.who);
+    sentence_for(e, "")
+}
+
+/// The event as a sentence, as the page `me` reads it.
+#[must_use]
+pub fn sentence_for(e: &Event, me: &str) -> String {
+    let by = by(&e.who, me);
     match &e.kind {
         EventKind::StateChanged { from, to } => {
-            format!("{} → {}, {by}", state_words(*from), state_words(*to))
+            format!("{}, was {}, {by}", state_words(*to), state_words(*from))
         }
         EventKind::Failsafe { reason, state } => {
             let then = if *state == FlightState::Killed {
@@ -90,7 +196,7 @@ pub fn sentence(e: &Event) -> String {
         EventKind::ParamsChanged { changes } => {
             let first = changes
                 .first()
-                .map(|c| format!("{} {} → {}", c.key, c.old, c.new))
+                .map(|c| format!("{} {} to {}", c.key, c.old, c.new))
                 .unwrap_or_default();
             let more = match changes.len() {
                 0 | 1 => String::new(),
@@ -99,9 +205,9 @@ pub fn sentence(e: &Event) -> String {
             format!("{first}{more}, {by}")
         }
         EventKind::TrajectoryChanged { old, new } => {
-            format!("trajectory {} → {}, {by}", old.kind(), new.kind())
+            format!("trajectory {} to {}, {by}", old.kind(), new.kind())
         }
-        EventKind::ModeChanged { old, new } => format!("mode {} → {}, {by}", old.key(), new.key()),
+        EventKind::ModeChanged { old, new } => format!("mode {} to {}, {by}", old.key(), new.key()),
         EventKind::MocapBlocked { blocked } => {
             let what = if *blocked {
                 "motion capture blocked (dropout drill)"
@@ -151,6 +257,23 @@ pub fn sentence(e: &Event) -> String {
                 format!("recording {file} ended: {detail}")
             }
         }
+        EventKind::ControlChanged { from, to } => {
+            let name = |w: &str| {
+                if !me.is_empty() && w == me {
+                    "this page".to_owned()
+                } else {
+                    w.to_owned()
+                }
+            };
+            match (from, to) {
+                (None, Some(to)) => format!("control taken by {}", name(to)),
+                (Some(from), Some(to)) => {
+                    format!("control taken over by {} from {}", name(to), name(from))
+                }
+                (Some(from), None) => format!("control given up by {}", name(from)),
+                (None, None) => "control: nobody has it".to_owned(),
+            }
+        }
         EventKind::Warning { message } => message.clone(),
     }
 }
@@ -164,7 +287,7 @@ mod tests {
             seq: 4,
             tick: 100,
             time_s: 0.05,
-            unix_ms: 0,
+            unix_ms: 1_797_591_492_000,
             who: who.to_owned(),
             kind,
         }
@@ -179,9 +302,18 @@ mod tests {
                 to: FlightState::TakingOff,
             },
         );
-        let line = EventLine::of(&e);
-        assert_eq!(line.sentence, "armed → taking off, by ws#1 127.0.0.1:5000");
-        assert_eq!(line.head, "#4 t=0.05s");
+        let line = EventLine::of(&e, 60, "ws#2 127.0.0.1:5001");
+        assert_eq!(
+            line.sentence,
+            "taking off, was armed, by ws#1 127.0.0.1:5000"
+        );
+        assert_eq!(
+            line.head, "11:58:12 · t=0.05s",
+            "10:58:12 UTC, an hour east"
+        );
+        assert_eq!(line.severity, Severity::Info);
+        let mine = EventLine::of(&e, 0, "ws#1 127.0.0.1:5000");
+        assert_eq!(mine.sentence, "taking off, was armed, by this page");
         assert!(
             line.detail.contains("\"type\":\"state_changed\""),
             "{}",
@@ -215,7 +347,56 @@ mod tests {
         );
         assert_eq!(
             sentence(&e),
-            "position.kp_xy 0.018 → 0.02 and 1 more, by rest 127.0.0.1:1"
+            "position.kp_xy 0.018 to 0.02 and 1 more, by rest 127.0.0.1:1"
         );
+    }
+
+    #[test]
+    fn repeated_warnings_fold_into_one_line_with_a_count_and_other_events_do_not() {
+        let warning = |n: u32| {
+            EventLine::of(
+                &event(
+                    "loop",
+                    EventKind::Warning {
+                        message: format!("the flight loop overran {n} ticks in 10.0 s"),
+                    },
+                ),
+                0,
+                "",
+            )
+        };
+        let mut line = warning(3);
+        assert_eq!(line.severity, Severity::Warning);
+        assert!(line.folds(&warning(7)));
+        line.fold(warning(7));
+        line.fold(warning(9));
+        assert_eq!(line.count, 3);
+        assert!(
+            line.sentence.contains("overran 9 ticks"),
+            "the newest numbers"
+        );
+        let state = |to| {
+            EventLine::of(
+                &event(
+                    "loop",
+                    EventKind::StateChanged {
+                        from: FlightState::Flying,
+                        to,
+                    },
+                ),
+                0,
+                "ws#1",
+            )
+        };
+        assert!(!state(FlightState::Landing).folds(&state(FlightState::Landing)));
+        assert_eq!(state(FlightState::Failsafe).severity, Severity::Critical);
+        assert!(!line.folds(&state(FlightState::Landing)));
+    }
+
+    #[test]
+    fn wall_clock_times_are_read_in_the_given_time_zone() {
+        assert_eq!(wall_clock(1_797_591_492_000, 0), "10:58:12");
+        assert_eq!(wall_clock(1_797_591_492_000, -11 * 60), "23:58:12");
+        assert_eq!(wall_clock(0, 0), "--:--:--");
     }
 }

@@ -38,6 +38,9 @@ pub struct TrajectoryForm {
     pub yaw_deg: f64,
     /// Waypoints as lines `t_s x_cm y_cm z_cm [yaw_deg]`.
     pub waypoints: String,
+    /// The operator has changed a field since the form last showed what is in force: until
+    /// then the form follows the trajectory in force, whoever sets it.
+    pub edited: bool,
 }
 
 impl Default for TrajectoryForm {
@@ -50,6 +53,7 @@ impl Default for TrajectoryForm {
             amplitude_cm: [10.0, 5.0],
             yaw_deg: 0.0,
             waypoints: "0 0 0 10\n5 10 0 10\n10 10 10 12\n15 0 0 10".to_owned(),
+            edited: false,
         }
     }
 }
@@ -59,6 +63,63 @@ fn cm3(v: [f64; 3]) -> Vec3 {
 }
 
 impl TrajectoryForm {
+    /// Shows `t` (the trajectory in force) unless the operator is editing; the fields of the
+    /// other shapes keep their values. A trajectory the form cannot edit (a transfer) leaves it.
+    pub fn follow(&mut self, t: &Trajectory) {
+        if self.edited {
+            return;
+        }
+        let cm = |v: &Vec3| [v.x * 100.0, v.y * 100.0, v.z * 100.0];
+        match t {
+            Trajectory::Hover {
+                position_m,
+                yaw_rad,
+            } => {
+                self.kind = TrajectoryKind::Hover;
+                self.center_cm = cm(position_m);
+                self.yaw_deg = yaw_rad.to_degrees();
+            }
+            Trajectory::Circle {
+                center_m,
+                radius_m,
+                rate_rad_s,
+                yaw_rad,
+                ..
+            } => {
+                self.kind = TrajectoryKind::Circle;
+                self.center_cm = cm(center_m);
+                self.radius_cm = radius_m * 100.0;
+                self.rate_rad_s = *rate_rad_s;
+                self.yaw_deg = yaw_rad.to_degrees();
+            }
+            Trajectory::FigureEight {
+                center_m,
+                amplitude_x_m,
+                amplitude_y_m,
+                rate_rad_s,
+                yaw_rad,
+            } => {
+                self.kind = TrajectoryKind::FigureEight;
+                self.center_cm = cm(center_m);
+                self.amplitude_cm = [amplitude_x_m * 100.0, amplitude_y_m * 100.0];
+                self.rate_rad_s = *rate_rad_s;
+                self.yaw_deg = yaw_rad.to_degrees();
+            }
+            Trajectory::Waypoints { points } => {
+                self.kind = TrajectoryKind::Waypoints;
+                self.waypoints = points
+                    .iter()
+                    .map(|p| {
+                        let [x, y, z] = cm(&p.position_m);
+                        format!("{} {x} {y} {z} {}", p.time_s, p.yaw_rad.to_degrees())
+                    })
+                    .collect::<Vec<_>>()
+                    .join("\n");
+            }
+            _ => {}
+        }
+    }
+
     /// The trajectory in SI units; the server validates it against the geofence and limits.
     ///
     /// # Errors
@@ -242,6 +303,44 @@ mod tests {
 
     fn schema() -> Vec<ParamSchemaEntry> {
         ParamSchemaEntry::all()
+    }
+
+    #[test]
+    fn the_trajectory_form_follows_what_is_in_force_until_the_operator_edits_it() {
+        let close = |a: &Trajectory, b: &Trajectory| {
+            a.kind() == b.kind()
+                && [0.0, 0.7, 3.1].iter().all(|&t| {
+                    let (p, q) = (a.sample(t), b.sample(t));
+                    (p.position_m - q.position_m).norm() < 1e-12
+                        && (p.yaw_rad - q.yaw_rad).abs() < 1e-12
+                })
+        };
+        let mut form = TrajectoryForm::default();
+        for t in [
+            Trajectory::paper_circle(),
+            Trajectory::Hover {
+                position_m: Vec3::new(0.01, -0.02, 0.12),
+                yaw_rad: 0.5,
+            },
+            Trajectory::FigureEight {
+                center_m: Vec3::new(0.0, 0.0, 0.1),
+                amplitude_x_m: 0.1,
+                amplitude_y_m: 0.05,
+                rate_rad_s: 0.8,
+                yaw_rad: 0.0,
+            },
+        ] {
+            form.follow(&t);
+            let shown = form.to_trajectory().expect("a valid form");
+            assert!(close(&shown, &t), "{shown:?} against {t:?}");
+        }
+        form.edited = true;
+        form.follow(&Trajectory::paper_circle());
+        assert_eq!(
+            form.kind,
+            TrajectoryKind::FigureEight,
+            "an edit is never overwritten"
+        );
     }
 
     #[test]

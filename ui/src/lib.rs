@@ -12,6 +12,7 @@
 pub mod commands;
 pub mod event_text;
 pub mod forms;
+pub mod hold;
 pub mod plot_buckets;
 pub mod ring;
 pub mod state;

@@ -51,6 +51,17 @@ pub mod channel {
         out
     };
 
+    /// The channels that are angles (shown unwrapped, in degrees).
+    pub const ANGLES: [bool; COUNT] = {
+        let mut out = [false; COUNT];
+        let mut c = 0;
+        while c < COUNT {
+            out[c] = matches!(UNITS[c], Unit::Radian);
+            c += 1;
+        }
+        out
+    };
+
     /// Each channel's factor from SI to its display unit.
     pub(crate) const SCALES: [f32; COUNT] = {
         let mut out = [1.0; COUNT];
@@ -101,7 +112,13 @@ pub struct ColumnCache {
     /// The newest sample folded in: its time, s, and channels. Lines end on it, so a live plot
     /// reaches the present rather than its last bucket's extremes.
     newest: Option<(f64, [f32; channel::COUNT])>,
+    /// The angle channels' previous values as recorded (wrapped to ±180°), and the whole turns
+    /// added to them so far: an angle is followed through ±180° instead of jumping by a turn.
+    unwrap: Option<([f32; channel::COUNT], [f32; channel::COUNT])>,
 }
+
+/// One turn in the angles' display unit, degrees.
+const TURN_DEG: f32 = 360.0;
 
 /// The ladder rung for `window_s` over `columns` columns: the largest power of √2 (in seconds)
 /// not above `window_s / columns`.
@@ -144,6 +161,7 @@ impl ColumnCache {
         if rebuild {
             self.width_s = width;
             self.buckets.clear();
+            self.unwrap = None;
             self.rebuilds += 1;
             for s in samples.iter() {
                 self.fold(s);
@@ -175,7 +193,7 @@ impl ColumnCache {
             reason = "an offset inside one bucket"
         )]
         let dt = (s.time_s - index as f64 * self.width_s) as f32;
-        let values = channels(s);
+        let values = self.unwrapped(channels(s));
         self.newest = Some((s.time_s, values));
         match self.buckets.back_mut() {
             Some(b) if b.index == index => {
@@ -204,6 +222,23 @@ impl ColumnCache {
                 });
             }
         }
+    }
+
+    /// `values` with each angle moved by whole turns to within half a turn of its previous
+    /// value.
+    fn unwrapped(&mut self, mut values: [f32; channel::COUNT]) -> [f32; channel::COUNT] {
+        let (previous, turns) = self.unwrap.get_or_insert((values, [0.0; channel::COUNT]));
+        for c in (0..channel::COUNT).filter(|&c| channel::ANGLES[c]) {
+            let step = values[c] - previous[c];
+            if step > 0.5 * TURN_DEG {
+                turns[c] -= TURN_DEG;
+            } else if step < -0.5 * TURN_DEG {
+                turns[c] += TURN_DEG;
+            }
+            previous[c] = values[c];
+            values[c] += turns[c];
+        }
+        values
     }
 
     /// The decimated line of `channel` over `[start_s, end_s]`, in time order, including the
@@ -410,5 +445,29 @@ mod tests {
             line.iter().all(|p| p[1] == 50.0),
             "only the new station's data"
         );
+    }
+
+    #[test]
+    fn a_roll_through_plus_minus_180_degrees_is_followed_not_drawn_as_spikes() {
+        const ROLL: usize = channel::of(TelemetryField::attitude_rpy_rad, 0);
+        let mut r = Ring::new(100);
+        for (k, roll_deg) in [170.0_f32, 178.0, -178.0, -170.0, 178.0]
+            .into_iter()
+            .enumerate()
+        {
+            let mut s = sample(k as u64, 0.0);
+            s.attitude_rpy_rad = [roll_deg.to_radians(), 0.0, 0.0];
+            r.push(s);
+        }
+        let mut cache = ColumnCache::new();
+        // One sample per bucket: the line is the samples themselves.
+        cache.update(&r, 0.01, 1000);
+        let line: Vec<f64> = cache.line(ROLL, 0.0, 1.0).iter().map(|p| p[1]).collect();
+        let expected = [170.0, 178.0, 182.0, 190.0, 178.0];
+        // (The line ends on the newest sample again.)
+        assert!(line.len() >= expected.len(), "{line:?}");
+        for (got, want) in line.iter().zip(expected) {
+            assert!((got - want).abs() < 1e-3, "{line:?}");
+        }
     }
 }

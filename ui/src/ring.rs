@@ -44,6 +44,11 @@ impl<T> Ring<T> {
         self.items.back()
     }
 
+    /// The newest item, to change in place.
+    pub fn last_mut(&mut self) -> Option<&mut T> {
+        self.items.back_mut()
+    }
+
     /// Number of items held.
     #[must_use]
     pub fn len(&self) -> usize {

@@ -4,16 +4,14 @@
 
 use std::collections::BTreeMap;
 
-use controller::math::Vec3;
-use controller::metrics::RmsAccumulator;
 use controller::vehicle::VehicleParams;
-use protocol::api::{ErrorBody, LoopHealth, Status};
+use protocol::api::{ControlState, ErrorBody, ErrorCode, LoopHealth, Status};
 use protocol::recordings::RecordingEntry;
 use protocol::replay::{ReplayInfo, ReplayState};
 use protocol::telemetry::decode_frame;
 use protocol::{
-    Event, EventKind, FlightState, ParamSchemaEntry, ParamValue, ServerMessage, TelemetrySample,
-    Trajectory,
+    Event, EventKind, FailsafeReason, FlightState, ParamSchemaEntry, ParamValue, ServerMessage,
+    TelemetrySample, Trajectory,
 };
 
 use crate::commands::{Outbox, Pending};
@@ -27,6 +25,20 @@ pub const TELEMETRY_RATE_HZ: f64 = 500.0;
 pub const MAX_WINDOW_S: f64 = 60.0;
 /// Events kept in the log.
 const EVENT_LOG: usize = 500;
+/// What a read-only page says when asked to do what only an operator may.
+pub const VIEWER_SENTENCE: &str =
+    "This page is a read-only viewer: enter the operator token (left) to fly.";
+
+/// True when the vehicle follows the reference a sample in `state` carries: in flight, and in a
+/// position-controlled failsafe descent (a blind one follows nothing).
+#[must_use]
+pub fn reference_followed(state: FlightState, failsafe: Option<FailsafeReason>) -> bool {
+    match state {
+        FlightState::TakingOff | FlightState::Flying | FlightState::Landing => true,
+        FlightState::Failsafe => failsafe != Some(FailsafeReason::MocapStale),
+        _ => false,
+    }
+}
 
 /// The link to the server.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,24 +49,6 @@ pub enum Connection {
     Open,
     /// Closed; retrying.
     Closed,
-}
-
-/// The running RMS of the position error while flying (since the last take-off): the flight
-/// metrics' own accumulator over the record's position error.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct RunningRms(RmsAccumulator);
-
-impl RunningRms {
-    fn add(&mut self, s: &TelemetrySample) {
-        let e = s.position_error_m.map(f64::from);
-        self.0.push(s.time_s, &Vec3::new(e[0], e[1], e[2]));
-    }
-
-    /// RMS per axis, m (0 before any sample).
-    #[must_use]
-    pub fn rms_m(&self) -> [f64; 3] {
-        self.0.rms().map_or([0.0; 3], |r| [r.x, r.y, r.z])
-    }
 }
 
 /// The dashboard's state.
@@ -82,8 +76,8 @@ pub struct DashState {
     pub events: Ring<Event>,
     /// The event log as display lines, formatted once on arrival.
     pub event_lines: Ring<EventLine>,
-    /// RMS error since the last take-off.
-    pub rms: RunningRms,
+    /// Minutes to add to UTC for the wall-clock times shown (the browser's time zone).
+    pub utc_offset_min: i32,
     /// The last refusal or failure to show in the status line.
     pub notice: Option<String>,
     /// Outgoing requests.
@@ -140,7 +134,7 @@ impl Default for DashState {
             skipped: 0,
             events: Ring::new(EVENT_LOG),
             event_lines: Ring::new(EVENT_LOG),
-            rms: RunningRms::default(),
+            utc_offset_min: 0,
             notice: None,
             outbox: Outbox::default(),
             param_form: ParamForm::default(),
@@ -187,14 +181,52 @@ impl DashState {
     }
 
     fn push_sample(&mut self, s: &TelemetrySample) {
-        let previous = self.latest().map(|p| p.state);
-        if s.state == FlightState::TakingOff && previous != Some(FlightState::TakingOff) {
-            self.rms = RunningRms::default();
-        }
-        if s.state == FlightState::Flying {
-            self.rms.add(s);
-        }
         self.samples.push(*s);
+    }
+
+    /// Who has control, when it is another client than this page (`None`: this page, or
+    /// nobody).
+    #[must_use]
+    pub fn controlled_elsewhere(&self) -> Option<&str> {
+        self.status
+            .as_ref()?
+            .control
+            .as_ref()
+            .map(|c| c.who.as_str())
+            .filter(|who| *who != self.client)
+    }
+
+    /// The flight's RMS position error per axis, m: the station's figure (the same for every
+    /// viewer, however late it joined).
+    #[must_use]
+    pub fn flight_rms_m(&self) -> [f64; 3] {
+        self.status.as_ref().map_or([0.0; 3], |s| s.flight_rms_m)
+    }
+
+    /// A parameter's number in force (`None` before the hello or for a non-number).
+    #[must_use]
+    pub fn number(&self, key: &str) -> Option<f64> {
+        match self.params.get(key)? {
+            ParamValue::Number(x) => Some(*x),
+            _ => None,
+        }
+    }
+
+    /// The stale-mocap bound in force (`failsafe.mocap_stale_s`), s.
+    #[must_use]
+    pub fn mocap_stale_s(&self) -> f64 {
+        self.number("failsafe.mocap_stale_s").unwrap_or(0.05)
+    }
+
+    /// How long ago the newest motion-capture frame arrived, s, when that is longer than the
+    /// stale-mocap bound (`failsafe.mocap_stale_s`); `None` while the frames are fresh (or
+    /// before the first sample). The measured position shown is then that old.
+    #[must_use]
+    pub fn mocap_lost_for_s(&self) -> Option<f64> {
+        let bound = self.mocap_stale_s();
+        let s = self.latest()?;
+        let age = s.mocap_age_s.map_or(f64::INFINITY, f64::from);
+        (age > bound).then_some(age)
     }
 
     /// A text message; `Err` for text that is not a server message.
@@ -218,6 +250,7 @@ impl DashState {
                 trajectory,
                 vehicle,
                 operator,
+                recent_events,
                 ..
             } => {
                 self.connection = Connection::Open;
@@ -226,9 +259,16 @@ impl DashState {
                 self.params = params;
                 self.loop_health = status.flight_loop;
                 self.status = Some(*status);
+                self.trajectory_form.follow(&trajectory);
                 self.trajectory = Some(trajectory);
                 self.vehicle = Some(vehicle);
                 self.operator = operator;
+                // What happened before this page connected (a reconnect starts afresh).
+                self.events.clear();
+                self.event_lines.clear();
+                for e in recent_events {
+                    self.log_event(e);
+                }
             }
             ServerMessage::Telemetry { skipped, samples } => {
                 self.skipped += skipped;
@@ -263,7 +303,6 @@ impl DashState {
             self.samples.clear();
             self.events.clear();
             self.event_lines.clear();
-            self.rms = RunningRms::default();
             self.skipped = 0;
             self.notice = None;
             self.restarts += 1;
@@ -284,11 +323,26 @@ impl DashState {
                     self.params.insert(c.key.clone(), c.new.clone());
                 }
             }
-            EventKind::TrajectoryChanged { new, .. } => self.trajectory = Some(new.clone()),
-            EventKind::Failsafe { reason, .. } => {
-                self.notice = Some(format!("FAILSAFE: {reason:?}"));
+            EventKind::TrajectoryChanged { new, .. } => {
+                self.trajectory_form.follow(new);
+                self.trajectory = Some(new.clone());
             }
             EventKind::RecordingChanged { .. } => self.recordings_stale = true,
+            EventKind::ControlChanged { from, to } => {
+                if let Some(st) = &mut self.status {
+                    st.control = to.as_ref().map(|who| protocol::api::ControlHolder {
+                        who: who.clone(),
+                        since_unix_ms: event.unix_ms,
+                    });
+                }
+                if from.as_deref() == Some(self.client.as_str()) && to.is_some() {
+                    self.notice = Some(format!(
+                        "{} took control at {}: this page's changes are refused until it takes control back",
+                        to.as_deref().unwrap_or_default(),
+                        crate::event_text::wall_clock(event.unix_ms, self.utc_offset_min)
+                    ));
+                }
+            }
             EventKind::LoopStalled { .. } => self.loop_health = LoopHealth::Stalled,
             EventKind::LoopResumed { .. } => self.loop_health = LoopHealth::Running,
             EventKind::LoopEnded { panicked } => {
@@ -300,7 +354,17 @@ impl DashState {
             }
             _ => {}
         }
-        self.event_lines.push(EventLine::of(&event));
+        self.log_event(event);
+    }
+
+    /// Adds `event` to the log; a repeat of the newest line (the same warning again) folds
+    /// into it with a count.
+    fn log_event(&mut self, event: Event) {
+        let line = EventLine::of(&event, self.utc_offset_min, &self.client);
+        match self.event_lines.last_mut() {
+            Some(last) if last.folds(&line) => last.fold(line),
+            _ => self.event_lines.push(line),
+        }
         self.events.push(event);
     }
 
@@ -328,7 +392,20 @@ impl DashState {
                 self.notice = Some(message);
             }
             (Some(Pending::Trajectory), ok) => {
+                if ok {
+                    // What the station now flies is what the form shows.
+                    self.trajectory_form.edited = false;
+                }
                 self.trajectory_error = (!ok).then_some(message);
+            }
+            (Some(Pending::Control), true) => {
+                if let (Some(st), Some(c)) = (
+                    &mut self.status,
+                    result.and_then(|v| serde_json::from_value::<ControlState>(v).ok()),
+                ) {
+                    st.control = c.holder;
+                }
+                self.notice = None;
             }
             (Some(Pending::Recordings), true) => {
                 if let Some(list) =
@@ -343,6 +420,14 @@ impl DashState {
                     self.loop_health = status.flight_loop;
                     self.status = Some(status);
                 }
+            }
+            (_, false)
+                if !self.operator
+                    && error
+                        .as_ref()
+                        .is_some_and(|e| e.code == ErrorCode::Unauthorized) =>
+            {
+                self.notice = Some(VIEWER_SENTENCE.to_owned());
             }
             (_, false) => self.notice = Some(message),
             (_, true) => self.notice = None,
@@ -360,7 +445,6 @@ impl DashState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use protocol::FailsafeReason;
     use protocol::telemetry::encode_frame;
 
     fn sample(tick: u64, state: FlightState, x_m: f32, ref_x_m: f32) -> TelemetrySample {
@@ -368,7 +452,7 @@ mod tests {
     }
 
     #[test]
-    fn rms_counts_only_flying_samples_and_restarts_at_take_off() {
+    fn frames_are_taken_whole_and_garbage_is_counted_not_applied() {
         let mut st = DashState::default();
         let mut bytes = Vec::new();
         let flight = [
@@ -380,27 +464,24 @@ mod tests {
         st.apply_frame(&bytes);
         assert_eq!(st.samples.len(), 3);
         assert_eq!(st.skipped, 7);
-        let rms = st.rms.rms_m()[0];
-        assert!(
-            (rms - (0.5_f64 * (0.03_f64.powi(2) + 0.04_f64.powi(2))).sqrt()).abs() < 1e-7,
-            "{rms}"
-        );
-        encode_frame(
-            &[
-                sample(4, FlightState::Landed, 0.0, 0.0),
-                sample(5, FlightState::TakingOff, 0.0, 0.0),
-            ],
-            0,
-            &mut bytes,
-        )
-        .expect("a short frame");
-        st.apply_frame(&bytes);
-        assert!(
-            st.rms.rms_m().iter().all(|x| *x == 0.0),
-            "a new take-off starts a new RMS"
-        );
         st.apply_frame(b"garbage");
         assert_eq!(st.bad_frames, 1);
+        assert_eq!(st.samples.len(), 3);
+    }
+
+    #[test]
+    fn a_viewer_asking_for_what_only_an_operator_may_gets_a_sentence_not_the_protocol() {
+        let mut st = DashState::default();
+        let text = st
+            .outbox
+            .message(crate::commands::command(protocol::StateCommand::Arm));
+        let id = serde_json::from_str::<serde_json::Value>(&text).unwrap()["id"]
+            .as_u64()
+            .unwrap();
+        let reply = serde_json::json!({"type": "reply", "id": id, "ok": false, "error": {
+            "code": "unauthorized", "message": "send {\"type\":\"auth\"…} first", "details": []}});
+        st.apply_text(&reply.to_string()).unwrap();
+        assert_eq!(st.notice.as_deref(), Some(VIEWER_SENTENCE));
     }
 
     #[test]
@@ -443,12 +524,13 @@ mod tests {
         st.apply_text(&ev.to_string()).unwrap();
         assert_eq!(st.events.len(), 2);
         let line = st.event_lines.iter().next().unwrap();
-        assert_eq!(line.head, "#1 t=0.01s");
+        assert_eq!(line.head, "--:--:-- · t=0.01s");
         assert_eq!(
             line.sentence,
-            "position.kp_xy 0.018 → 0.02, by rest 127.0.0.1:1"
+            "position.kp_xy 0.018 to 0.02, by rest 127.0.0.1:1"
         );
-        assert!(st.notice.as_deref().unwrap().contains("Tilt"));
+        let failsafe = st.event_lines.iter().nth(1).unwrap();
+        assert_eq!(failsafe.severity, crate::event_text::Severity::Critical);
         assert!(st.apply_text("{\"type\": \"nonsense\"}").is_err());
     }
 }

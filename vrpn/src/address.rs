@@ -39,6 +39,12 @@ pub enum AddressError {
     /// No `@`: the tracker's name is missing.
     #[error("{0:?} names no tracker: write it as TRACKER@HOST[:PORT], e.g. Bee@192.168.1.10:3883")]
     NoTracker(String),
+    /// A transport written before the tracker's name (`tcp://Bee@host`): in VRPN it goes
+    /// after the `@`.
+    #[error(
+        "{0:?} puts the transport before the tracker: write it after the @, e.g. Bee@tcp://192.168.1.10:3883"
+    )]
+    TransportFirst(String),
     /// The tracker's name is empty, too long or not printable.
     #[error("tracker name {0:?} is not 1-{MAX_NAME_LEN} printable characters")]
     BadTracker(String),
@@ -59,6 +65,12 @@ impl std::str::FromStr for Address {
         else {
             return Err(AddressError::NoTracker(text.to_owned()));
         };
+        if ["tcp:", "x-vrpn:"]
+            .iter()
+            .any(|scheme| tracker.starts_with(scheme))
+        {
+            return Err(AddressError::TransportFirst(text.to_owned()));
+        }
         if tracker.is_empty()
             || tracker.len() > MAX_NAME_LEN
             || tracker.chars().any(char::is_control)

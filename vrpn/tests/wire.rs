@@ -386,6 +386,22 @@ fn addresses_are_read_as_vrpn_users_write_them() {
     ] {
         assert!(bad.parse::<Address>().is_err(), "{bad} accepted");
     }
+    // The transport before the tracker would make a tracker named `tcp://Bee` that never
+    // reports: refused, saying where the transport goes.
+    for transport_first in [
+        "tcp://Bee@127.0.0.1:3883",
+        "x-vrpn://Bee@host",
+        "tcp:Bee@host",
+    ] {
+        let e = transport_first
+            .parse::<Address>()
+            .expect_err(transport_first);
+        assert!(
+            matches!(e, vrpn::address::AddressError::TransportFirst(_))
+                && e.to_string().contains("Bee@tcp://"),
+            "{transport_first}: {e}"
+        );
+    }
 }
 
 #[test]

@@ -111,6 +111,8 @@ pub struct FailsafeParams {
     pub action_yaw_lost: FailsafeAction,
     /// Vertical speed of the failsafe descent, m/s.
     pub descent_rate_m_s: f64,
+    /// Largest tilt from level at which the vehicle may be armed, rad.
+    pub prearm_tilt_limit_rad: f64,
 }
 
 impl FailsafeParams {
@@ -458,6 +460,7 @@ impl Builder<'_> {
             yaw_lost_s: self.value(failsafe::yaw_lost_s),
             action_yaw_lost: self.value(failsafe::action_yaw_lost),
             descent_rate_m_s: self.value(failsafe::descent_rate_m_s),
+            prearm_tilt_limit_rad: self.value(failsafe::prearm_tilt_limit_rad),
         };
         // Trajectories keep 2 cm inside the failsafe box (and may sink 2 cm when landing).
         let limits = TrajectoryLimits {

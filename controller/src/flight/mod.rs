@@ -2,6 +2,7 @@
 //! with the supervisor's flight states and failsafes, and its validated configuration.
 
 pub mod config;
+pub mod prearm;
 pub mod sample;
 pub mod seam;
 pub mod step;
@@ -10,6 +11,7 @@ pub mod supervisor;
 pub use config::{
     CONTROL_PERIOD_S, FailsafeAction, FlightConfig, Mode, PositionController, RateEstimator,
 };
+pub use prearm::{PreArm, PreArmCheck};
 pub use sample::{FlightSample, SaturationFlags};
 pub use seam::{FlightLoop, Vehicle};
 pub use step::{CommandError, FlightController, TickInput};

@@ -105,4 +105,6 @@ pub struct FlightSample {
     /// The body-rate MEKF's health after this tick: this tick's flags and the running counts of
     /// rejected measurements, covariance resets and re-initialisations.
     pub ekf_health: Health,
+    /// The pre-arm checks that fail after this tick (empty: the vehicle may be armed).
+    pub pre_arm: super::PreArm,
 }

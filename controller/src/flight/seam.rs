@@ -7,7 +7,10 @@
 use crate::mocap::MocapFrame;
 use crate::vehicle::{RigidBodyState, WING_COUNT};
 
-use super::{CommandError, FlightController, FlightSample, FlightState, StateCommand, TickInput};
+use super::{
+    CommandError, FlightController, FlightSample, FlightState, PreArm, PreArmCheck, StateCommand,
+    TickInput,
+};
 
 /// The vehicle as the flight loop sees it.
 pub trait Vehicle: std::fmt::Debug {
@@ -28,6 +31,12 @@ pub trait Vehicle: std::fmt::Debug {
     fn truth(&self) -> Option<RigidBodyState> {
         None
     }
+
+    /// Whether the link to the actuators is up (a real drive acknowledged recently); the
+    /// vehicle may not be armed while it is down. The simulation's is always up.
+    fn drive_link_up(&self) -> bool {
+        true
+    }
 }
 
 impl<V: Vehicle + ?Sized> Vehicle for Box<V> {
@@ -46,6 +55,10 @@ impl<V: Vehicle + ?Sized> Vehicle for Box<V> {
     fn truth(&self) -> Option<RigidBodyState> {
         (**self).truth()
     }
+
+    fn drive_link_up(&self) -> bool {
+        (**self).drive_link_up()
+    }
 }
 
 /// The flight step closed over one vehicle: tick `k` at `t_k = k·T_s` hands the newest frame
@@ -56,6 +69,7 @@ pub struct FlightLoop<V> {
     vehicle: V,
     tick: u64,
     mocap_blocked: bool,
+    loop_on_time: bool,
 }
 
 impl<V: Vehicle> FlightLoop<V> {
@@ -67,6 +81,7 @@ impl<V: Vehicle> FlightLoop<V> {
             vehicle,
             tick: 0,
             mocap_blocked: false,
+            loop_on_time: true,
         }
     }
 
@@ -81,6 +96,7 @@ impl<V: Vehicle> FlightLoop<V> {
             vehicle: Box::new(self.vehicle),
             tick: self.tick,
             mocap_blocked: self.mocap_blocked,
+            loop_on_time: self.loop_on_time,
         }
     }
 
@@ -119,12 +135,26 @@ impl<V: Vehicle> FlightLoop<V> {
         self.mocap_blocked = blocked;
     }
 
+    /// Tells whether the real-time loop around this one kept time lately (a pre-arm check; a
+    /// loop that is not paced by a clock leaves it on time).
+    pub fn set_loop_on_time(&mut self, on_time: bool) {
+        self.loop_on_time = on_time;
+    }
+
+    fn refresh_external_checks(&mut self) {
+        let failing = PreArm::READY
+            .with(PreArmCheck::DriveLink, !self.vehicle.drive_link_up())
+            .with(PreArmCheck::LoopOnTime, !self.loop_on_time);
+        self.flight.set_external_checks(failing);
+    }
+
     /// Applies an operator command before the next tick.
     ///
     /// # Errors
     /// As [`FlightController::command`].
     pub fn command(&mut self, command: StateCommand) -> Result<FlightState, CommandError> {
         let t = self.time_s();
+        self.refresh_external_checks();
         self.flight.command(command, t)
     }
 
@@ -135,6 +165,7 @@ impl<V: Vehicle> FlightLoop<V> {
             .vehicle
             .newest_frame(time_s)
             .filter(|_| !self.mocap_blocked);
+        self.refresh_external_checks();
         let sample = self.flight.step(&TickInput {
             tick: self.tick,
             time_s,

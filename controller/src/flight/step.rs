@@ -22,6 +22,7 @@ use crate::trajectory::{BlendDuration, Setpoint, Trajectory, TrajectoryPlayer};
 use crate::vehicle::WING_COUNT;
 
 use super::config::{FailsafeAction, FlightConfig, Mode, PositionController, RateEstimator};
+use super::prearm::{PreArm, PreArmCheck};
 use super::sample::{FlightSample, SaturationFlags};
 use super::supervisor::{FailsafeReason, FlightState, StateCommand, TransitionError, next_state};
 
@@ -49,6 +50,8 @@ const OUTLIER_ANGLE_MARGIN_RAD: f64 = 0.3;
 const DESIRED_FILTER_MAX_GAP_S: f64 = 0.05;
 /// Open-loop failsafe descent duration, s.
 const BLIND_DESCENT_DURATION_S: f64 = 3.0;
+/// A converged attitude estimate is within this of the newest measured attitude, rad.
+const PREARM_AGREEMENT_RAD: f64 = 0.1;
 
 /// The inputs of one tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,9 +70,9 @@ pub enum CommandError {
     /// Not a valid transition from the current state.
     #[error(transparent)]
     Transition(#[from] TransitionError),
-    /// The vehicle is not ready (e.g. no fresh mocap or the estimator not warmed up).
+    /// A pre-arm check fails (each failing check is in the set).
     #[error("not ready: {0}")]
-    NotReady(&'static str),
+    NotReady(PreArm),
 }
 
 /// The complete flight-control state of one vehicle.
@@ -118,6 +121,8 @@ pub struct FlightController {
     pending_gain_rebase: Option<PositionGains>,
     /// A controller switch (`true`: to the MRAC) whose ξ re-base the next step applies.
     pending_mrac_toggle: Option<bool>,
+    /// The pre-arm checks the caller makes (vehicle link, loop timing) that fail.
+    external_checks: PreArm,
 }
 
 impl FlightController {
@@ -162,6 +167,7 @@ impl FlightController {
             outliers_rejected: 0,
             pending_gain_rebase: None,
             pending_mrac_toggle: None,
+            external_checks: PreArm::READY,
         }
     }
 
@@ -209,6 +215,39 @@ impl FlightController {
     #[must_use]
     pub fn last_frame(&self) -> Option<&MocapFrame> {
         self.last_frame.as_ref()
+    }
+
+    /// Sets the pre-arm checks that only the caller can make (the vehicle's drive link, the
+    /// loop's timing): `failing` replaces what it set before.
+    pub fn set_external_checks(&mut self, failing: PreArm) {
+        self.external_checks = failing;
+    }
+
+    /// The pre-arm checks that fail at `time_s`: the flight step's own (motion capture fresh,
+    /// the estimator running and agreeing with the newest measured attitude, the vehicle level)
+    /// and the caller's. (The MEKF's rate estimate of a vehicle at rest is mocap noise
+    /// differentiated, several rad/s at 500 Hz, so it says nothing about convergence.)
+    #[must_use]
+    pub fn pre_arm(&self, time_s: f64) -> PreArm {
+        let fs = &self.config.failsafe;
+        let running = self.ekf.is_running();
+        let frame = self.last_frame.as_ref();
+        let level =
+            frame.is_some_and(|f| (f.attitude * Vec3::z()).z >= fs.prearm_tilt_limit_rad.cos());
+        // The angle between two attitudes is 2·acos|⟨q₁, q₂⟩|, whichever hemisphere either is in.
+        let converged = running
+            && frame.is_some_and(|f| {
+                self.ekf.attitude().coords.dot(&f.attitude.coords).abs()
+                    >= (0.5 * PREARM_AGREEMENT_RAD).cos()
+            });
+        self.external_checks
+            .with(
+                PreArmCheck::MocapFresh,
+                self.mocap_age_s(time_s) > fs.mocap_stale_s,
+            )
+            .with(PreArmCheck::EstimatorRunning, !running)
+            .with(PreArmCheck::EstimatorConverged, !converged)
+            .with(PreArmCheck::Level, !level)
     }
 
     fn on_ground(&self) -> bool {
@@ -301,6 +340,7 @@ impl FlightController {
             ekf_running: self.ekf.is_running(),
             ekf_rejected: est.ekf_rejected,
             ekf_health: *self.ekf.health(),
+            pre_arm: self.pre_arm(t),
         }
     }
 }

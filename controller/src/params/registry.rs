@@ -224,5 +224,7 @@ crate::parameters! {
         action_yaw_lost: choice(FailsafeAction) = "descend"; flight;
         /// Vertical speed of the failsafe descent
         descent_rate_m_s: real = 0.05, "m/s" in [0.005, 1.0] step 0.005; flight;
+        /// Arm and take-off are refused while the measured attitude is tilted more than this (15°) from level: an inverted or fallen vehicle must be set upright first
+        prearm_tilt_limit_rad: real = 0.261_799_387_799_149_4, "rad" in [0.01, 3.2] step 0.01; flight;
     }
 }

@@ -144,6 +144,10 @@ impl IntoResponses for WriteErrors {
             ("413", "Body larger than the server accepts"),
             ("415", "Body is not application/json"),
             (
+                "409",
+                "Not valid now: another client has control (take it first), the flight state forbids it, or the vehicle is not ready",
+            ),
+            (
                 "429",
                 "Too many wrong operator tokens from this address: wait Retry-After seconds",
             ),
@@ -176,6 +180,11 @@ pub fn routes() -> OpenApiRouter<Arc<AppState>> {
         .routes(routes!(rest::mode_get, rest::mode_put))
         .routes(routes!(rest::flight))
         .routes(routes!(rest::mocap_get, rest::mocap_put))
+        .routes(routes!(
+            rest::control_get,
+            rest::control_post,
+            rest::control_delete
+        ))
         .routes(routes!(recordings::list))
         .routes(routes!(recordings::download, recordings::delete))
         .routes(routes!(serve))
@@ -258,8 +267,9 @@ mod tests {
                 }
             }
         }
-        // PATCH params, PUT trajectory, mode and sim/mocap, POST flight, DELETE a recording.
-        assert_eq!(writes, 6);
+        // PATCH params, PUT trajectory, mode and sim/mocap, POST flight, DELETE a recording,
+        // POST and DELETE control.
+        assert_eq!(writes, 8);
     }
 
     #[test]

@@ -9,7 +9,8 @@ use controller::flight::{Mode, StateCommand};
 use controller::params::ParamValue;
 use controller::trajectory::Trajectory;
 use protocol::api::{
-    ErrorBody, ErrorCode, FlightCommandReply, MocapBlock, ParamSchemaEntry, ParamsApplied, Status,
+    ControlState, ErrorBody, ErrorCode, FlightCommandReply, MocapBlock, ParamSchemaEntry,
+    ParamsApplied, Status,
 };
 
 use super::AppState;
@@ -183,4 +184,54 @@ pub(crate) async fn mocap_put(
     JsonBody(block): JsonBody<MocapBlock>,
 ) -> Reply<MocapBlock> {
     Ok(Json(app.hub.set_mocap_blocked(block, &who).await?))
+}
+
+/// Who has control: only that client may change what the vehicle does (anyone with the token
+/// may kill).
+///
+/// `GET /api/control`.
+#[utoipa::path(get, path = "/api/control",
+    responses((status = 200, description = "The holder, or null", body = ControlState)))]
+pub(crate) async fn control_get(State(app): State<Arc<AppState>>) -> Json<ControlState> {
+    Json(ControlState {
+        holder: app.hub.control_holder(),
+    })
+}
+
+/// Take control, from whoever holds it (the holder sees a `control_changed` event). Over REST
+/// a client is its host: the lease runs out after 30 s without a change.
+///
+/// `POST /api/control`.
+#[utoipa::path(post, path = "/api/control",
+    security(("operator" = [])),
+    responses(
+        (status = 200, description = "This client has control", body = ControlState),
+        WriteErrors,
+    ))]
+pub(crate) async fn control_post(
+    State(app): State<Arc<AppState>>,
+    Operator(who): Operator,
+) -> Reply<ControlState> {
+    Ok(Json(ControlState {
+        holder: Some(app.hub.take_control(&who)),
+    }))
+}
+
+/// Give control up, when this client holds it.
+///
+/// `DELETE /api/control`.
+#[utoipa::path(delete, path = "/api/control",
+    security(("operator" = [])),
+    responses(
+        (status = 200, description = "Who has control now", body = ControlState),
+        WriteErrors,
+    ))]
+pub(crate) async fn control_delete(
+    State(app): State<Arc<AppState>>,
+    Operator(who): Operator,
+) -> Reply<ControlState> {
+    app.hub.release_control(&who);
+    Ok(Json(ControlState {
+        holder: app.hub.control_holder(),
+    }))
 }

@@ -3,7 +3,7 @@
 //! loop's thread without locking), and the drive side's acknowledgements, read off the loop by
 //! [`read_acks`] from the vehicle's own socket.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU16, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -55,8 +55,23 @@ pub struct DriveCounters {
     pub sent: AtomicU64,
     /// Packets the socket would not take.
     pub send_failures: AtomicU64,
+    /// The socket refused the newest packet.
+    pub last_send_failed: AtomicBool,
+    /// The fault bits of the drive side's newest acknowledgement (0 before the first).
+    pub faults: AtomicU16,
     /// Pose receipt → drive packet sent.
     pub pose_to_drive: LatencyHistogram,
+}
+
+impl DriveCounters {
+    /// The link is up as far as the station can tell without waiting: the socket took the
+    /// newest packet and the drive side's newest acknowledgement reports no fault. (The drive
+    /// protocol sends nothing while disarmed, so before arming an absent drive side is not
+    /// yet visible; after arming it shows as send failures, which refuse the take-off.)
+    #[must_use]
+    pub fn link_up(&self) -> bool {
+        !self.last_send_failed.load(Ordering::Relaxed) && self.faults.load(Ordering::Relaxed) == 0
+    }
 }
 
 /// Width of a [`LatencyHistogram`] bin, ns.
@@ -245,6 +260,7 @@ pub fn drive_fault_sentence(faults_now: u16, timeouts: u32) -> String {
 pub async fn read_acks(
     socket: tokio::net::UdpSocket,
     acks: Arc<Mutex<AckHealth>>,
+    drive: Arc<DriveCounters>,
     mut stop: watch::Receiver<bool>,
 ) {
     let mut buf = [0u8; 128];
@@ -258,6 +274,7 @@ pub async fn read_acks(
                 let mut a = lock(&acks);
                 match DriveAck::decode(&buf[..n]) {
                     Ok(ack) => {
+                        drive.faults.store(ack.faults, Ordering::Relaxed);
                         a.acks += 1;
                         a.newest = Some((Instant::now(), ack));
                     }

@@ -117,11 +117,15 @@ impl ArenaVehicle {
             amplitude_v,
             v_max: self.v_max,
         };
-        if self.drive.send(&packet.encode()).is_ok() {
+        let sent = self.drive.send(&packet.encode()).is_ok();
+        if sent {
             self.counters.sent.fetch_add(1, Ordering::Relaxed);
         } else {
             self.counters.send_failures.fetch_add(1, Ordering::Relaxed);
         }
+        self.counters
+            .last_send_failed
+            .store(!sent, Ordering::Relaxed);
     }
 
     fn zero_burst(&mut self) {
@@ -161,6 +165,10 @@ impl Vehicle for ArenaVehicle {
             position_m: pose.position_m,
             attitude: pose.attitude,
         })
+    }
+
+    fn drive_link_up(&self) -> bool {
+        self.counters.link_up()
     }
 
     fn flight_state(&mut self, tick: u64, state: FlightState) {

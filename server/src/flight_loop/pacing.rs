@@ -91,6 +91,10 @@ impl Pacing {
         channels.set_wall_period(if self.paced { period } else { Duration::ZERO });
         let mut base = Instant::now();
         let mut k: u32 = 0;
+        // A tick later than the stall bound keeps the loop "not on time" (a pre-arm check) for
+        // a while after it.
+        let stall = Duration::from_secs_f64(protocol::api::LOOP_STALL_S).max(period * 4);
+        let mut late_until: Option<Instant> = None;
         while !channels.stop.load(Ordering::Acquire) {
             let deadline = base + period * k;
             let woke = if self.paced {
@@ -98,6 +102,10 @@ impl Pacing {
             } else {
                 Instant::now()
             };
+            if self.paced && woke.saturating_duration_since(deadline) > stall {
+                late_until = Some(woke + LATE_KEEPS_NOT_ON_TIME);
+            }
+            core.set_on_time(late_until.is_none_or(|until| woke >= until));
             core.tick(channels.clock());
             let end = Instant::now();
             let next = deadline + period;
@@ -120,6 +128,9 @@ impl Pacing {
         }
     }
 }
+
+/// How long a tick later than the stall bound keeps the loop from counting as on time.
+const LATE_KEEPS_NOT_ON_TIME: Duration = Duration::from_secs(1);
 
 /// Sleeps until `spin` before `deadline`, then spins to it; returns the wake-up instant.
 fn wait_until(deadline: Instant, spin: Duration) -> Instant {

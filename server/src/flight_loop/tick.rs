@@ -56,6 +56,12 @@ impl LoopCore {
         &self.channels
     }
 
+    /// Tells the flight whether the loop has kept time lately (the pre-arm check
+    /// `loop_on_time`); a loop that nobody paces is on time.
+    pub fn set_on_time(&mut self, on_time: bool) {
+        self.flight.set_loop_on_time(on_time);
+    }
+
     /// The flight and its vehicle (for tests between ticks).
     #[must_use]
     pub fn flight(&self) -> &FlownVehicle {

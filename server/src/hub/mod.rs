@@ -8,6 +8,7 @@
 //! Writes are serialised (one at a time, each settled by the loop's reply or withdrawn at its
 //! deadline); reads never wait for the loop; kill never waits for anything.
 
+mod control;
 mod operations;
 mod pump;
 mod requests;
@@ -56,7 +57,7 @@ struct Settings {
 struct Latest {
     sample: Option<TelemetrySample>,
     timing: LoopTiming,
-    takeoff_time_s: Option<f64>,
+    flight: crate::flight_tally::FlightTally,
 }
 
 /// Fixed facts about the station.
@@ -115,12 +116,18 @@ pub struct Hub {
     events: broadcast::Sender<Arc<Event>>,
     telemetry: broadcast::Sender<TelemetryBatch>,
     clients: AtomicUsize,
+    /// WebSocket clients that hold the operator token.
+    operators: AtomicUsize,
+    /// Who has control.
+    control: Mutex<Option<control::Lease>>,
     next_client: AtomicU64,
     /// Replay connections open.
     replays: AtomicUsize,
     /// The flight so far for clients that join late: every [`HISTORY_EVERY_TICKS`]th tick of
     /// the last [`HISTORY_LEN`] of them.
     history: Mutex<std::collections::VecDeque<protocol::TelemetrySample>>,
+    /// The newest events, for the hello of a client that joins late.
+    recent_events: Mutex<std::collections::VecDeque<Arc<Event>>>,
 }
 
 /// Replay connections a station serves at once (each holds a decoded chunk of its file, a few
@@ -185,9 +192,12 @@ impl Hub {
             events: broadcast::channel(EVENT_BACKLOG).0,
             telemetry: broadcast::channel(TELEMETRY_BACKLOG).0,
             clients: AtomicUsize::new(0),
+            operators: AtomicUsize::new(0),
+            control: Mutex::new(None),
             next_client: AtomicU64::new(1),
             replays: AtomicUsize::new(0),
             history: Mutex::new(std::collections::VecDeque::with_capacity(HISTORY_LEN)),
+            recent_events: Mutex::new(std::collections::VecDeque::new()),
         }
     }
 
@@ -210,6 +220,15 @@ impl Hub {
     #[must_use]
     pub fn history(&self) -> Vec<protocol::TelemetrySample> {
         lock(&self.history).iter().copied().collect()
+    }
+
+    /// The newest events (at most [`protocol::ws::RECENT_EVENTS`]), oldest first.
+    #[must_use]
+    pub fn recent_events(&self) -> Vec<Event> {
+        lock(&self.recent_events)
+            .iter()
+            .map(|e| (**e).clone())
+            .collect()
     }
 
     /// True when `token` is the operator token (compared in constant time).
@@ -242,6 +261,13 @@ impl Hub {
         self.clients.fetch_add(1, Ordering::Relaxed);
         let n = self.next_client.fetch_add(1, Ordering::Relaxed);
         (n, ClientGuard(Arc::clone(self)))
+    }
+
+    /// Counts a WebSocket connection that holds the operator token; the guard counts it out.
+    #[must_use]
+    pub fn operator_connected(self: &Arc<Self>) -> OperatorGuard {
+        self.operators.fetch_add(1, Ordering::Relaxed);
+        OperatorGuard(Arc::clone(self))
     }
 
     /// Counts a replay connection in, unless [`MAX_REPLAYS`] are open; the guard counts it
@@ -286,6 +312,13 @@ impl Hub {
             // Sent under the lock so that clients (and the recorder) see the numbers in order;
             // neither send waits. No receiver is not an error: nobody is watching.
             let _ = self.events.send(Arc::clone(&event));
+            {
+                let mut recent = lock(&self.recent_events);
+                if recent.len() == protocol::ws::RECENT_EVENTS {
+                    recent.pop_front();
+                }
+                recent.push_back(Arc::clone(&event));
+            }
             if let Some(recorder) = &self.info.recorder {
                 recorder.offer_event(&event);
             }
@@ -293,6 +326,16 @@ impl Hub {
         };
         // Logged after the lock: a slow log never holds anyone up (and it drops when full).
         tracing::info!(target: "beeline::events", seq = event.seq, who, "{:?}", event.kind);
+    }
+}
+
+/// Counts an operator connection out when dropped.
+#[derive(Debug)]
+pub struct OperatorGuard(Arc<Hub>);
+
+impl Drop for OperatorGuard {
+    fn drop(&mut self) {
+        self.0.operators.fetch_sub(1, Ordering::Relaxed);
     }
 }
 

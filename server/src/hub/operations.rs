@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use controller::flight::{CommandError, Mode, StateCommand};
+use controller::flight::{CommandError, Mode, PreArm, StateCommand};
 use controller::params::{ParamError, ParamValue};
 use controller::trajectory::Trajectory;
 use protocol::EventKind;
@@ -28,6 +28,7 @@ impl Hub {
             return self.kill(who).await;
         }
         let writer = self.writer().await?;
+        self.in_control(who)?;
         let who = who.to_owned();
         self.submit(writer, command, move |hub, reply| {
             let (from, result) = reply.answer;
@@ -44,12 +45,15 @@ impl Hub {
                     Ok(FlightCommandReply { state: to })
                 }
                 Err(e) => {
-                    let code = match e {
-                        CommandError::Transition(_) => ErrorCode::InvalidTransition,
-                        CommandError::NotReady(_) => ErrorCode::NotReady,
+                    let (code, details) = match e {
+                        CommandError::Transition(_) => (ErrorCode::InvalidTransition, Vec::new()),
+                        CommandError::NotReady(failing) => {
+                            (ErrorCode::NotReady, pre_arm_details(failing))
+                        }
                     };
                     Err(ErrorBody {
                         state: Some(from),
+                        details,
                         ..ErrorBody::new(code, e.to_string())
                     })
                 }
@@ -69,6 +73,7 @@ impl Hub {
         who: &str,
     ) -> Result<ParamsApplied, ErrorBody> {
         let writer = self.writer().await?;
+        self.in_control(who)?;
         let list: Vec<(String, ParamValue)> = changes.into_iter().collect();
         let in_flight = self.flight_state().is_in_flight();
         let (current, dt_s) = {
@@ -143,6 +148,7 @@ impl Hub {
         who: &str,
     ) -> Result<Trajectory, ErrorBody> {
         let writer = self.writer().await?;
+        self.in_control(who)?;
         let limits = lock(&self.settings).config.trajectory_limits;
         trajectory.validate(&limits).map_err(|e| {
             invalid(
@@ -174,6 +180,7 @@ impl Hub {
     /// 503 as [`Self::flight_command`].
     pub async fn set_mode(&self, mode: Mode, who: &str) -> Result<Mode, ErrorBody> {
         let writer = self.writer().await?;
+        self.in_control(who)?;
         let who = who.to_owned();
         self.submit(writer, mode, move |hub, reply| {
             let old = reply.answer;
@@ -201,6 +208,7 @@ impl Hub {
         who: &str,
     ) -> Result<MocapBlock, ErrorBody> {
         let writer = self.writer().await?;
+        self.in_control(who)?;
         let who = who.to_owned();
         self.submit(writer, block, move |hub, reply| {
             let blocked = reply.answer;
@@ -218,4 +226,12 @@ impl Hub {
         })
         .await
     }
+}
+
+/// One detail per failing pre-arm check: the check's name under `pre_arm.` and why it fails.
+fn pre_arm_details(failing: PreArm) -> Vec<ParamError> {
+    failing
+        .iter()
+        .map(|c| ParamError::new(&format!("pre_arm.{}", c.name()), "failing", c.failure()))
+        .collect()
 }

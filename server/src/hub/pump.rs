@@ -31,8 +31,8 @@ struct Pump {
     events: VecDeque<LoopEvent>,
     /// Loop events lost so far (the loop's count), as last reported.
     events_lost: u64,
-    /// The state of the newest sample (for the take-off time).
-    sample_state: FlightState,
+    /// The flight so far, from every sample.
+    flight: crate::flight_tally::FlightTally,
     batch: Vec<TelemetrySample>,
     /// Overruns since the last warning event, and the worst lateness among them.
     overruns_unreported: u64,
@@ -57,7 +57,7 @@ pub async fn run_pump(hub: Arc<Hub>) {
         replies: VecDeque::new(),
         events: VecDeque::new(),
         events_lost: 0,
-        sample_state: FlightState::Disarmed,
+        flight: crate::flight_tally::FlightTally::default(),
         batch: Vec::with_capacity(256),
         overruns_unreported: 0,
         worst_lateness_us: 0.0,
@@ -87,13 +87,9 @@ impl Pump {
             self.batch.push(s);
         }
         let batch = std::mem::take(&mut self.batch);
-        let mut takeoff = None;
         for s in &batch {
             self.settle_until(Some(s.tick));
-            if s.state == FlightState::TakingOff && self.sample_state != FlightState::TakingOff {
-                takeoff = Some(s.time_s);
-            }
-            self.sample_state = s.state;
+            self.flight.push(s);
         }
         // What the telemetry did not cover (it was dropped, or the loop has stopped).
         self.settle_until(None);
@@ -110,9 +106,7 @@ impl Pump {
             if let Some(t) = timings.last() {
                 latest.timing = *t;
             }
-            if takeoff.is_some() {
-                latest.takeoff_time_s = takeoff;
-            }
+            latest.flight = self.flight;
         }
         if let Some(s) = batch.last() {
             self.newest = (s.tick, s.time_s);

@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 use std::sync::atomic::Ordering;
 
+use controller::flight::PreArmCheck;
 use controller::flight::{FlightState, Mode};
 use controller::params::ParamValue;
 use controller::trajectory::Trajectory;
@@ -28,10 +29,12 @@ impl Hub {
             mode: settings.mode,
             tick: s.map_or(0, |s| s.tick),
             time_s: s.map_or(0.0, |s| s.time_s),
-            flight_time_s: match (s, latest.takeoff_time_s) {
-                (Some(s), Some(t0)) => s.time_s - t0,
-                _ => 0.0,
-            },
+            flight_time_s: latest.flight.flight_time_s(s.map_or(0.0, |s| s.time_s)),
+            flight_rms_m: latest.flight.rms_m(),
+            pre_arm: s.map_or_else(
+                || PreArmCheck::ALL.to_vec(),
+                |s| s.pre_arm().iter().collect(),
+            ),
             position_m: s.map_or([0.0; 3], |s| f64s(s.position_m)),
             reference_m: s.map_or([0.0; 3], |s| f64s(s.reference_m)),
             attitude_rpy_rad: s.map_or([0.0; 3], |s| f64s(s.attitude_rpy_rad)),
@@ -39,6 +42,8 @@ impl Hub {
             mocap_blocked: settings.mocap_blocked,
             timing: latest.timing,
             clients: self.clients.load(Ordering::Relaxed),
+            operators: self.operators.load(Ordering::Relaxed),
+            control: self.control_holder(),
             vehicle: self.info.vehicle.clone(),
             scenario: self.info.scenario.clone(),
             sample_age_s: s.map(|s| unix_ns().saturating_sub(s.unix_time_ns) as f64 * 1e-9),

@@ -106,9 +106,14 @@ struct Writer {
     base: FlightInfo,
     open: Option<Open>,
     idle_events: VecDeque<Arc<Event>>,
-    /// The file of this flight failed: no new one until the vehicle is disarmed.
-    failed_this_flight: bool,
+    /// The file of this flight failed, and when: no new one until the vehicle is disarmed
+    /// (with `always`, until it has been for [`RETRY_AFTER_FAILURE`]).
+    failed_at: Option<Instant>,
 }
+
+/// With `[recording] always`, a recorder whose file failed tries again after this long on the
+/// ground (a full disk is not retried every tick).
+const RETRY_AFTER_FAILURE: Duration = Duration::from_secs(5);
 
 /// Starts the recorder's thread over `rx`; `base` is what every file says about the station
 /// (versions, vehicle, scenario, configuration).
@@ -127,7 +132,7 @@ pub fn spawn(
         base,
         open: None,
         idle_events: VecDeque::new(),
-        failed_this_flight: false,
+        failed_at: None,
     };
     std::thread::Builder::new()
         .name("beeline-recorder".to_owned())
@@ -192,10 +197,16 @@ impl Writer {
             }
             self.finish("disarmed"); // armed again before they came
         }
-        if !wanted {
-            self.failed_this_flight = false;
+        // A failure holds until the vehicle is back on the ground (every tick is wanted with
+        // `always`: then until it has been failed for a while).
+        if s.state == FlightState::Disarmed
+            && self
+                .failed_at
+                .is_some_and(|at| !self.link.settings.always || at.elapsed() >= RETRY_AFTER_FAILURE)
+        {
+            self.failed_at = None;
         }
-        if self.open.is_none() && wanted && !self.failed_this_flight {
+        if self.open.is_none() && wanted && self.failed_at.is_none() {
             self.start(s);
         }
         let Some(o) = &mut self.open else { return };
@@ -360,7 +371,7 @@ impl Writer {
 
     fn failed(&mut self, name: &str, e: &RecordError) {
         tracing::error!("recording {name} failed: {e}; the flight goes on unrecorded");
-        self.failed_this_flight = true;
+        self.failed_at = Some(Instant::now());
         self.link.set_status(|st| {
             st.state = RecorderState::Failed;
             st.file = Some(name.to_owned());

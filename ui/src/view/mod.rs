@@ -3,12 +3,17 @@
 //! [`Actions`]; the browser app sends those. Built on the host too, so egui_kittest drives them
 //! in tests.
 
+pub mod banner;
+pub mod checklist;
 pub mod panels;
 pub mod plots;
 pub mod replay_bar;
+pub mod status_bar;
 
 #[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;
+#[cfg(all(test, not(target_arch = "wasm32")))]
+mod truth_tests;
 
 use protocol::{ClientRequest, StateCommand};
 

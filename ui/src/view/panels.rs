@@ -1,273 +1,20 @@
-//! The panels: status bar with KILL, operator controls (token, flight commands, mode, trajectory,
-//! gains generated from the schema) and the event log. They read the [`DashState`] and put what
-//! the operator asked for into [`Actions`]; they never talk to the station themselves.
+//! The side panels: operator controls (token, the pre-arm checklist, flight commands, mode,
+//! trajectory, gains generated from the schema), the recordings and the event log. They read
+//! the [`DashState`] and put what the operator asked for into [`Actions`]; they never talk to
+//! the station themselves. The status bar is [`super::status_bar`].
 
 use controller::flight::{PositionController, RateEstimator};
-use protocol::api::LoopHealth;
-use protocol::links::{DriveFault, Links};
-use protocol::recordings::{RecorderState, RecordingEntry, RecordingFileState, RecordingStatus};
-use protocol::{ClientRequest, FlightState, Mode, ParamValue, StateCommand};
+use protocol::recordings::{RecordingEntry, RecordingFileState};
+use protocol::{ClientRequest, Mode, ParamValue, StateCommand};
 
-use super::Actions;
+use super::status_bar::{AMBER, GREEN, RED};
+use super::{Actions, checklist};
 use crate::commands;
+use crate::event_text::Severity;
 use crate::forms::{TrajectoryKind, display};
-use crate::state::{Connection, DashState};
+use crate::state::{DashState, VIEWER_SENTENCE, reference_followed};
 
-fn state_color(s: FlightState) -> egui::Color32 {
-    match s {
-        FlightState::Flying | FlightState::TakingOff | FlightState::Landing => {
-            egui::Color32::from_rgb(90, 220, 120)
-        }
-        FlightState::Failsafe | FlightState::Killed => egui::Color32::from_rgb(255, 80, 80),
-        FlightState::Armed => egui::Color32::from_rgb(255, 200, 80),
-        _ => egui::Color32::LIGHT_GRAY,
-    }
-}
-
-/// The failsafe's box in force (from the station's status), m; `None` before the hello.
-#[must_use]
-#[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
-pub fn geofence(state: &DashState) -> Option<([f32; 3], [f32; 3])> {
-    let fence = state.status.as_ref()?.geofence;
-    Some((fence.min_m.map(|x| x as f32), fence.max_m.map(|x| x as f32)))
-}
-
-/// The KILL button; on a replay, which flies nothing, a chip that says what is shown instead.
-fn kill_or_replay(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
-    if let Some(replay) = &state.replay {
-        ui.label(
-            egui::RichText::new(format!("  REPLAY {}  ", replay.info.name))
-                .strong()
-                .color(egui::Color32::BLACK)
-                .background_color(egui::Color32::from_rgb(120, 200, 255)),
-        );
-        return;
-    }
-    let kill = egui::Button::new(
-        egui::RichText::new("  KILL (K)  ")
-            .strong()
-            .color(egui::Color32::WHITE),
-    )
-    .fill(egui::Color32::from_rgb(200, 30, 30));
-    if ui
-        .add(kill)
-        .on_hover_text("cuts the actuators at once; latched until reset (shortcut K or Esc)")
-        .clicked()
-    {
-        actions.command(StateCommand::Kill);
-    }
-}
-
-/// Connection, state, mode, flight time, RMS, loop health, notices — and KILL.
-pub fn top_bar(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
-    egui::Panel::top("status").show(ui, |ui| {
-        ui.horizontal_wrapped(|ui| {
-            kill_or_replay(ui, state, actions);
-            let s = state;
-            let (text, color) = match s.connection {
-                Connection::Open => ("connected", egui::Color32::from_rgb(90, 220, 120)),
-                Connection::Connecting => ("connecting…", egui::Color32::YELLOW),
-                Connection::Closed => (
-                    "disconnected — retrying",
-                    egui::Color32::from_rgb(255, 80, 80),
-                ),
-            };
-            ui.colored_label(color, text);
-            ui.separator();
-            let fs = s.flight_state();
-            ui.colored_label(
-                state_color(fs),
-                egui::RichText::new(fs.name().to_uppercase()).strong(),
-            );
-            if let Some(l) = s.latest() {
-                ui.label(format!("{} t = {:.1} s", l.mode.key(), l.time_s));
-            }
-            // A replay shows the recorded flight; the station's own loop and recorder are not
-            // part of it.
-            let live = !s.replaying();
-            if let Some(st) = &s.status {
-                ui.label(format!("flight {:.1} s", st.flight_time_s));
-            }
-            if let Some(st) = s.status.as_ref().filter(|_| live) {
-                ui.separator();
-                let t = &st.timing;
-                let health = if t.overruns == 0 {
-                    egui::Color32::from_rgb(90, 220, 120)
-                } else {
-                    egui::Color32::YELLOW
-                };
-                ui.colored_label(
-                    health,
-                    format!(
-                        "loop: step {:.0} µs · lateness p99 {:.0} µs · overruns {}/s · drops {}",
-                        t.step_median_us, t.lateness_p99_us, t.overruns, t.telemetry_drops_total
-                    ),
-                );
-            }
-            if let Some(links) = s.status.as_ref().and_then(|st| st.links.as_ref()) {
-                // The telemetry's frame age is newer than the status's (refreshed once a second).
-                let age_s = s.latest().and_then(|l| l.mocap_age_s).map(f64::from);
-                for (text, ok) in link_lines(links, age_s) {
-                    ui.separator();
-                    let color = if ok {
-                        egui::Color32::from_rgb(90, 220, 120)
-                    } else {
-                        egui::Color32::from_rgb(255, 60, 60)
-                    };
-                    ui.colored_label(color, text);
-                }
-            }
-            if let Some((text, ok)) = s
-                .status
-                .as_ref()
-                .filter(|_| live)
-                .and_then(|st| recording_line(&st.recording))
-            {
-                ui.separator();
-                let color = if ok {
-                    egui::Color32::LIGHT_GRAY
-                } else {
-                    egui::Color32::from_rgb(255, 60, 60)
-                };
-                ui.colored_label(color, text);
-            }
-            let rms = s.rms.rms_m();
-            ui.separator();
-            ui.label(format!(
-                "RMS since take-off {:.2} / {:.2} / {:.2} cm",
-                rms[0] * 100.0,
-                rms[1] * 100.0,
-                rms[2] * 100.0
-            ));
-            if s.skipped > 0 {
-                ui.label(format!("skipped {}", s.skipped));
-            }
-            if let Some(warning) = loop_warning(s.loop_health).filter(|_| live) {
-                ui.colored_label(
-                    egui::Color32::from_rgb(255, 60, 60),
-                    egui::RichText::new(warning).strong(),
-                );
-            }
-            if let Some(n) = &s.notice {
-                ui.colored_label(egui::Color32::from_rgb(255, 140, 80), n);
-            }
-        });
-    });
-}
-
-/// A frame older than this makes the motion-capture line red, s (the loop's stale-mocap
-/// failsafe default is 50 ms).
-const MOCAP_LATE_S: f64 = 0.02;
-
-/// The top bar's lines about a real vehicle's links, each with whether it is healthy; the
-/// newest frame's age is `age_s` when the telemetry gives it, else the status's.
-#[must_use]
-pub fn link_lines(links: &Links, age_s: Option<f64>) -> [(String, bool); 2] {
-    let m = &links.mocap;
-    let age_s = age_s.or(m.newest_age_s);
-    let ms = |s: Option<f64>| s.map_or_else(|| "–".to_owned(), |s| format!("{:.1} ms", s * 1e3));
-    let mocap = if m.connected {
-        let fresh = age_s.is_some_and(|a| a <= MOCAP_LATE_S);
-        (
-            format!(
-                "mocap {:.0} Hz · age {} · latency {} · rejected {} · reconnects {}",
-                m.frame_rate_hz,
-                ms(age_s),
-                ms(m.latency_s),
-                m.rejected.total(),
-                m.reconnects
-            ),
-            fresh,
-        )
-    } else {
-        (
-            format!(
-                "MOTION CAPTURE LOST: no connection to {} (reconnects {})",
-                m.address, m.reconnects
-            ),
-            false,
-        )
-    };
-    let d = &links.drive;
-    let ack = d.ack.as_ref().map_or_else(
-        || "no acks".to_owned(),
-        |a| {
-            let faults = if a.faults.is_empty() {
-                "ok".to_owned()
-            } else {
-                let names: Vec<&str> = a
-                    .faults
-                    .iter()
-                    .map(|f| match f {
-                        DriveFault::Amplifier => "AMPLIFIER",
-                        DriveFault::Undervoltage => "UNDERVOLTAGE",
-                        DriveFault::TimedOut => "TIMED OUT (outputs zeroed)",
-                    })
-                    .collect();
-                format!("FAULT {}", names.join(", "))
-            };
-            format!(
-                "ack {} ago, {faults}, supply {:.0} V",
-                ms(Some(a.age_s)),
-                a.supply_v
-            )
-        },
-    );
-    let drive_ok = d.ack.as_ref().is_none_or(|a| a.faults.is_empty());
-    let drive = (
-        format!(
-            "drive sent {} · failed {} · {}{ack}",
-            d.packets_sent,
-            d.send_failures,
-            d.pose_to_drive.map_or_else(String::new, |l| format!(
-                "pose→drive p50 {:.0} µs p99 {:.0} µs · ",
-                l.p50_us, l.p99_us
-            ))
-        ),
-        drive_ok,
-    );
-    [mocap, drive]
-}
-
-/// The top bar's line about the flight recorder, with whether all is well; `None` when
-/// recording is off.
-#[must_use]
-pub fn recording_line(r: &RecordingStatus) -> Option<(String, bool)> {
-    #[expect(clippy::cast_precision_loss, reason = "megabytes for display")]
-    let mb = r.bytes as f64 / 1e6;
-    let dropped = if r.dropped_samples > 0 {
-        format!(" · {} ticks dropped", r.dropped_samples)
-    } else {
-        String::new()
-    };
-    let file = r.file.as_deref().unwrap_or("");
-    match r.state {
-        RecorderState::Off => None,
-        RecorderState::Idle => Some((format!("rec: idle{dropped}"), r.dropped_samples == 0)),
-        RecorderState::Recording => Some((
-            format!("● REC {file} {mb:.1} MB{dropped}"),
-            r.dropped_samples == 0,
-        )),
-        RecorderState::Failed => Some((
-            format!(
-                "RECORDING FAILED ({file}): {}; the flight is not recorded",
-                r.error.as_deref().unwrap_or("unknown error")
-            ),
-            false,
-        )),
-    }
-}
-
-/// The top bar's warning about the flight loop, when it is not ticking.
-#[must_use]
-pub fn loop_warning(health: LoopHealth) -> Option<&'static str> {
-    match health {
-        LoopHealth::Running => None,
-        LoopHealth::Stalled => Some("FLIGHT LOOP STALLED: no tick for over 50 ms"),
-        LoopHealth::Stopped => Some("FLIGHT LOOP STOPPED: nothing is flown; restart the station"),
-        LoopHealth::Panicked => Some("FLIGHT LOOP CRASHED: nothing is flown; restart the station"),
-    }
-}
+pub use super::status_bar::{geofence, link_lines, loop_warning, recording_line, top_bar};
 
 /// Token, flight commands, mode, trajectory and gains.
 pub fn operator_panel(
@@ -303,31 +50,14 @@ pub fn operator_panel(
                     }
                 });
                 if state.operator {
-                    ui.colored_label(
-                        egui::Color32::from_rgb(90, 220, 120),
-                        "operator: controls enabled",
-                    );
+                    ui.colored_label(GREEN, "operator: controls enabled");
                 } else {
-                    ui.colored_label(
-                        egui::Color32::GRAY,
-                        "read-only viewer: enter the operator token to fly",
-                    );
+                    ui.colored_label(egui::Color32::GRAY, VIEWER_SENTENCE);
                 }
+                checklist::show(ui, state);
                 let enabled = state.operator;
                 ui.add_enabled_ui(enabled, |ui| {
-                    ui.horizontal(|ui| {
-                        for (label, c) in [
-                            ("Arm (A)", StateCommand::Arm),
-                            ("Take off (T)", StateCommand::Takeoff),
-                            ("Land (L)", StateCommand::Land),
-                            ("Reset (R)", StateCommand::Reset),
-                            ("Disarm (D)", StateCommand::Disarm),
-                        ] {
-                            if ui.button(label).clicked() {
-                                actions.command(c);
-                            }
-                        }
-                    });
+                    flight_buttons(ui, state, actions);
                     ui.separator();
                     mode_controls(ui, state, actions);
                     ui.separator();
@@ -424,6 +154,38 @@ pub fn recording_summary(r: &RecordingEntry) -> String {
     }
 }
 
+/// The flight commands; arming and take-off are offered only while every pre-arm check
+/// passes (the station would refuse them, for the reasons the checklist shows).
+fn flight_buttons(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
+    let failing = checklist::failing(state);
+    let elsewhere = state.controlled_elsewhere();
+    ui.horizontal_wrapped(|ui| {
+        for (label, c) in [
+            ("Arm (hold A)", StateCommand::Arm),
+            ("Take off (hold T)", StateCommand::Takeoff),
+            ("Land (L)", StateCommand::Land),
+            ("Reset (R)", StateCommand::Reset),
+            ("Disarm (D)", StateCommand::Disarm),
+        ] {
+            let gated = matches!(c, StateCommand::Arm | StateCommand::Takeoff);
+            let enabled = elsewhere.is_none() && (!gated || failing.is_ready());
+            let response = ui.add_enabled(enabled, egui::Button::new(label));
+            let response = if let Some(holder) = elsewhere {
+                response.on_disabled_hover_text(format!(
+                    "{holder} has control: Take control (top bar) first"
+                ))
+            } else if gated {
+                response.on_disabled_hover_text(format!("not ready: {failing}"))
+            } else {
+                response
+            };
+            if response.clicked() {
+                actions.command(c);
+            }
+        }
+    });
+}
+
 fn mode_controls(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
     let current = state.latest().map_or(Mode::PAPER, |s| s.mode);
     let mut mode = current;
@@ -449,8 +211,17 @@ fn mode_controls(ui: &mut egui::Ui, state: &DashState, actions: &mut Actions) {
 fn trajectory_editor(ui: &mut egui::Ui, state: &mut DashState, actions: &mut Actions) {
     ui.label(egui::RichText::new("Trajectory").strong());
     if let Some(t) = &state.trajectory {
-        ui.label(format!("in force: {}", t.kind()));
+        let followed = state
+            .latest()
+            .is_none_or(|s| reference_followed(s.state, s.failsafe));
+        ui.horizontal(|ui| {
+            ui.label(format!("in force: {}", t.kind()));
+            if !followed {
+                ui.colored_label(AMBER, "(not being flown now)");
+            }
+        });
     }
+    let before = state.trajectory_form.clone();
     let f = &mut state.trajectory_form;
     ui.horizontal(|ui| {
         ui.selectable_value(&mut f.kind, TrajectoryKind::Hover, "hover");
@@ -498,12 +269,27 @@ fn trajectory_editor(ui: &mut egui::Ui, state: &mut DashState, actions: &mut Act
         }
         TrajectoryKind::Hover => {}
     }
-    let apply = ui
+    let (apply, show_in_force) = ui
         .horizontal(|ui| {
             drag(ui, &mut f.yaw_deg, "yaw deg ");
-            ui.button("Apply trajectory").clicked()
+            let apply = ui.button("Apply trajectory").clicked();
+            let back = ui
+                .add_enabled(f.edited, egui::Button::new("Show what is in force"))
+                .clicked();
+            (apply, back)
         })
         .inner;
+    if *f != before {
+        f.edited = true;
+    }
+    if f.edited {
+        ui.colored_label(AMBER, "edited: not applied yet");
+    }
+    if show_in_force && let Some(t) = &state.trajectory {
+        state.trajectory_form.edited = false;
+        state.trajectory_form.follow(t);
+        state.trajectory_error = None;
+    }
     if apply {
         match state.trajectory_form.to_trajectory() {
             Ok(t) => {
@@ -632,25 +418,54 @@ fn param_row(
     }
 }
 
-/// Every change by anyone, newest first.
+fn severity_color(s: Severity) -> egui::Color32 {
+    match s {
+        Severity::Info => egui::Color32::GRAY,
+        Severity::Warning => AMBER,
+        Severity::Critical => RED,
+    }
+}
+
+/// Every change by anyone, newest first: wall-clock time, an icon for how much it matters, the
+/// sentence (a repeated warning once, with its count); the hover shows the event as it came.
 pub fn event_panel(ui: &mut egui::Ui, state: &DashState) {
     egui::Panel::right("events")
-        .default_size(280.0)
+        .default_size(360.0)
         .show(ui, |ui| {
             ui.heading("Events");
             // Formatted once on arrival (`DashState::event_lines`), newest first; only the rows
-            // in view are laid out, however full the log. Sentences are cut to one line; the
-            // hover shows the sentence whole and the event as it came.
+            // in view are laid out, however full the log.
             let lines = &state.event_lines;
-            let row = 2.0 * ui.text_style_height(&egui::TextStyle::Small)
-                + ui.spacing().item_spacing.y * 2.0;
+            let row = ui.text_style_height(&egui::TextStyle::Small)
+                + 2.0 * ui.text_style_height(&egui::TextStyle::Body)
+                + ui.spacing().item_spacing.y * 3.0;
             egui::ScrollArea::vertical().show_rows(ui, row, lines.len(), |ui, range| {
                 for line in lines.iter().rev().skip(range.start).take(range.len()) {
-                    ui.label(egui::RichText::new(&line.head).small().weak());
-                    ui.add(
-                        egui::Label::new(egui::RichText::new(&line.sentence).small()).truncate(),
-                    )
-                    .on_hover_text(format!("{}\n\n{}", line.sentence, line.detail));
+                    ui.horizontal(|ui| {
+                        super::status_bar::paint_dot(ui, severity_color(line.severity));
+                        if line.severity != Severity::Info {
+                            ui.colored_label(
+                                severity_color(line.severity),
+                                egui::RichText::new(line.severity.word()).small().strong(),
+                            );
+                        }
+                        ui.label(egui::RichText::new(&line.head).small().weak());
+                        if line.count > 1 {
+                            ui.label(
+                                egui::RichText::new(format!("×{}", line.count))
+                                    .small()
+                                    .strong(),
+                            );
+                        }
+                    });
+                    let text = egui::RichText::new(&line.sentence);
+                    let text = if line.severity == Severity::Critical {
+                        text.color(RED).strong()
+                    } else {
+                        text
+                    };
+                    ui.add(egui::Label::new(text).wrap())
+                        .on_hover_text(&line.detail);
                 }
             });
         });

@@ -7,7 +7,7 @@ use protocol::replay::ReplayInfo;
 use protocol::{ClientRequest, Event, EventKind, FlightState};
 
 use super::Actions;
-use crate::event_text::EventLine;
+use crate::event_text::sentence;
 use crate::state::DashState;
 
 /// The speeds offered, × real time (the station accepts 0.1–10×).
@@ -66,7 +66,8 @@ pub fn mark_color(e: &Event) -> Color32 {
         EventKind::StateChanged { .. } => Color32::from_rgb(90, 160, 255),
         EventKind::ParamsChanged { .. }
         | EventKind::TrajectoryChanged { .. }
-        | EventKind::ModeChanged { .. } => Color32::from_rgb(90, 220, 120),
+        | EventKind::ModeChanged { .. }
+        | EventKind::ControlChanged { .. } => Color32::from_rgb(90, 220, 120),
         EventKind::LoopResumed { .. } => Color32::GRAY,
     }
 }
@@ -212,10 +213,7 @@ fn timeline(ui: &mut egui::Ui, info: &ReplayInfo, position_s: Option<f64>, actio
             .iter()
             .filter(|e| (x_of(info, span, e.time_s) - pointer.x).abs() <= MARK_HOVER_PX)
             .take(6)
-            .map(|e| {
-                let line = EventLine::of(e);
-                format!("{} {}", line.head, line.sentence)
-            })
+            .map(|e| format!("t={:.2}s {}", e.time_s, sentence(e)))
             .collect();
         let text = if near.is_empty() {
             format!("seek to t = {t:.2} s")

@@ -12,14 +12,14 @@ use crate::state::DashState;
 use crate::testing::sample;
 
 /// The panels' world in a test: the state, the token field and everything asked for so far.
-struct Bench {
-    state: DashState,
+pub(super) struct Bench {
+    pub(super) state: DashState,
     token: String,
-    asked: Vec<ClientRequest>,
+    pub(super) asked: Vec<ClientRequest>,
     authenticate: bool,
 }
 
-fn bench(operator: bool) -> Bench {
+pub(super) fn bench(operator: bool) -> Bench {
     let state = DashState {
         schema: ParamSchemaEntry::all(),
         params: controller::params::ParamSet::defaults()
@@ -43,7 +43,7 @@ fn keep(b: &mut Bench, a: Actions) {
 }
 
 /// The top bar, the operator panel and the event log, as the app lays them out.
-fn harness(b: Bench) -> Harness<'static, Bench> {
+pub(super) fn harness(b: Bench) -> Harness<'static, Bench> {
     Harness::builder()
         .with_size(egui::vec2(1280.0, 1600.0))
         .build_ui_state(
@@ -58,7 +58,14 @@ fn harness(b: Bench) -> Harness<'static, Bench> {
         )
 }
 
-fn commands(b: &Bench) -> Vec<StateCommand> {
+/// One binary telemetry frame of `samples`.
+pub(super) fn frame(samples: &[protocol::TelemetrySample]) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    protocol::telemetry::encode_frame(samples, 0, &mut bytes).expect("a short frame");
+    bytes
+}
+
+pub(super) fn commands(b: &Bench) -> Vec<StateCommand> {
     b.asked
         .iter()
         .filter_map(|r| match r {
@@ -72,8 +79,9 @@ fn commands(b: &Bench) -> Vec<StateCommand> {
 fn a_read_only_viewer_says_so_and_its_flight_controls_send_nothing() {
     let mut h = harness(bench(false));
     h.run();
-    h.get_by_label("read-only viewer: enter the operator token to fly");
-    let takeoff = h.get_by_label("Take off (T)");
+    h.get_by_label(crate::state::VIEWER_SENTENCE);
+    h.get_by_label(" VIEWER ");
+    let takeoff = h.get_by_label("Land (L)");
     assert!(takeoff.accesskit_node().is_disabled());
     takeoff.click();
     h.run();
@@ -81,9 +89,17 @@ fn a_read_only_viewer_says_so_and_its_flight_controls_send_nothing() {
 }
 
 #[test]
-fn kill_is_always_offered_even_to_a_read_only_viewer() {
+fn kill_is_live_for_an_operator_and_greyed_for_a_viewer_whom_the_station_would_refuse() {
     let mut h = harness(bench(false));
     h.run();
+    let kill = h.get_by_label_contains("KILL (K)");
+    assert!(kill.accesskit_node().is_disabled());
+    kill.click();
+    h.run();
+    assert!(commands(h.state()).is_empty());
+    let mut h = harness(bench(true));
+    h.run();
+    h.get_by_label(" OPERATOR ");
     let kill = h.get_by_label_contains("KILL (K)");
     assert!(!kill.accesskit_node().is_disabled());
     kill.click();
@@ -132,10 +148,14 @@ fn a_stalled_or_ended_flight_loop_is_shown_in_the_top_bar_until_it_ticks_again()
 
 #[test]
 fn operator_buttons_send_their_flight_commands_in_the_order_clicked() {
-    let mut h = harness(bench(true));
+    let mut b = bench(true);
+    // A level vehicle with fresh motion capture: every pre-arm check passes.
+    b.state
+        .apply_frame(&frame(&[sample(1, 0.0, FlightState::Disarmed, 0.0, 0.0)]));
+    let mut h = harness(b);
     h.run();
     h.get_by_label("operator: controls enabled");
-    for label in ["Arm (A)", "Take off (T)", "Land (L)"] {
+    for label in ["Arm (hold A)", "Take off (hold T)", "Land (L)"] {
         h.get_by_label(label).click();
         h.run();
     }
@@ -228,7 +248,7 @@ fn ground_only_parameters_are_locked_while_flying_and_in_flight_ones_are_not() {
             "{name}"
         );
     }
-    h.get_by_label("FLYING");
+    h.get_by_label("  FLYING  ");
 }
 
 #[test]
@@ -306,7 +326,7 @@ fn the_link_lines_give_rate_age_latency_and_rejections_and_turn_red_when_a_link_
     assert!(ok && drive_ok, "{drive}");
     assert_eq!(
         drive,
-        "drive sent 4000 · failed 0 · pose→drive p50 60 µs p99 240 µs · ack 4.0 ms ago, ok, supply 250 V"
+        "drive sent 4000 · failed 0 · pose-to-drive p50 60 µs p99 240 µs · ack 4.0 ms ago, ok, supply 250 V"
     );
     let [(_, ok), _] = panels::link_lines(&links(true, 0.2, vec![]), None);
     assert!(!ok, "a frame 200 ms old is not healthy");
@@ -335,7 +355,7 @@ fn the_recording_line_says_what_is_recorded_and_turns_red_on_a_failure_or_drops(
     };
     assert_eq!(
         panels::recording_line(&r),
-        Some(("● REC 2026-12-17T22-14-05Z.mcap 12.3 MB".to_owned(), true))
+        Some(("REC 2026-12-17T22-14-05Z.mcap 12.3 MB".to_owned(), true))
     );
     r.dropped_samples = 40;
     assert_eq!(panels::recording_line(&r).map(|l| l.1), Some(false));
@@ -458,7 +478,7 @@ fn a_replay_shows_what_it_plays_instead_of_kill_and_flight_controls() {
         "no KILL in a replay"
     );
     assert!(
-        h.query_by_label("Take off (T)").is_none(),
+        h.query_by_label("Take off (hold T)").is_none(),
         "no flight controls"
     );
     h.get_by_label("  REPLAY 2026-12-17T22-14-05Z.mcap  ");

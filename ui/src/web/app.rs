@@ -32,6 +32,8 @@ pub struct Dashboard {
     /// Show the debug overlay.
     pub show_perf: bool,
     last_status_ms: f64,
+    /// The held A and T keys (arm and take off need a hold).
+    holds: [crate::hold::Hold; 2],
     /// The graphics backend wgpu chose (`BrowserWebGpu` or `Gl`).
     backend: String,
 }
@@ -48,8 +50,13 @@ impl Dashboard {
     #[must_use]
     pub fn new(cc: &eframe::CreationContext<'_>) -> Self {
         cc.egui_ctx.set_theme(egui::Theme::Dark);
+        let offset_min = -js_sys::Date::new_0().get_timezone_offset();
         Self {
-            state: DashState::default(),
+            state: DashState {
+                #[expect(clippy::cast_possible_truncation, reason = "minutes east of UTC")]
+                utc_offset_min: offset_min as i32,
+                ..DashState::default()
+            },
             link: Link::new(station_url()),
             token: token_from_url().unwrap_or_default(),
             viewer: Viewer::new(cc.wgpu_render_state.as_ref()),
@@ -57,6 +64,7 @@ impl Dashboard {
             perf: Perf::new(),
             show_perf: true,
             last_status_ms: 0.0,
+            holds: [crate::hold::Hold::default(); 2],
             backend: cc.wgpu_render_state.as_ref().map_or_else(
                 || "none".to_owned(),
                 |r| format!("{:?}", r.adapter.get_info().backend),
@@ -161,13 +169,44 @@ impl Dashboard {
             }
             return;
         }
+        let keys = [
+            egui::Key::K,
+            egui::Key::Escape,
+            egui::Key::A,
+            egui::Key::T,
+            egui::Key::L,
+            egui::Key::R,
+            egui::Key::D,
+        ];
+        if !self.state.operator {
+            // A viewer's key press gets a sentence, not the station's refusal.
+            if keys.iter().any(|k| pressed(*k)) {
+                self.state.notice = Some(crate::state::VIEWER_SENTENCE.to_owned());
+            }
+            return;
+        }
         // Kill first, so it is never behind another shortcut of the same frame.
         if pressed(egui::Key::K) || pressed(egui::Key::Escape) {
             self.command(StateCommand::Kill);
         }
-        for (key, c) in [
+        // Arm and take off need the key held (a stray press does nothing).
+        let now_s = ctx.input(|i| i.time);
+        for (i, (key, c)) in [
             (egui::Key::A, StateCommand::Arm),
             (egui::Key::T, StateCommand::Takeoff),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let down = ctx.input(|inp| inp.key_down(key));
+            if self.holds[i].update(down, now_s) {
+                self.command(c);
+            }
+            if down {
+                ctx.request_repaint();
+            }
+        }
+        for (key, c) in [
             (egui::Key::L, StateCommand::Land),
             (egui::Key::R, StateCommand::Reset),
             (egui::Key::D, StateCommand::Disarm),
@@ -186,6 +225,8 @@ impl Dashboard {
             .anchor(egui::Align2::RIGHT_BOTTOM, egui::vec2(-8.0, above))
             .resizable(false)
             .collapsible(true)
+            // Collapsed until asked for: the operator's plots come first.
+            .default_open(false)
             .show(ui.ctx(), |ui| {
                 let p = &self.perf;
                 let [panels, viewer, plots] = p.sections_p95_ms();
@@ -205,8 +246,6 @@ impl Dashboard {
                     self.state.samples.len(),
                     self.backend
                 ));
-                ui.checkbox(&mut self.viewer.camera.follow, "camera follows the robot");
-                ui.add(egui::Slider::new(&mut self.viewer.robot_scale, 1.0..=10.0).text("robot ×"));
             });
     }
 
@@ -229,6 +268,11 @@ impl Dashboard {
             "fps": self.perf.fps(),
             "backend": self.backend,
             "notice": s.notice,
+            "banner": crate::view::banner::banner(s).map(|b| b.title),
+            "mocap_lost_s": s.mocap_lost_for_s(),
+            "rms_m": s.flight_rms_m(),
+            "flight_time_s": s.status.as_ref().map(|st| st.flight_time_s),
+            "event_sentences": s.event_lines.iter().rev().take(30).map(|l| l.sentence.clone()).collect::<Vec<_>>(),
             "replay": s.replay.as_ref().map(|r| serde_json::json!({
                 "name": r.info.name,
                 "events": r.info.events.len(),
@@ -262,14 +306,28 @@ impl eframe::App for Dashboard {
             let (lo, hi) = panels::geofence(&self.state).unwrap_or_default();
             #[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
             let weight = self.state.vehicle.map_or(0.0, |v| v.weight_n() as f32);
-            ui.allocate_ui(egui::vec2(ui.available_width(), height * 0.5), |ui| {
-                self.viewer.show(
-                    ui,
-                    &self.state.samples,
-                    self.state.trajectory.as_ref(),
-                    (lo, hi),
-                    weight,
-                );
+            let stale = self.state.mocap_lost_for_s().is_some();
+            let followed = self
+                .state
+                .latest()
+                .is_some_and(|s| crate::state::reference_followed(s.state, s.failsafe));
+            self.viewer.controls(ui);
+            let width = ui.available_width();
+            ui.horizontal(|ui| {
+                ui.allocate_ui(egui::vec2(width * 0.6, height * 0.45), |ui| {
+                    self.viewer.show(
+                        ui,
+                        &self.state.samples,
+                        self.state.trajectory.as_ref(),
+                        (lo, hi),
+                        weight,
+                        stale,
+                        followed,
+                    );
+                });
+                ui.allocate_ui(egui::vec2(ui.available_width(), height * 0.45), |ui| {
+                    ui.vertical(|ui| self.plots.top_down(ui, &self.state));
+                });
             });
             let viewer_done = now_ms();
             self.perf.section(1, viewer_done - panels_done);

@@ -17,8 +17,10 @@ use nalgebra::{Matrix4, Point3, Quaternion, UnitQuaternion, Vector3, Vector4};
 use super::viewer_gpu::{Frame, Mat4, Vertex};
 use crate::ring::Ring;
 
-/// Trail length, s.
+/// Default trail length, s.
 const TRAIL_S: f64 = 4.0;
+/// Longest trail, s.
+pub const MAX_TRAIL_S: f64 = 30.0;
 /// Body height of the drawn robot before scaling, m (Bee++ is about 1.4 cm tall).
 const BODY_M: f32 = 0.014;
 
@@ -46,6 +48,23 @@ impl Default for Camera {
 }
 
 impl Camera {
+    /// Looks at the middle of `path` from far enough to see all of it (and the robot).
+    fn frame(&mut self, path: &[[f32; 3]]) {
+        let Some(first) = path.first() else {
+            return;
+        };
+        let (lo, hi) = path.iter().fold((*first, *first), |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
+                [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
+            )
+        });
+        let centre = V3::from(lo).lerp(&V3::from(hi), 0.5);
+        let radius = (V3::from(hi) - V3::from(lo)).norm() * 0.5;
+        self.target = [centre.x, centre.y, centre.z.max(0.02)];
+        self.distance_m = (3.0 * radius).clamp(0.25, 2.0);
+    }
+
     fn eye(&self) -> V3 {
         let (cp, sp) = (self.pitch.cos(), self.pitch.sin());
         let dir = V3::new(cp * self.yaw.cos(), cp * self.yaw.sin(), sp);
@@ -68,6 +87,10 @@ pub struct Viewer {
     pub camera: Camera,
     /// Drawn robot size relative to the real Bee++.
     pub robot_scale: f32,
+    /// Trail length, s.
+    pub trail_s: f64,
+    /// The camera frames the flight volume (until the operator moves it).
+    pub framing: bool,
     ready: bool,
 }
 
@@ -101,11 +124,35 @@ impl Viewer {
         Self {
             camera: Camera::default(),
             robot_scale: 3.0,
+            trail_s: TRAIL_S,
+            framing: true,
             ready,
         }
     }
 
-    /// Draws the scene into `ui`'s remaining space.
+    /// The row above the scene: trail length, robot size, follow, and framing again.
+    pub fn controls(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            ui.label(egui::RichText::new("3D").small().strong());
+            ui.add(
+                egui::Slider::new(&mut self.trail_s, 0.0..=MAX_TRAIL_S)
+                    .suffix(" s")
+                    .text("trail"),
+            );
+            ui.add(egui::Slider::new(&mut self.robot_scale, 1.0..=10.0).text("robot ×"));
+            ui.checkbox(&mut self.camera.follow, "follow the robot");
+            if ui.button("frame the flight").clicked() {
+                self.framing = true;
+            }
+        });
+    }
+
+    /// Draws the scene into `ui`'s remaining space; `stale` greys the robot (motion capture
+    /// is lost: it is drawn where it was last seen).
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "what one frame of the scene shows"
+    )]
     pub fn show(
         &mut self,
         ui: &mut egui::Ui,
@@ -113,6 +160,8 @@ impl Viewer {
         trajectory: Option<&Trajectory>,
         geofence: ([f32; 3], [f32; 3]),
         weight_n: f32,
+        stale: bool,
+        reference_followed: bool,
     ) {
         let (rect, response) =
             ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
@@ -129,12 +178,17 @@ impl Viewer {
             return;
         }
         self.handle_input(ui, &response, samples.last());
+        if self.framing
+            && let Some(t) = trajectory
+        {
+            self.camera.frame(&path_of(t));
+        }
         let aspect = (rect.width() / rect.height().max(1.0)).max(0.1);
         let view_proj = self.camera.view_proj(aspect);
 
         let mut back = Lines(Vec::with_capacity(4096));
         arena(&mut back, geofence);
-        if let Some(t) = trajectory {
+        if let Some(t) = trajectory.filter(|_| reference_followed) {
             let path = path_of(t);
             for w in path.windows(2) {
                 back.seg(w[0], w[1], [0.35, 0.75, 1.0, 0.55]);
@@ -143,11 +197,12 @@ impl Viewer {
         let latest = samples.last().copied();
         if let Some(s) = latest {
             let t_end = s.time_s;
+            let trail_s = self.trail_s.max(1e-3);
             let trail: Vec<&TelemetrySample> =
-                samples.since(|x| x.time_s >= t_end - TRAIL_S).collect();
+                samples.since(|x| x.time_s >= t_end - trail_s).collect();
             for w in trail.windows(2) {
                 #[expect(clippy::cast_possible_truncation, reason = "drawing precision")]
-                let age = ((t_end - w[1].time_s) / TRAIL_S) as f32;
+                let age = ((t_end - w[1].time_s) / trail_s) as f32;
                 back.seg(
                     w[0].position_m,
                     w[1].position_m,
@@ -156,18 +211,22 @@ impl Viewer {
             }
             let d = 0.008;
             let r = s.reference_m;
-            for axis in 0..3 {
+            for axis in (0..3).filter(|_| reference_followed) {
                 let mut a = r;
                 let mut b = r;
                 a[axis] -= d;
                 b[axis] += d;
                 back.seg(a, b, [0.3, 1.0, 0.5, 1.0]);
             }
+            // The heading: body x, 3 cm (×scale/3) ahead.
+            let from = V3::from(s.position_m);
+            let ahead = rotate(s.attitude_wxyz, V3::x()) * (0.01 * self.robot_scale);
+            back.seg(from, from + ahead, [1.0, 1.0, 1.0, 0.9]);
         }
         let mut tris = Vec::new();
         let mut front = Lines(Vec::new());
         if let Some(s) = latest {
-            robot(&mut tris, &s, self.robot_scale, &self.camera.eye());
+            robot(&mut tris, &s, self.robot_scale, &self.camera.eye(), stale);
             arrows(&mut front, &s, weight_n);
         }
         let mut vertices = back.0;
@@ -187,7 +246,7 @@ impl Viewer {
                 front: as_u32(n_tris)..as_u32(n_all),
             },
         ));
-        labels(&painter, rect, &view_proj);
+        labels(&painter, rect, &view_proj, geofence);
     }
 
     fn handle_input(
@@ -197,6 +256,12 @@ impl Viewer {
         latest: Option<&TelemetrySample>,
     ) {
         let c = &mut self.camera;
+        if response.dragged()
+            || (response.hovered() && ui.input(|i| i.smooth_scroll_delta.y != 0.0))
+        {
+            // The operator frames the view now.
+            self.framing = false;
+        }
         if response.dragged_by(egui::PointerButton::Primary) && !ui.input(|i| i.modifiers.shift) {
             let d = response.drag_delta();
             c.yaw -= d.x * 0.01;
@@ -221,7 +286,12 @@ impl Viewer {
     }
 }
 
-fn labels(painter: &egui::Painter, rect: egui::Rect, view_proj: &Mat4) {
+fn labels(
+    painter: &egui::Painter,
+    rect: egui::Rect,
+    view_proj: &Mat4,
+    (lo, hi): ([f32; 3], [f32; 3]),
+) {
     let to_screen = |p: [f32; 3]| {
         project(view_proj, V3::from(p)).map(|n| {
             egui::pos2(
@@ -231,21 +301,28 @@ fn labels(painter: &egui::Painter, rect: egui::Rect, view_proj: &Mat4) {
         })
     };
     let font = egui::FontId::proportional(12.0);
+    // The axes stand in the geofence's corner, where they hide nothing that flies.
+    let o = [lo[0], lo[1], 0.0];
     for (p, text, color) in [
         (
-            [0.1, 0.0, 0.0],
+            [o[0] + 0.1, o[1], 0.0],
             "x 10 cm",
             egui::Color32::from_rgb(240, 90, 90),
         ),
         (
-            [0.0, 0.1, 0.0],
+            [o[0], o[1] + 0.1, 0.0],
             "y 10 cm",
             egui::Color32::from_rgb(90, 220, 90),
         ),
         (
-            [0.0, 0.0, 0.1],
+            [o[0], o[1], 0.1],
             "z 10 cm",
             egui::Color32::from_rgb(110, 150, 255),
+        ),
+        (
+            [hi[0], hi[1], hi[2]],
+            "geofence",
+            egui::Color32::from_rgb(255, 120, 80),
         ),
     ] {
         if let Some(pos) = to_screen(p) {
@@ -278,9 +355,10 @@ fn arena(l: &mut Lines, (lo, hi): ([f32; 3], [f32; 3])) {
         let y = lo[1] + step * i as f32;
         l.seg([lo[0], y, 0.0], [hi[0], y, 0.0], grid);
     }
-    l.seg([0.0; 3], [0.1, 0.0, 0.0], [0.95, 0.35, 0.35, 1.0]);
-    l.seg([0.0; 3], [0.0, 0.1, 0.0], [0.35, 0.9, 0.35, 1.0]);
-    l.seg([0.0; 3], [0.0, 0.0, 0.1], [0.45, 0.6, 1.0, 1.0]);
+    let o = [lo[0], lo[1], 0.0];
+    l.seg(o, [o[0] + 0.1, o[1], 0.0], [0.95, 0.35, 0.35, 1.0]);
+    l.seg(o, [o[0], o[1] + 0.1, 0.0], [0.35, 0.9, 0.35, 1.0]);
+    l.seg(o, [o[0], o[1], 0.1], [0.45, 0.6, 1.0, 1.0]);
     let fence = [1.0, 0.35, 0.2, 0.5];
     let corner = |i: usize| {
         [
@@ -299,7 +377,7 @@ fn arena(l: &mut Lines, (lo, hi): ([f32; 3], [f32; 3])) {
 }
 
 /// The robot: a four-sided body along b3 and four wings, sorted back to front.
-fn robot(tris: &mut Vec<Vertex>, s: &TelemetrySample, scale: f32, eye: &V3) {
+fn robot(tris: &mut Vec<Vertex>, s: &TelemetrySample, scale: f32, eye: &V3, stale: bool) {
     let q = s.attitude_wxyz;
     let h = BODY_M * scale;
     let w = 0.25 * h;
@@ -340,7 +418,12 @@ fn robot(tris: &mut Vec<Vertex>, s: &TelemetrySample, scale: f32, eye: &V3) {
         (c - eye).norm_squared()
     };
     faces.sort_by(|a, b| depth(b).total_cmp(&depth(a)));
-    for (corners, c) in faces {
+    for (corners, mut c) in faces {
+        if stale {
+            // Where it was last seen, greyed.
+            let grey = 0.3 * c[0] + 0.5 * c[1] + 0.2 * c[2];
+            c = [grey, grey, grey, 0.5 * c[3]];
+        }
         for p in corners {
             tris.push(Vertex { p, c });
         }

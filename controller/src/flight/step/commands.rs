@@ -22,13 +22,9 @@ impl FlightController {
         let next = next_state(self.state, command, self.on_ground())?;
         match command {
             StateCommand::Arm | StateCommand::Takeoff => {
-                if self.mocap_age_s(time_s) > self.config.failsafe.mocap_stale_s {
-                    return Err(CommandError::NotReady("no fresh mocap frame"));
-                }
-                if !self.ekf.is_running() {
-                    return Err(CommandError::NotReady(
-                        "attitude estimator still initialising",
-                    ));
+                let failing = self.pre_arm(time_s);
+                if !failing.is_ready() {
+                    return Err(CommandError::NotReady(failing));
                 }
             }
             _ => {}

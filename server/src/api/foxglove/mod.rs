@@ -282,6 +282,8 @@ async fn run_connection(hub: Arc<Hub>, peer: Peer, access: Access, socket: WebSo
     }
     writing.abort();
     drop(guard);
+    // A client that set parameters holds control; going away gives it up.
+    hub.release_control(&who);
     tracing::info!(who = %who, "Foxglove client disconnected");
 }
 

@@ -24,7 +24,7 @@ use axum::extract::{Query, State};
 use axum::response::{IntoResponse, Response};
 use controller::flight::StateCommand;
 use futures_util::{SinkExt, StreamExt};
-use protocol::api::{ErrorBody, ErrorCode, MocapBlock};
+use protocol::api::{ControlState, ErrorBody, ErrorCode, MocapBlock};
 use protocol::telemetry::encode_frames;
 use protocol::ws::{DEFAULT_TELEMETRY_RATE_HZ, MAX_TELEMETRY_RATE_HZ, TelemetrySubscription};
 use protocol::{ClientMessage, ClientRequest, PROTOCOL_VERSION, ServerMessage, TelemetryFormat};
@@ -207,6 +207,7 @@ async fn run_connection(
 ) {
     let (n, guard) = hub.client_connected();
     let who = peer.who(&format!("ws#{n}"));
+    let hub_for_lease = Arc::clone(&hub);
     let (sink, stream) = socket.split();
     // Subscribed before the hello is built: nothing happens between the two unseen.
     let events = hub.subscribe_events();
@@ -258,6 +259,8 @@ async fn run_connection(
     }
     writer.abort();
     drop(replies_open);
+    // A connection that goes away gives control up.
+    hub_for_lease.release_control(&who);
     // A write the executor was carrying is settled by the hub whether or not it is polled.
     executor.abort();
     drop(guard);
@@ -276,6 +279,7 @@ fn hello(hub: &Hub, who: &str, subscription: TelemetrySubscription) -> ServerMes
         vehicle: hub.vehicle(),
         telemetry: subscription,
         operator: false,
+        recent_events: hub.recent_events(),
     }
 }
 
@@ -302,6 +306,8 @@ struct Reader {
     hub: Arc<Hub>,
     who: String,
     operator: bool,
+    /// Counts this connection among the operators while it holds the token.
+    operator_guard: Option<crate::hub::OperatorGuard>,
     /// What this client may send.
     limits: ConnectionLimits,
     /// Its messages in the current second.
@@ -330,6 +336,7 @@ impl Reader {
             hub,
             who,
             operator: false,
+            operator_guard: None,
             limits,
             rate: MessageRate::new(),
             failed_auth: 0,
@@ -409,6 +416,13 @@ impl Reader {
         let answer = match request {
             ClientRequest::Auth { token } => {
                 self.operator = hub.is_operator_token(&token);
+                self.operator_guard = if self.operator {
+                    self.operator_guard
+                        .take()
+                        .or_else(|| Some(hub.operator_connected()))
+                } else {
+                    None
+                };
                 if self.operator {
                     Ok(serde_json::json!({"operator": true}))
                 } else {
@@ -456,6 +470,15 @@ impl Reader {
                 ErrorCode::Unauthorized,
                 "writes need the operator token: send {\"type\": \"auth\", \"token\": …} first; nothing was changed",
             )),
+            ClientRequest::TakeControl {} => Ok(to_json(&ControlState {
+                holder: Some(hub.take_control(&self.who)),
+            })),
+            ClientRequest::ReleaseControl {} => {
+                hub.release_control(&self.who);
+                Ok(to_json(&ControlState {
+                    holder: hub.control_holder(),
+                }))
+            }
             ClientRequest::Command {
                 command: StateCommand::Kill,
             } => {
@@ -512,6 +535,8 @@ async fn execute_all(
             | ClientRequest::Subscribe { .. }
             | ClientRequest::GetStatus {}
             | ClientRequest::ListRecordings {}
+            | ClientRequest::TakeControl {}
+            | ClientRequest::ReleaseControl {}
             | ClientRequest::ReplayPlay {}
             | ClientRequest::ReplayPause {}
             | ClientRequest::ReplaySpeed { .. }
@@ -573,6 +598,11 @@ impl Writer {
         mut events: tokio::sync::broadcast::Receiver<Arc<protocol::Event>>,
         mut telemetry: tokio::sync::broadcast::Receiver<TelemetryBatch>,
     ) {
+        // An event in the hello that the queue also holds is sent once.
+        let seen_seq = match &hello {
+            ServerMessage::Hello { recent_events, .. } => recent_events.last().map(|e| e.seq),
+            _ => None,
+        };
         if send_json(&mut sink, &hello).await.is_err() {
             return;
         }
@@ -594,6 +624,7 @@ impl Writer {
                     return;
                 }
                 event = events.recv() => match event {
+                    Ok(event) if seen_seq.is_some_and(|seq| event.seq <= seq) => Ok(()),
                     Ok(event) => {
                         let m = ServerMessage::Event { event: (*event).clone() };
                         send_json(&mut sink, &m).await

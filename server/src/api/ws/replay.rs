@@ -125,6 +125,8 @@ fn hello(hub: &Hub, who: &str, subscription: TelemetrySubscription, p: &Player) 
         vehicle: p.vehicle().unwrap_or_else(|| hub.vehicle()),
         telemetry: subscription,
         operator: false,
+        // The recording's events come with the replay itself.
+        recent_events: Vec::new(),
     }
 }
 
