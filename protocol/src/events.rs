@@ -133,6 +133,11 @@ pub enum EventKind {
         /// One sentence: what happened.
         detail: String,
     },
+    /// A recording was deleted (`DELETE /api/recordings/{name}`; `who` deleted it).
+    RecordingDeleted {
+        /// The file, by name.
+        file: String,
+    },
     /// The control lease changed hands: taken (`from` null: nobody had it), taken over from
     /// another client, or given up (`to` null).
     ControlChanged {

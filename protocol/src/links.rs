@@ -40,6 +40,10 @@ pub struct MocapLinkStatus {
     pub reconnects: u64,
     /// Accepted frames dropped because the flight loop had not taken the older ones.
     pub queue_drops: u64,
+    /// UDP datagrams that came from another host than the tracker's server, dropped unread
+    /// (VRPN's default mode: only the server the TCP connection goes to may send poses).
+    #[serde(default)]
+    pub foreign_datagrams: u64,
 }
 
 /// Frames the plausibility gate refused, by reason.

@@ -46,11 +46,13 @@ pub enum RecordingFileState {
     /// Finished: indexed, with its summary.
     Complete,
     /// Cut short (the station was killed or lost power): readable up to its last second;
-    /// `beeline recordings recover FILE` writes a complete copy.
+    /// `beeline recordings recover FILE` writes a complete copy. Its summary is the one the
+    /// recorder wrote at its last whole second.
     Cut,
 }
 
-/// A flight's summary, written beside its recording when it ends.
+/// A flight's summary, written beside its recording once a second while it is written (so
+/// that a file cut by a crash is listed with its start and length) and when it ends.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -84,6 +86,7 @@ pub struct RecordingEntry {
     pub size_bytes: u64,
     /// Whether it is complete.
     pub state: RecordingFileState,
-    /// The flight's summary (complete files).
+    /// The flight's summary: whole for a complete file, up to its last whole second for a
+    /// cut one (`None`: the file has none beside it, e.g. a headless flight's).
     pub summary: Option<FlightSummary>,
 }

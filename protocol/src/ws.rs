@@ -237,6 +237,13 @@ pub enum ServerMessage {
         /// Samples, oldest first.
         samples: Vec<TelemetrySample>,
     },
+    /// A real vehicle's links (motion capture in, the drive out), once a second to every
+    /// connection that takes telemetry, while the station flies one: the same health as the
+    /// status's `links`, without asking.
+    Links {
+        /// The links now.
+        links: Box<crate::links::Links>,
+    },
     /// A replay connection's recording (once, after the hello).
     ReplayOpened {
         /// The recording.

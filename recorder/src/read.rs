@@ -2,9 +2,12 @@
 //! and [`recover`], which writes a complete, indexed copy of a cut file.
 
 use std::borrow::Cow;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
+use std::io::Read;
 
 use mcap::read::Options;
+use mcap::records::{MessageHeader, Record};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use protocol::TelemetrySample;
 use protocol::record::ros2;
 
@@ -17,6 +20,9 @@ pub enum ReadError {
     /// Not an MCAP file, or broken before its first message.
     #[error("not a readable MCAP file: {0}")]
     Mcap(#[from] mcap::McapError),
+    /// The file cannot be read.
+    #[error("reading: {0}")]
+    Io(#[from] std::io::Error),
     /// A record message that is not the record.
     #[error("record message {index}: {why}")]
     Record {
@@ -86,31 +92,112 @@ pub enum Item {
 ///
 /// # Errors
 /// [`ReadError`] when the file is not MCAP, or a record message does not decode.
-pub fn scan(file: &[u8], mut each: impl FnMut(Item)) -> Result<(usize, bool), ReadError> {
-    let stream = mcap::MessageStream::new_with_options(file, Options::IgnoreEndMagic.into())?;
+pub fn scan(file: &[u8], each: impl FnMut(Item)) -> Result<(usize, bool), ReadError> {
+    scan_from(file, each)
+}
+
+/// As [`scan`], reading `source` a buffer at a time: a file of any length in the memory of
+/// one chunk.
+///
+/// # Errors
+/// [`ReadError`] when the source cannot be read, is not MCAP, or a record message does not
+/// decode.
+pub fn scan_from(
+    source: impl Read,
+    mut each: impl FnMut(Item),
+) -> Result<(usize, bool), ReadError> {
+    let mut topics: HashMap<u16, Topic> = HashMap::new();
     let mut messages = 0;
     let mut records = 0;
-    let mut cut = false;
-    for message in stream {
-        let Ok(m) = message else {
-            cut = true;
-            break;
-        };
-        if m.channel.topic == RECORD_TOPIC {
-            each(Item::Sample(sample(records, &m.data)?));
-            records += 1;
-        } else if m.channel.topic == EVENTS_TOPIC
-            && let Some((_, json, _)) = crate::channels::log_from_cdr(&m.data)
-        {
-            each(Item::Event(json));
-        } else if m.channel.topic == MOCAP_TOPIC {
-            each(Item::Mocap);
+    let cut = each_record(source, |record| {
+        match record {
+            Record::Channel(c) => {
+                topics.insert(c.id, Topic::of(&c.topic));
+            }
+            Record::Message { header, data } => {
+                match topics.get(&header.channel_id) {
+                    Some(Topic::Record) => {
+                        each(Item::Sample(sample(records, &data)?));
+                        records += 1;
+                    }
+                    Some(Topic::Events) => {
+                        if let Some((_, json, _)) = crate::channels::log_from_cdr(&data) {
+                            each(Item::Event(json));
+                        }
+                    }
+                    Some(Topic::Mocap) => each(Item::Mocap),
+                    Some(Topic::Other) | None => {}
+                }
+                messages += 1;
+            }
+            _ => {}
         }
-        messages += 1;
-    }
-    cut |= mcap::Summary::read(file).ok().flatten().is_none();
+        Ok::<(), ReadError>(())
+    })?;
     Ok((messages, cut))
 }
+
+/// The channels [`scan_from`] hands on.
+#[derive(Debug, Clone, Copy)]
+enum Topic {
+    Record,
+    Events,
+    Mocap,
+    Other,
+}
+
+impl Topic {
+    fn of(topic: &str) -> Self {
+        match topic {
+            RECORD_TOPIC => Self::Record,
+            EVENTS_TOPIC => Self::Events,
+            MOCAP_TOPIC => Self::Mocap,
+            _ => Self::Other,
+        }
+    }
+}
+
+/// Reads `source` front to back a buffer at a time, the chunks decompressed one at a time,
+/// and hands `each` every record in file order (those inside chunks instead of the chunks);
+/// returns true when the file was cut: it ended inside a record, or before its footer.
+///
+/// # Errors
+/// The source's read errors, a source that is not MCAP, or `each`'s.
+pub fn each_record<E>(
+    mut source: impl Read,
+    mut each: impl FnMut(Record<'_>) -> Result<(), E>,
+) -> Result<bool, E>
+where
+    E: From<mcap::McapError> + From<std::io::Error>,
+{
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default().with_record_length_limit(RECORD_LENGTH_LIMIT),
+    );
+    let mut seen = 0_usize;
+    let mut footer = false;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let n = source.read(reader.insert(need))?;
+                reader.notify_read(n);
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => {
+                let record = mcap::parse_record(opcode, data)?;
+                footer |= matches!(record, Record::Footer(_));
+                seen += 1;
+                each(record)?;
+            }
+            // A file that began as MCAP and ends inside a record was cut there.
+            Err(_) if seen > 0 => return Ok(true),
+            Err(e) => return Err(e.into()),
+        }
+    }
+    Ok(!footer)
+}
+
+/// Largest record outside a chunk a reader takes, bytes (a recording's attachments are
+/// kilobytes; the events list of a long flight a few megabytes).
+const RECORD_LENGTH_LIMIT: usize = 256 << 20;
 
 /// What [`recover`] copied.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -129,6 +216,15 @@ pub struct Recovered {
 /// # Errors
 /// When `file` is not MCAP or `out` fails.
 pub fn recover<S: Storage>(file: &[u8], out: S) -> Result<Recovered, RecoverError> {
+    recover_from(file, out)
+}
+
+/// As [`recover`], reading `source` a buffer at a time (a file of any length in the memory of
+/// one chunk), in one pass.
+///
+/// # Errors
+/// When `source` cannot be read or is not MCAP, or `out` fails.
+pub fn recover_from<S: Storage>(source: impl Read, out: S) -> Result<Recovered, RecoverError> {
     let mut writer = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .library(concat!(
@@ -139,51 +235,75 @@ pub fn recover<S: Storage>(file: &[u8], out: S) -> Result<Recovered, RecoverErro
         .create(out)?;
     let mut done = Recovered::default();
     let mut listed = false;
-    let reader = mcap::read::LinearReader::new_with_options(file, Options::IgnoreEndMagic.into())?;
-    for record in reader {
-        let Ok(record) = record else { break };
+    // The input's schemas by id, and its channels' ids in the copy.
+    let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
+    let mut channels: HashMap<u16, u16> = HashMap::new();
+    // A cut file never got its event list (it is written at the end): it is made from the
+    // event messages.
+    let mut event_lines = Vec::new();
+    let mut events_channel = None;
+    each_record(source, |record| {
         match record {
-            mcap::records::Record::Metadata(m) => {
+            Record::Metadata(m) => {
                 writer.write_metadata(&m)?;
                 done.metadata += 1;
             }
-            mcap::records::Record::Attachment { header, data, .. } => {
+            Record::Attachment { header, data, .. } => {
                 listed |= header.name == EVENTS_ATTACHMENT;
                 writer.attach(&mcap::Attachment {
                     log_time: header.log_time,
                     create_time: header.create_time,
                     name: header.name,
                     media_type: header.media_type,
-                    data: Cow::Owned(data.into_owned()),
+                    data,
                 })?;
                 done.attachments += 1;
             }
+            Record::Schema { header, data } => {
+                schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Record::Channel(c) if !channels.contains_key(&c.id) => {
+                let schema_id = match schemas.get(&c.schema_id) {
+                    Some((name, encoding, data)) => writer.add_schema(name, encoding, data)?,
+                    None => 0,
+                };
+                let id =
+                    writer.add_channel(schema_id, &c.topic, &c.message_encoding, &c.metadata)?;
+                channels.insert(c.id, id);
+                if c.topic == EVENTS_TOPIC {
+                    events_channel = Some(c.id);
+                }
+            }
+            Record::Message { header, data } => {
+                let Some(&channel_id) = channels.get(&header.channel_id) else {
+                    return Ok(()); // a message of no channel: not the writer's
+                };
+                if events_channel == Some(header.channel_id)
+                    && let Some((_, json, _)) = crate::channels::log_from_cdr(&data)
+                {
+                    event_lines.extend_from_slice(json.as_bytes());
+                    event_lines.push(b'\n');
+                }
+                writer.write_to_known_channel(
+                    &MessageHeader {
+                        channel_id,
+                        ..header
+                    },
+                    &data,
+                )?;
+                done.messages += 1;
+            }
             _ => {}
         }
-    }
-    // A cut file never got its event list (it is written at the end): it is made from the
-    // event messages.
-    let mut event_lines = (!listed).then(Vec::new);
-    let stream = mcap::MessageStream::new_with_options(file, Options::IgnoreEndMagic.into())?;
-    for message in stream {
-        let Ok(m) = message else { break };
-        if let Some(lines) = event_lines.as_mut()
-            && m.channel.topic == EVENTS_TOPIC
-            && let Some((_, json, _)) = crate::channels::log_from_cdr(&m.data)
-        {
-            lines.extend_from_slice(json.as_bytes());
-            lines.push(b'\n');
-        }
-        writer.write(&m)?;
-        done.messages += 1;
-    }
-    if let Some(lines) = event_lines {
+        Ok::<(), RecoverError>(())
+    })?;
+    if !listed {
         writer.attach(&mcap::Attachment {
             log_time: 0,
             create_time: 0,
             name: EVENTS_ATTACHMENT.to_owned(),
             media_type: "application/jsonl".to_owned(),
-            data: Cow::Owned(lines),
+            data: Cow::Owned(event_lines),
         })?;
         done.attachments += 1;
     }
@@ -197,6 +317,9 @@ pub enum RecoverError {
     /// The input is not MCAP, or the output failed.
     #[error(transparent)]
     Mcap(#[from] mcap::McapError),
+    /// The input cannot be read.
+    #[error("reading: {0}")]
+    Io(#[from] std::io::Error),
 }
 
 /// The metadata records of a file (name → its map), as far as the file reaches.

@@ -11,6 +11,11 @@
 //!
 //! Targets: open ≤ 2 s, seek ≤ 200 ms, RSS ≤ 200 MB.
 //!
+//! Then the offline tools on the same hour, each as its own process, with its time and its
+//! peak resident set: `beeline export --csv` (every tick, and at 10 rows a second) and
+//! `beeline recordings recover` of the file cut to its first half (both read the file a
+//! buffer at a time).
+//!
 //! `cargo bench -p server --bench replay`
 
 use std::collections::BTreeMap;
@@ -157,6 +162,82 @@ async fn measure(addr: SocketAddr, pid: u32) {
     println!("station memory: VmRSS {rss:.0} MB now, VmHWM {hwm:.0} MB at most");
 }
 
+/// Runs `beeline ARGS…` to its end: seconds taken and its peak resident set (VmHWM, read
+/// every 20 ms while it runs), MB.
+fn run_measured(args: &[std::ffi::OsString]) -> (f64, f64) {
+    let started = Instant::now();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_beeline"))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("starts beeline");
+    let mut peak_mb: f64 = 0.0;
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("waits") {
+            break status;
+        }
+        let (_, hwm) = memory_mb(child.id());
+        if hwm.is_finite() {
+            peak_mb = peak_mb.max(hwm);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "beeline {args:?} failed");
+    (started.elapsed().as_secs_f64(), peak_mb)
+}
+
+/// The offline tools on the hour at `path`.
+fn offline_tools(path: &Path, dir: &Path) {
+    let csv = dir.join("hour.csv");
+    for rate in [None, Some("10")] {
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "export".into(),
+            path.into(),
+            "--csv".into(),
+            csv.clone().into(),
+        ];
+        if let Some(r) = rate {
+            args.extend(["--rate".into(), r.into()]);
+        }
+        let (s, mb) = run_measured(&args);
+        let csv_mb = std::fs::metadata(&csv).map_or(0, |m| m.len()) as f64 / 1e6;
+        println!(
+            "export of the hour ({} rows/s, {csv_mb:.0} MB of CSV): {s:.1} s, VmHWM {mb:.0} MB",
+            rate.unwrap_or("2000")
+        );
+        let _ = std::fs::remove_file(&csv);
+    }
+    let cut = dir.join("cut.mcap");
+    let bytes = std::fs::metadata(path).expect("the hour").len();
+    {
+        use std::io::{Read, Write};
+        let mut from = std::fs::File::open(path).expect("opens").take(bytes / 2);
+        let mut to = std::fs::File::create(&cut).expect("creates");
+        let mut buf = vec![0u8; 1 << 20];
+        loop {
+            let n = from.read(&mut buf).expect("reads");
+            if n == 0 {
+                break;
+            }
+            to.write_all(&buf[..n]).expect("writes");
+        }
+    }
+    let out = dir.join("cut.recovered.mcap");
+    let (s, mb) = run_measured(&[
+        "recordings".into(),
+        "recover".into(),
+        cut.clone().into(),
+        "--out".into(),
+        out.into(),
+    ]);
+    println!(
+        "recover of the first half ({:.2} GB): {s:.1} s, VmHWM {mb:.0} MB",
+        bytes as f64 / 2e9
+    );
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--test") {
         return;
@@ -193,5 +274,6 @@ fn main() {
     });
     let _ = child.kill();
     let _ = child.wait();
+    offline_tools(&path, &dir);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -10,7 +10,6 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::flight::{Mode, PositionController, RateEstimator};
 use controller::metrics::{report_cm3_from_m, report_deg3_from_rad};
-use protocol::TelemetrySample;
 use sim::simulation::{FlightPlan, fly};
 use sim::trim::{calibrate_hover, trimmed};
 
@@ -58,6 +57,67 @@ pub enum Command {
     /// Work on flight recordings (MCAP files).
     #[command(subcommand)]
     Recordings(RecordingsCommand),
+    /// Whether this computer can hold the flight loop's 2 kHz: a probe with the loop's
+    /// priority and pinning sleeps to the loop's deadlines (as `cyclictest` does), and the
+    /// wake-ups' lateness, the OS's real-time settings and a verdict are printed. Exits with 1
+    /// when the machine is not fit.
+    Doctor(DoctorArgs),
+}
+
+/// `beeline doctor`.
+#[derive(Debug, clap::Args)]
+pub struct DoctorArgs {
+    /// How long to probe, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Probe without asking for real-time priority.
+    #[arg(long)]
+    pub no_realtime_priority: bool,
+    /// The core to pin the probe to (default: the last, where the loop goes).
+    #[arg(long)]
+    pub core: Option<usize>,
+    /// Print the results as JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `beeline doctor`: the probe, the OS's settings and the verdict.
+///
+/// # Errors
+/// A bad `--seconds`, or a machine that is not fit (after the report is printed).
+pub fn run_doctor(args: &DoctorArgs) -> anyhow::Result<()> {
+    if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 3600.0) {
+        bail!("--seconds must be in (0, 3600], got {}", args.seconds);
+    }
+    let placement = crate::flight_loop::Placement {
+        realtime_priority: !args.no_realtime_priority,
+        core: args.core.or_else(crate::flight_loop::last_core),
+    };
+    let spin = std::time::Duration::from_micros(150);
+    let probe = crate::doctor::probe(args.seconds, placement, spin);
+    let facts = crate::doctor::SystemFacts::read();
+    let verdict = crate::doctor::verdict(&probe, &facts);
+    if args.json {
+        let priority = probe.placement.priority.clone();
+        let pinning = probe.placement.pinning.clone();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "probe": &probe,
+                "realtime_priority": priority,
+                "pinning": pinning,
+                "system": &facts,
+                "verdict": &verdict,
+            }))?
+        );
+    } else {
+        print!("{}", crate::doctor::report(&probe, &facts, &verdict));
+    }
+    if verdict.fit {
+        Ok(())
+    } else {
+        bail!("this machine is not fit to fly at 2 kHz (see above)")
+    }
 }
 
 /// Position law.
@@ -209,6 +269,7 @@ pub fn main() -> ExitCode {
         Command::Recordings(RecordingsCommand::Recover { file, out }) => {
             run_recover(&file, out.as_deref())
         }
+        Command::Doctor(args) => run_doctor(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -232,7 +293,7 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
         bail!("--duration must be in (0, 3600] s, got {}", args.duration);
     }
     let scenario = flight_setup::scenario(&args.scenario)?;
-    let mut config = flight_setup::flight_config(&args.params)?;
+    let (params, mut config) = flight_setup::certified_flags(&args.params)?;
     let trajectory = flight_setup::trajectory(&args.trajectory, &config.trajectory_limits)?;
     let trim = args
         .trim
@@ -255,7 +316,7 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
             &trajectory,
         );
         let scene = recorder::scene::Scene::new(Some(world), config.vehicle.voltage_max_v);
-        Some(fly_recording(args, &trajectory, mode, scene)?)
+        Some(fly_recording(args, &trajectory, mode, &params, scene)?)
     } else {
         None
     };
@@ -268,8 +329,7 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
             io_error = csv.write(s).err();
         }
         if let Some(r) = mcap.as_mut().filter(|_| mcap_error.is_none()) {
-            let record = TelemetrySample::from_flight(&s.flight, 0, Some(&s.truth));
-            mcap_error = r.sample_at(&record, s.flight.tick * 500_000).err();
+            mcap_error = r.sample(s).err();
         }
     });
     if let Some(e) = io_error {
@@ -280,8 +340,7 @@ pub fn run_fly(args: &FlyArgs) -> anyhow::Result<()> {
         return Err(e).context("writing flight.mcap");
     }
     if let Some(r) = mcap {
-        r.finish(&std::collections::BTreeMap::new())
-            .context("writing flight.mcap")?;
+        r.finish().context("writing flight.mcap")?;
     }
     let times = times.context("the flight did not complete (the CSV holds it up to the end)")?;
     let metrics = window_metrics(&times, &samples);

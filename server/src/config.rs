@@ -10,7 +10,7 @@ use std::time::Duration;
 use controller::flight::{CONTROL_PERIOD_S, FlightConfig, Mode, PositionController, RateEstimator};
 use controller::params::{ParamError, ParamSet, ParamValue};
 use controller::trajectory::Trajectory;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use sim::scenario::Scenario;
 use sim::trim::{HoverTrim, calibrate_hover, trimmed};
 
@@ -21,7 +21,7 @@ use crate::flight_setup::{self, InputError, TrimArg};
 pub const BUILTIN_CONFIG_TOML: &str = include_str!("../../assets/beeline.toml");
 
 /// The configuration file.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServerConfig {
     /// Network settings.
@@ -45,7 +45,7 @@ pub struct ServerConfig {
 }
 
 /// `[server]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServerSection {
     /// Bind address `HOST:PORT`.
@@ -62,15 +62,122 @@ pub struct ServerSection {
     pub max_failed_auth: u32,
     /// Wrong tokens in a row from one address over REST before a back-off (429).
     pub rest_auth_backoff_after: u32,
+    /// Seconds a client may take to send a request's head.
+    pub header_read_timeout_s: f64,
+    /// Seconds a request may take from its head to its answer (408 after).
+    pub request_timeout_s: f64,
+    /// Seconds a WebSocket may stay silent (no message, no pong) before it is closed.
+    pub ws_idle_timeout_s: f64,
     /// DNS names the station answers to besides IP addresses and `localhost` (`Host`).
     pub allowed_hosts: Vec<String>,
     /// Origins (`scheme://host[:port]`) whose pages may open `/api/ws` besides the station's own.
     pub allowed_origins: Vec<String>,
+    /// Origins whose pages may open `/foxglove` besides those (Foxglove's web app).
+    pub foxglove_origins: Vec<String>,
     /// Serve the dashboard from this folder instead of the embedded build.
     pub dashboard_dir: Option<PathBuf>,
+    /// The server's certificate chain (PEM) for HTTPS and WSS; with `tls_key`.
+    pub tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM); with `tls_cert`.
+    pub tls_key: Option<PathBuf>,
+    /// Note each run in `state_dir`, to tell at the next start whether it ended cleanly.
+    pub track_runs: bool,
+    /// Where the run's marker goes (default `$XDG_STATE_HOME/beeline`, else
+    /// `~/.local/state/beeline`).
+    pub state_dir: Option<PathBuf>,
 }
 
 impl ServerSection {
+    /// The names and origins served, lower case.
+    fn origins(&self) -> crate::api::origins::AllowedOrigins {
+        crate::api::origins::AllowedOrigins {
+            hosts: lower(&self.allowed_hosts),
+            origins: lower(&self.allowed_origins),
+            foxglove_origins: lower(&self.foxglove_origins),
+        }
+    }
+
+    /// The TLS configuration `tls_cert` and `tls_key` give, if any.
+    ///
+    /// # Errors
+    /// One of the two without the other, a file that cannot be read or holds no certificate or
+    /// key, or a key that does not fit the certificate.
+    fn tls(
+        &self,
+    ) -> Result<Option<std::sync::Arc<tokio_rustls::rustls::ServerConfig>>, ConfigError> {
+        use tokio_rustls::rustls;
+        use tokio_rustls::rustls::pki_types::pem::PemObject;
+        use tokio_rustls::rustls::pki_types::{CertificateDer, PrivateKeyDer};
+        let invalid = |key, path: &Path, reason: String| ConfigError::Invalid {
+            key,
+            value: path.display().to_string(),
+            reason,
+        };
+        let (cert, key) = match (&self.tls_cert, &self.tls_key) {
+            (None, None) => return Ok(None),
+            (Some(cert), Some(key)) => (cert, key),
+            (Some(cert), None) => {
+                return Err(invalid(
+                    "server.tls_key",
+                    cert,
+                    "missing: tls_cert needs its key".to_owned(),
+                ));
+            }
+            (None, Some(key)) => {
+                return Err(invalid(
+                    "server.tls_cert",
+                    key,
+                    "missing: tls_key needs its certificate".to_owned(),
+                ));
+            }
+        };
+        let chain: Vec<CertificateDer<'static>> = CertificateDer::pem_file_iter(cert)
+            .and_then(Iterator::collect)
+            .map_err(|e| {
+                invalid(
+                    "server.tls_cert",
+                    cert,
+                    format!("not a PEM certificate chain: {e}"),
+                )
+            })?;
+        if chain.is_empty() {
+            return Err(invalid(
+                "server.tls_cert",
+                cert,
+                "holds no certificate".to_owned(),
+            ));
+        }
+        let private = PrivateKeyDer::from_pem_file(key)
+            .map_err(|e| invalid("server.tls_key", key, format!("not a PEM private key: {e}")))?;
+        #[expect(
+            deprecated,
+            reason = "ring has no post-quantum key exchange; aws-lc-rs, which has, needs a C \
+                      build with cmake that this workspace avoids"
+        )]
+        let provider = std::sync::Arc::new(rustls::crypto::ring::default_provider());
+        let mut config = rustls::ServerConfig::builder_with_provider(provider)
+            .with_safe_default_protocol_versions()
+            .and_then(|b| b.with_no_client_auth().with_single_cert(chain, private))
+            .map_err(|e| {
+                invalid(
+                    "server.tls_key",
+                    key,
+                    format!("does not serve the certificate: {e}"),
+                )
+            })?;
+        config.alpn_protocols = vec![b"http/1.1".to_vec()];
+        Ok(Some(std::sync::Arc::new(config)))
+    }
+
+    /// Where runs are noted, when they are.
+    fn run_state_dir(&self) -> Option<PathBuf> {
+        self.track_runs.then(|| {
+            self.state_dir
+                .clone()
+                .unwrap_or_else(crate::run_marker::default_state_dir)
+        })
+    }
+
     /// The connection limits, each checked against its range.
     ///
     /// # Errors
@@ -113,12 +220,29 @@ impl ServerSection {
             u64::from(self.rest_auth_backoff_after),
             1..=1000,
         )?;
+        let seconds = |key, s: f64| {
+            if s.is_finite() && s > 0.0 && s <= 600.0 {
+                Ok(Duration::from_secs_f64(s))
+            } else {
+                Err(ConfigError::Invalid {
+                    key,
+                    value: s.to_string(),
+                    reason: "must be in (0, 600] s".to_owned(),
+                })
+            }
+        };
         Ok(crate::api::limits::ConnectionLimits {
             body_limit_bytes: self.body_limit_bytes,
             max_ws_clients: self.max_ws_clients,
             max_ws_messages_per_s: self.max_ws_messages_per_s,
             max_failed_auth: self.max_failed_auth,
             rest_auth_backoff_after: self.rest_auth_backoff_after,
+            header_read_timeout: seconds(
+                "server.header_read_timeout_s",
+                self.header_read_timeout_s,
+            )?,
+            request_timeout: seconds("server.request_timeout_s", self.request_timeout_s)?,
+            ws_idle_timeout: seconds("server.ws_idle_timeout_s", self.ws_idle_timeout_s)?,
         })
     }
 }
@@ -134,15 +258,23 @@ impl Default for ServerSection {
             max_ws_messages_per_s: limits.max_ws_messages_per_s,
             max_failed_auth: limits.max_failed_auth,
             rest_auth_backoff_after: limits.rest_auth_backoff_after,
+            header_read_timeout_s: limits.header_read_timeout.as_secs_f64(),
+            request_timeout_s: limits.request_timeout.as_secs_f64(),
+            ws_idle_timeout_s: limits.ws_idle_timeout.as_secs_f64(),
             allowed_hosts: Vec::new(),
             allowed_origins: Vec::new(),
+            foxglove_origins: vec!["https://app.foxglove.dev".to_owned()],
             dashboard_dir: None,
+            tls_cert: None,
+            tls_key: None,
+            track_runs: true,
+            state_dir: None,
         }
     }
 }
 
 /// `[loop]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LoopSection {
     /// Pace against the wall clock.
@@ -161,9 +293,24 @@ pub struct LoopSection {
     pub telemetry_ring: usize,
     /// Command queue capacity.
     pub command_queue: usize,
+    /// Seconds of `beeline doctor`'s probe at start-up, before the loop starts (0: none).
+    pub preflight_s: f64,
 }
 
 impl LoopSection {
+    /// The start-up probe's seconds, checked.
+    fn preflight_s(&self) -> Result<f64, ConfigError> {
+        if self.preflight_s.is_finite() && (0.0..=60.0).contains(&self.preflight_s) {
+            Ok(self.preflight_s)
+        } else {
+            Err(ConfigError::Invalid {
+                key: "loop.preflight_s",
+                value: self.preflight_s.to_string(),
+                reason: "must be in [0, 60] s".to_owned(),
+            })
+        }
+    }
+
     /// The pacing these settings ask for.
     ///
     /// # Errors
@@ -214,6 +361,7 @@ impl Default for LoopSection {
             core: None,
             telemetry_ring: 8192,
             command_queue: 64,
+            preflight_s: 1.0,
         }
     }
 }
@@ -239,7 +387,7 @@ impl VehicleSection {
 }
 
 /// Which vehicle the loop flies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum VehicleKind {
     /// The simulated Bee++.
@@ -250,7 +398,7 @@ pub enum VehicleKind {
 }
 
 /// `[vehicle]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleSection {
     /// The vehicle.
@@ -382,6 +530,10 @@ pub struct Resolved {
     pub origins: crate::api::origins::AllowedOrigins,
     /// Where the dashboard comes from.
     pub dashboard: crate::api::DashboardSource,
+    /// TLS for every connection (`None`: plain HTTP).
+    pub tls: Option<std::sync::Arc<tokio_rustls::rustls::ServerConfig>>,
+    /// Where each run is noted to tell whether the last one ended cleanly (`None`: not noted).
+    pub state_dir: Option<PathBuf>,
     /// Loop pacing.
     pub pacing: Pacing,
     /// Loop thread placement.
@@ -390,6 +542,8 @@ pub struct Resolved {
     pub telemetry_ring: usize,
     /// Command queue capacity.
     pub command_queue: usize,
+    /// Seconds of the real-time probe at start-up (0: none).
+    pub preflight_s: f64,
     /// Parameter values in force at start.
     pub params: ParamSet,
     /// The flight configuration built from them, with the trim applied.
@@ -413,6 +567,10 @@ pub struct Resolved {
     /// The recording a replay station plays (`beeline replay FILE`; `None`: a station that
     /// flies). Not part of the configuration file.
     pub replay: Option<std::path::PathBuf>,
+    /// The configuration in force as a file would say it: every section and key with its
+    /// value, defaults filled in, the address the station binds; the token is left out (what
+    /// a recording keeps must not let its reader fly the station).
+    pub configuration: serde_json::Value,
 }
 
 impl ServerConfig {
@@ -538,10 +696,9 @@ impl ServerConfig {
             token,
             token_generated,
             limits,
-            origins: crate::api::origins::AllowedOrigins {
-                hosts: lower(&self.server.allowed_hosts),
-                origins: lower(&self.server.allowed_origins),
-            },
+            origins: self.server.origins(),
+            tls: self.server.tls()?,
+            state_dir: self.server.run_state_dir(),
             dashboard: self.server.dashboard_dir.clone().map_or(
                 crate::api::DashboardSource::Embedded,
                 crate::api::DashboardSource::Dir,
@@ -550,6 +707,7 @@ impl ServerConfig {
             placement,
             telemetry_ring: l.telemetry_ring,
             command_queue: l.command_queue,
+            preflight_s: l.preflight_s()?,
             params,
             flight_config,
             trim,
@@ -567,7 +725,16 @@ impl ServerConfig {
             },
             recording: self.recording.resolve()?,
             replay: None,
+            configuration: self.in_force(addr),
         })
+    }
+
+    /// This configuration as [`Resolved::configuration`] keeps it.
+    fn in_force(&self, addr: SocketAddr) -> serde_json::Value {
+        let mut c = self.clone();
+        c.server.addr = addr.to_string();
+        c.server.token = None;
+        serde_json::to_value(&c).unwrap_or(serde_json::Value::Null)
     }
 }
 
@@ -758,6 +925,31 @@ mod tests {
             assert!(e.to_string().starts_with(key), "{bad}: {e}");
         }
         assert!(ServerConfig::parse("x.toml", "[arena]\nmocapp = \"x\"\n").is_err());
+    }
+
+    #[test]
+    fn the_configuration_in_force_has_every_section_with_its_defaults_and_never_the_token() {
+        let r = ServerConfig::parse(
+            "x.toml",
+            "[server]\ntoken = \"secret-token-123\"\n[vehicle]\nseed = 9\n[params]\n\"position.kp_xy\" = 0.02\n",
+        )
+        .unwrap()
+        .resolve(&Overrides {
+            addr: Some("127.0.0.1:9001".to_owned()),
+            token: None,
+        })
+        .unwrap();
+        let c = &r.configuration;
+        for section in ["server", "loop", "vehicle", "arena", "recording", "params"] {
+            assert!(c.get(section).is_some(), "{section} missing: {c}");
+        }
+        assert_eq!(c["server"]["addr"], "127.0.0.1:9001", "the override");
+        assert_eq!(c["vehicle"]["seed"], 9);
+        assert_eq!(c["loop"]["telemetry_ring"], 8192, "a default");
+        assert_eq!(c["recording"]["queue"], 4096, "a default");
+        assert_eq!(c["params"]["position.kp_xy"], 0.02);
+        assert!(c["server"]["token"].is_null(), "{c}");
+        assert!(!c.to_string().contains("secret-token-123"));
     }
 
     fn resolved(text: &str) -> Resolved {

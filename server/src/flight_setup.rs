@@ -96,6 +96,15 @@ fn parse<T: serde::de::DeserializeOwned>(name: &str, text: &str) -> Result<T, In
 /// A malformed pair, an unknown key, a value out of range or of the wrong type, or gains that do
 /// not certify; every problem is named.
 pub fn flight_config(overrides: &[String]) -> Result<FlightConfig, InputError> {
+    certified_flags(overrides).map(|(_, config)| config)
+}
+
+/// The parameter set `key=value` flags give over the defaults, and the flight configuration
+/// certified from it.
+///
+/// # Errors
+/// As [`flight_config`].
+pub fn certified_flags(overrides: &[String]) -> Result<(ParamSet, FlightConfig), InputError> {
     let mut changes = Vec::new();
     let mut errors = Vec::new();
     for pair in overrides {
@@ -116,9 +125,7 @@ pub fn flight_config(overrides: &[String]) -> Result<FlightConfig, InputError> {
     if !errors.is_empty() {
         return Err(InputError::Params(errors));
     }
-    certified(&changes)
-        .map(|(_, config)| config)
-        .map_err(InputError::Params)
+    certified(&changes).map_err(InputError::Params)
 }
 
 /// The registry's defaults with `changes`, and the flight configuration they make for the
@@ -242,7 +249,17 @@ pub fn trajectory(spec: &str, limits: &TrajectoryLimits) -> Result<Trajectory, I
 
 /// Hover trim before flying (SPEC §1.3 step 5): `--trim` of `fly` and `experiment`, and
 /// `[vehicle] trim` of the station's configuration.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Deserialize)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    clap::ValueEnum,
+    serde::Deserialize,
+    serde::Serialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum TrimArg {
     /// Fly a calibration hover on the same vehicle (seed) first and give the mixer the per-wing

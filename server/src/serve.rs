@@ -37,6 +37,9 @@ pub struct Station {
     arena_tasks: Option<ArenaTasks>,
     /// The flight recorder's thread.
     recorder: Option<(Arc<RecorderLink>, std::thread::JoinHandle<()>)>,
+    /// This run's marker, removed when the station stops cleanly (when it is dropped).
+    #[expect(dead_code, reason = "held for its Drop, which removes the marker")]
+    run_marker: Option<crate::run_marker::RunMarker>,
 }
 
 fn log_realtime(r: &RealtimeOutcome) {
@@ -170,7 +173,9 @@ fn vehicle_kind(resolved: &Resolved) -> &'static str {
 }
 
 /// What every recording of this station says about it: software version and commit, vehicle,
-/// scenario, seed, and as attachments the configuration in force and the parameter schema.
+/// scenario, seed, and as attachments the configuration in force (every key of every section
+/// with its value, the resolved scenario, the parameters and the nominal vehicle) and the
+/// parameter schema.
 fn station_info(resolved: &Resolved, hub: &Hub) -> recorder::FlightInfo {
     let vehicle = if resolved.arena.is_some() {
         "arena"
@@ -206,6 +211,7 @@ fn station_info(resolved: &Resolved, hub: &Hub) -> recorder::FlightInfo {
             "mocap": a.mocap.to_string(),
             "drive": a.drive.to_string(),
         })),
+        "configuration": &resolved.configuration,
     });
     info.attachments.push((
         "configuration.json".to_owned(),
@@ -291,15 +297,103 @@ async fn check_replayable(path: &std::path::Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Notes this run in `[server] state_dir` and says in an event when the last one on this port
+/// ended uncleanly (the station starts disarmed either way).
+fn mark_run(
+    resolved: &Resolved,
+    addr: SocketAddr,
+    hub: &Hub,
+) -> Option<crate::run_marker::RunMarker> {
+    use crate::run_marker::{PreviousRun, RunMarker};
+    let dir = resolved.state_dir.as_ref()?;
+    let (marker, previous) = match RunMarker::start(dir, addr.port()) {
+        Ok(m) => m,
+        Err(e) => {
+            tracing::warn!(
+                "cannot note this run in {} ({e}); an unclean end will not be reported",
+                dir.display()
+            );
+            return None;
+        }
+    };
+    let started = |r: &crate::run_marker::RunRecord| {
+        crate::recording::files::stamp(r.started_unix_ms.saturating_mul(1_000_000))
+    };
+    let message = match previous {
+        PreviousRun::Clean => return Some(marker),
+        PreviousRun::Unclean(r) => format!(
+            "the last run of this station (pid {}, started {}) ended uncleanly: it was killed, \
+             crashed or lost power; this one starts disarmed",
+            r.pid,
+            started(&r)
+        ),
+        PreviousRun::Running(r) => format!(
+            "another station (pid {}, started {}) notes its runs in {} for port {}: the end of \
+             either may be misreported",
+            r.pid,
+            started(&r),
+            dir.display(),
+            addr.port()
+        ),
+    };
+    tracing::warn!("{message}");
+    hub.emit_now("station", protocol::EventKind::Warning { message });
+    Some(marker)
+}
+
+/// `beeline doctor`'s probe for `[loop] preflight_s` before the loop starts, with the loop's
+/// placement: for a machine that cannot hold 2 kHz, the warning (logged; the caller makes it
+/// an event).
+async fn preflight(resolved: &Resolved) -> Option<String> {
+    if resolved.preflight_s <= 0.0 || !resolved.pacing.paced {
+        return None;
+    }
+    let (seconds, placement, spin) = (
+        resolved.preflight_s,
+        resolved.placement,
+        resolved.pacing.spin_window,
+    );
+    let probe = tokio::task::spawn_blocking(move || crate::doctor::probe(seconds, placement, spin))
+        .await
+        .ok()?;
+    let facts = crate::doctor::SystemFacts::read();
+    let verdict = crate::doctor::verdict(&probe, &facts);
+    if verdict.fit {
+        tracing::info!(
+            "preflight: fit to fly at 2 kHz (wake-ups p99.9 {:.0} µs, max {:.0} µs over {seconds} s)",
+            probe.p999_us,
+            probe.max_us
+        );
+        return None;
+    }
+    let message = format!(
+        "this machine did not hold 2 kHz in a {seconds}-s preflight (wake-ups p99.9 {:.0} µs, \
+         max {:.0} µs late; {} of {} ticks missed): expect overruns; `beeline doctor` says why",
+        probe.p999_us, probe.max_us, probe.missed, probe.wakeups
+    );
+    tracing::warn!("{message}");
+    Some(message)
+}
+
+/// `https` with TLS, else `http`.
+fn scheme(resolved: &Resolved) -> &'static str {
+    if resolved.tls.is_some() {
+        "https"
+    } else {
+        "http"
+    }
+}
+
 fn log_started(resolved: &Resolved, addr: SocketAddr) {
+    let scheme = scheme(resolved);
     if let Some(file) = &resolved.replay {
         tracing::info!(
-            "Beeline replay of {} on http://{addr}/ (no flight loop)",
+            "Beeline replay of {} on {scheme}://{addr}/ (no flight loop)",
             file.display()
         );
     } else {
         tracing::info!(
-            "Beeline ground station on http://{addr}/ (paced: {}, speed {}×, scenario {})",
+            "Beeline ground station on {scheme}://{addr}/ (paced: {}, speed {}×, scenario {})",
             resolved.pacing.paced,
             resolved.pacing.speed,
             resolved.scenario_name
@@ -320,6 +414,12 @@ impl Station {
         let listener = tokio::net::TcpListener::bind(resolved.addr)
             .await
             .with_context(|| format!("cannot listen on {}", resolved.addr))?;
+        // Before the loop's state exists (it is large, and no await should hold it).
+        let unfit = if resolved.replay.is_none() {
+            preflight(resolved).await
+        } else {
+            None
+        };
         let Assembled {
             core,
             hub,
@@ -343,6 +443,9 @@ impl Station {
                 Some((link, thread))
             }
         };
+        if let Some(message) = unfit {
+            hub.emit_now("preflight", protocol::EventKind::Warning { message });
+        }
         let arena_tasks = match mocap {
             None => None,
             Some(link) => Some(spawn_arena_tasks(link, &hub)?),
@@ -360,10 +463,11 @@ impl Station {
             )
         };
         let addr = listener.local_addr()?;
-        // Telemetry frames are small and latency-bound: no Nagle coalescing.
-        let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
-            let _ = tcp.set_nodelay(true);
-        });
+        let run_marker = if resolved.replay.is_none() {
+            mark_run(resolved, addr, &hub)
+        } else {
+            None
+        };
         let router = api::app(
             Arc::clone(&hub),
             resolved.dashboard.clone(),
@@ -371,18 +475,17 @@ impl Station {
             resolved.origins.clone(),
         );
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-        let server = tokio::spawn(async move {
-            let serve = axum::serve(
-                listener,
-                router.into_make_service_with_connect_info::<SocketAddr>(),
-            )
-            .with_graceful_shutdown(async move {
-                let _ = rx.await;
-            });
-            if let Err(e) = serve.await {
-                tracing::error!("HTTP server stopped: {e}");
-            }
-        });
+        let timeouts = api::http_server::HttpTimeouts {
+            header_read: resolved.limits.header_read_timeout,
+            request: resolved.limits.request_timeout,
+        };
+        let tls = resolved.tls.clone().map(tokio_rustls::TlsAcceptor::from);
+        let server = tokio::spawn(api::http_server::serve(
+            listener,
+            router,
+            (timeouts, tls),
+            rx,
+        ));
         log_started(resolved, addr);
         Ok(Self {
             addr,
@@ -393,6 +496,7 @@ impl Station {
             shutdown: Some(tx),
             arena_tasks,
             recorder,
+            run_marker,
         })
     }
 
@@ -502,15 +606,16 @@ fn run_station(args: &ServeArgs, replay: Option<PathBuf>) -> anyhow::Result<()> 
         .context("cannot start the async runtime")?;
     runtime.block_on(async {
         let station = Station::start(&resolved).await?;
+        let scheme = scheme(&resolved);
         if let Some(file) = &resolved.replay {
             println!(
-                "\n    Beeline replay of {} — open the dashboard:\n        http://{}/\n",
+                "\n    Beeline replay of {} — open the dashboard:\n        {scheme}://{}/\n",
                 file.display(),
                 station.addr
             );
         } else if resolved.token_generated {
             println!(
-                "\n    Beeline ground station — open the dashboard as the operator:\n        http://{}/?token={}\n    (the operator token is printed once; set BEELINE_TOKEN to choose it)\n",
+                "\n    Beeline ground station — open the dashboard as the operator:\n        {scheme}://{}/?token={}\n    (the operator token is printed once; set BEELINE_TOKEN to choose it)\n",
                 station.addr, resolved.token
             );
         }
@@ -537,15 +642,20 @@ fn run_station(args: &ServeArgs, replay: Option<PathBuf>) -> anyhow::Result<()> 
 /// On the first SIGINT or SIGTERM, kills from a plain thread (no async runtime needed) and
 /// tells the returned receiver; a second signal exits at once.
 fn kill_on_signal(hub: Arc<Hub>) -> anyhow::Result<tokio::sync::oneshot::Receiver<&'static str>> {
-    use signal_hook::consts::signal::{SIGINT, SIGTERM};
-    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])
-        .context("cannot handle SIGINT/SIGTERM")?;
+    use signal_hook::consts::signal::{SIGINT, SIGTERM, SIGXFSZ};
+    // SIGXFSZ (a file past the process's size limit) would end the station in mid-flight by
+    // default; caught, the write fails with EFBIG instead and the recorder stops with an event.
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGXFSZ])
+        .context("cannot handle SIGINT/SIGTERM/SIGXFSZ")?;
     let (tx, rx) = tokio::sync::oneshot::channel();
     std::thread::Builder::new()
         .name("beeline-signals".to_owned())
         .spawn(move || {
             let mut tx = Some(tx);
             for signal in signals.forever() {
+                if signal == SIGXFSZ {
+                    continue;
+                }
                 let name = if signal == SIGTERM {
                     "SIGTERM"
                 } else {

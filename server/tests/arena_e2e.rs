@@ -8,8 +8,8 @@
 //!   side turns its outputs off).
 //! * The station killed with SIGKILL mid-flight: the arena zeroes its drive outputs on the first
 //!   tick past its 20-ms timeout, and the vehicle falls.
-//! * The arena restarting under a station in TCP-only mode: the client sees the link go down
-//!   and up again (events and status) and the poses flow again.
+//! * The arena restarting under a station in either VRPN mode (TCP only, and poses by UDP): the
+//!   client sees the link go down and up again (events and status) and the poses flow again.
 
 #![expect(
     clippy::float_cmp,
@@ -93,6 +93,48 @@ fn embedded_hover_rms_m(arena_config: &ServerConfig) -> f64 {
     (window.iter().sum::<f64>() / window.len() as f64).sqrt()
 }
 
+/// One hover window: the true RMS error and how real time was kept.
+#[derive(Debug)]
+struct HoverWindow {
+    rms_m: f64,
+    arena_late: u64,
+    station_overruns: u64,
+}
+
+impl HoverWindow {
+    /// Both loops kept real time: late ticks and overruns under 1 % of the window's ticks.
+    fn real_time(&self) -> bool {
+        #[expect(clippy::cast_precision_loss, reason = "counts")]
+        let (late, overruns) = (self.arena_late as f64, self.station_overruns as f64);
+        let ticks = HOVER_S * 2000.0;
+        late < 0.01 * ticks && overruns < 0.01 * ticks
+    }
+}
+
+/// Measures [`HOVER_S`] of hover: the arena's true position against `reference`.
+async fn hover_window(
+    arena: &Arena,
+    station: &server::serve::Station,
+    op: &mut WsClient,
+    reference: Vec3,
+) -> HoverWindow {
+    let late_before = arena.stats().late_ticks;
+    let overruns_before = station.hub.status().timing.overruns_total;
+    let mut sum_e2 = 0.0;
+    let mut n = 0_u32;
+    let end = Instant::now() + Duration::from_secs_f64(HOVER_S);
+    while Instant::now() < end {
+        sum_e2 += (arena.stats().truth.position_m - reference).norm_squared();
+        n += 1;
+        op.pump_for(Duration::from_millis(5)).await;
+    }
+    HoverWindow {
+        rms_m: (sum_e2 / f64::from(n)).sqrt(),
+        arena_late: arena.stats().late_ticks - late_before,
+        station_overruns: station.hub.status().timing.overruns_total - overruns_before,
+    }
+}
+
 async fn command(op: &mut WsClient, command: &str) -> (bool, serde_json::Value) {
     op.call(json!({"type": "command", "command": command}))
         .await
@@ -143,51 +185,48 @@ async fn over_real_sockets_the_arena_hovers_as_well_as_the_embedded_simulation_f
         .seconds();
     op.pump_for(Duration::from_secs_f64(blend_s)).await;
 
-    // The hover, measured on the arena's true state against the station's reference.
+    // The hover, measured on the arena's true state against the station's reference, in
+    // windows of HOVER_S until one in which both loops kept real time (at most three).
     let reference = Vec3::from(station.hub.status().reference_m);
-    let late_before = arena.stats().late_ticks;
-    let overruns_before = station.hub.status().timing.overruns_total;
-    let mut sum_e2 = 0.0;
-    let mut n = 0_u32;
-    let end = Instant::now() + Duration::from_secs_f64(HOVER_S);
-    while Instant::now() < end {
-        sum_e2 += (arena.stats().truth.position_m - reference).norm_squared();
-        n += 1;
-        op.pump_for(Duration::from_millis(5)).await;
+    let mocap_noise_m = 1e-4;
+    let mut windows = Vec::new();
+    for _ in 0..3 {
+        let w = hover_window(&arena, &station, &mut op, reference).await;
+        eprintln!(
+            "hover RMS over {HOVER_S} s: arena {:.3} mm, embedded simulation {:.3} mm (late \
+             ticks: the arena's {}, the station's overruns {})",
+            w.rms_m * 1e3,
+            sim_rms_m * 1e3,
+            w.arena_late,
+            w.station_overruns
+        );
+        let real_time = w.real_time();
+        windows.push(w);
+        if real_time {
+            break;
+        }
     }
-    let arena_rms_m = (sum_e2 / f64::from(n)).sqrt();
-    let a = arena.stats();
-    eprintln!(
-        "hover RMS over {HOVER_S} s: arena {:.3} mm, embedded simulation {:.3} mm ({n} samples; \
-         the arena's late ticks {}, resyncs {}; the station's overruns since start {})",
-        arena_rms_m * 1e3,
-        sim_rms_m * 1e3,
-        a.late_ticks,
-        a.resyncs,
-        station.hub.status().timing.overruns_total
-    );
     // As well as the embedded simulation when both kept real time, within 1.5× and the
     // tracker's own noise (σ 0.1 mm per axis, SPEC D7): at a tenth of a millimetre, the link's
     // jitter on a shared VM is the same size as the error itself (CI: 0.238 mm against 0.142 mm
-    // with 200 late ticks). When this VM stalled either loop during the hover (late ticks or
-    // overruns beyond 1 % of the ticks; seen on a loaded CI machine: 680 late ticks, 2.9× the
-    // RMS), a stable hover still, within 5×.
-    let ticks = HOVER_S * 2000.0;
-    let overruns = station.hub.status().timing.overruns_total - overruns_before;
-    #[expect(clippy::cast_precision_loss, reason = "counts")]
-    let real_time =
-        ((a.late_ticks - late_before) as f64) < 0.01 * ticks && (overruns as f64) < 0.01 * ticks;
-    let mocap_noise_m = 1e-4;
-    let bound_m = if real_time {
+    // with 200 late ticks). When the VM stalled a loop in every window (late ticks or overruns
+    // beyond 1 % of the ticks; seen on a loaded CI machine: 680 late ticks, 2.9× the RMS), the
+    // hover must still be stable, within 5×, and the output says so.
+    let last = windows.last().expect("a window");
+    let bound_m = if last.real_time() {
         1.5 * sim_rms_m + mocap_noise_m
     } else {
+        eprintln!(
+            "WARNING: no hover window kept real time on this machine; the 1.5x bound was not \
+             tested, only stability (5x)"
+        );
         5.0 * sim_rms_m
     };
     assert!(
-        arena_rms_m <= bound_m,
-        "the arena hovers with {arena_rms_m:.5} m RMS, the embedded simulation {sim_rms_m:.5} m \
-         (bound {bound_m:.5} m; real time kept: {real_time}, the station's overruns in the hover \
-         {overruns})"
+        last.rms_m <= bound_m,
+        "the arena hovers with {:.5} m RMS, the embedded simulation {sim_rms_m:.5} m (bound \
+         {bound_m:.5} m; windows {windows:?})",
+        last.rms_m
     );
 
     // The links as the status shows them: connected, poses at the tracker's rate, acks back.
@@ -205,6 +244,14 @@ async fn over_real_sockets_the_arena_hovers_as_well_as_the_embedded_simulation_f
     );
     let ack = links.drive.ack.expect("the arena acknowledges");
     assert!(ack.faults.is_empty(), "{ack:?}");
+    // The same health reaches the telemetry connection once a second, unasked.
+    let pushed = op.links.last().expect("links pushed with the telemetry");
+    assert!(
+        op.links.len() >= 10 && pushed.mocap.connected && pushed.mocap.frame_rate_hz > 0.0,
+        "{} pushes, the newest {pushed:?}",
+        op.links.len()
+    );
+    assert!(pushed.drive.packets_sent > 0 && pushed.mocap.latency_s.is_some());
 
     // A circle, blended in from the hover.
     let circle = json!({"kind": "circle", "center_m": [0.0, 0.0, 0.1], "radius_m": 0.05,
@@ -310,7 +357,7 @@ fn the_station_killed_with_sigkill_mid_flight_leaves_the_arena_zeroing_its_drive
     std::fs::write(
         &config,
         format!(
-            "[loop]\nrealtime_priority = false\npin_core = false\n\
+            "[server]\ntrack_runs = false\n[loop]\nrealtime_priority = false\npin_core = false\n\
              [vehicle]\nkind = \"arena\"\nscenario = \"{SCENARIO}\"\nseed = {SEED}\n\
              [arena]\nmocap = \"Bee@127.0.0.1:{}\"\ndrive = \"udp://{}\"\n\
              [recording]\nenabled = false\n",
@@ -358,11 +405,20 @@ fn the_station_killed_with_sigkill_mid_flight_leaves_the_arena_zeroing_its_drive
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_tcp_client_sees_the_arena_go_away_and_flies_on_its_poses_again_when_it_restarts() {
+async fn in_both_vrpn_modes_the_client_sees_the_arena_go_away_and_takes_its_poses_again_when_it_restarts()
+ {
     let _one = ONE_AT_A_TIME.lock().await;
+    for tcp_only in [true, false] {
+        the_client_reconnects_to_a_restarted_arena(tcp_only).await;
+    }
+}
+
+/// The arena stops and starts again on the same port under a station in VRPN's TCP-only mode
+/// or its default mode (the poses by UDP, on a new UDP port after the reconnect).
+async fn the_client_reconnects_to_a_restarted_arena(tcp_only: bool) {
     let first = arena_on(None);
     let mocap = first.mocap_addr;
-    let config = arena_station_config(&first, true);
+    let config = arena_station_config(&first, tcp_only);
     let station = start(&config).await;
     let mut viewer = WsClient::connect(&station, "?rate_hz=10").await;
     let links = || station.hub.status().links.expect("links");
@@ -373,10 +429,7 @@ async fn a_tcp_client_sees_the_arena_go_away_and_flies_on_its_poses_again_when_i
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
     };
-    wait_for("poses over TCP", &|l| {
-        l.mocap.connected && l.mocap.accepted > 100
-    })
-    .await;
+    wait_for("poses", &|l| l.mocap.connected && l.mocap.accepted > 100).await;
     first.stop();
     wait_for("the link lost", &|l| !l.mocap.connected).await;
     let accepted = links().mocap.accepted;
@@ -396,8 +449,9 @@ async fn a_tcp_client_sees_the_arena_go_away_and_flies_on_its_poses_again_when_i
         .collect();
     assert!(
         changes.ends_with(&[(LinkName::Mocap, false), (LinkName::Mocap, true)]),
-        "{changes:?}"
+        "TCP only: {tcp_only}: {changes:?}"
     );
+    assert_eq!(links().mocap.foreign_datagrams, 0, "{:?}", links());
     station.stop().await;
     second.stop();
 }

@@ -47,6 +47,39 @@ fn a_flights_recording_exports_to_the_csv_fly_wrote_and_cuts_and_decimates_by_ti
     assert!(flown.lines().count() > 2000);
     assert_eq!(exported, flown, "the export is fly's CSV, byte for byte");
 
+    // The file is as complete as a station's: the state changes as events, the parameters,
+    // the configuration and schema, the summary.
+    let bytes = std::fs::read(&mcap).expect("the recording");
+    let contents = recorder::read(&bytes).expect("reads");
+    let states: Vec<String> = contents
+        .events
+        .iter()
+        .map(|e| serde_json::from_str::<serde_json::Value>(e).expect("JSON"))
+        .filter(|e| e["type"] == "state_changed")
+        .map(|e| e["to"].as_str().expect("a state").to_owned())
+        .collect();
+    for state in ["taking_off", "flying"] {
+        assert!(states.iter().any(|s| s == state), "{state} in {states:?}");
+    }
+    let meta = recorder::read::metadata(&bytes);
+    assert!(meta["beeline.params"].contains_key("position.kp_xy"));
+    assert_eq!(meta["beeline.flight"]["seed"], "3");
+    assert_eq!(
+        meta["beeline.summary"]["ticks"],
+        contents.samples.len().to_string()
+    );
+    assert_eq!(
+        meta["beeline.summary"]["events"],
+        contents.events.len().to_string()
+    );
+    let replay = recorder::ReplayFile::open(&mcap).expect("indexed");
+    let configuration: serde_json::Value =
+        serde_json::from_slice(replay.attachment("configuration.json").expect("attached"))
+            .expect("JSON");
+    assert_eq!(configuration["seed"], 3);
+    assert_eq!(configuration["trim"], "none");
+    assert!(replay.attachment("parameter_schema.json").is_some());
+
     beeline(&[
         "export", &m, "--csv", &c, "--from", "0.9999", "--to", "2.0001", "--rate", "100",
     ]);

@@ -11,20 +11,7 @@ use common::{arm_and_take_off, http, start_station};
 
 #[test]
 fn a_recording_cut_by_sigkill_reads_up_to_its_last_second_and_recovers_complete() {
-    let dir = std::env::temp_dir().join(format!("beeline-rec-kill-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let recordings = dir.join("recordings");
-    std::fs::create_dir_all(&dir).expect("scratch folder");
-    let config = dir.join("station.toml");
-    std::fs::write(
-        &config,
-        format!(
-            "[loop]\nrealtime_priority = false\npin_core = false\n[vehicle]\ntrim = \"none\"\n\
-             [recording]\ndir = \"{}\"\n",
-            recordings.display()
-        ),
-    )
-    .expect("writes the configuration");
+    let (dir, config, recordings) = common::recording_station_config("rec-kill");
     let (mut station, addr) = start_station(&config);
     arm_and_take_off(addr);
     std::thread::sleep(Duration::from_secs(3));
@@ -48,6 +35,25 @@ fn a_recording_cut_by_sigkill_reads_up_to_its_last_second_and_recovers_complete(
     assert!(
         cut.samples.windows(2).all(|w| w[1].tick == w[0].tick + 1),
         "no gap up to the cut"
+    );
+    // Listed as cut, with its start and its length up to its last whole second.
+    let listed = server::recording::files::list(&recordings, None).expect("lists");
+    let entry = listed.iter().find(|e| e.name == name).expect("listed");
+    assert_eq!(entry.state, protocol::recordings::RecordingFileState::Cut);
+    let summary = entry
+        .summary
+        .as_ref()
+        .expect("the summary of its last second");
+    let first = &cut.samples[0];
+    assert_eq!(summary.started_unix_ms, first.unix_time_ns / 1_000_000);
+    let recorded_s = cut.samples.last().expect("records").time_s - first.time_s;
+    assert!(
+        summary.duration_s >= 1.0 && summary.duration_s <= recorded_s + 1e-9,
+        "{summary:?}: the file holds {recorded_s} s"
+    );
+    assert!(
+        recorded_s - summary.duration_s <= 1.5,
+        "about a second behind the file at most: {summary:?}, {recorded_s} s"
     );
 
     let recovered = path.with_extension("recovered.mcap");

@@ -19,7 +19,7 @@ fn kill_and_status_answer_while_standard_output_is_not_read() {
     let config = dir.join("station.toml");
     std::fs::write(
         &config,
-        "[loop]\nrealtime_priority = false\npin_core = false\n[vehicle]\ntrim = \"none\"\n\
+        "[server]\ntrack_runs = false\n[loop]\nrealtime_priority = false\npin_core = false\n[vehicle]\ntrim = \"none\"\n\
          [recording]\nenabled = false\n",
     )
     .expect("writes the configuration");

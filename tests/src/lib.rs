@@ -3,6 +3,7 @@
 
 pub mod browser;
 pub mod foxglove;
+pub mod http1;
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -132,6 +133,8 @@ pub fn test_config(speed: f64) -> ServerConfig {
     c.flight_loop.spin_window_us = 0.0;
     c.flight_loop.realtime_priority = false;
     c.flight_loop.pin_core = false;
+    c.flight_loop.preflight_s = 0.0;
+    c.server.track_runs = false;
     // Tests that record say where (a scratch folder); the others leave no files behind.
     c.recording.enabled = false;
     c
@@ -244,6 +247,8 @@ pub struct WsClient {
     pub replay: Option<protocol::replay::ReplayInfo>,
     /// A replay connection's states, each with how many samples had arrived before it.
     pub replay_states: Vec<(protocol::replay::ReplayState, usize)>,
+    /// A real vehicle's links, as pushed once a second.
+    pub links: Vec<protocol::links::Links>,
 }
 
 impl WsClient {
@@ -274,6 +279,7 @@ impl WsClient {
             hello: None,
             replay: None,
             replay_states: Vec::new(),
+            links: Vec::new(),
         };
         match c.next_message().await {
             Some(m @ ServerMessage::Hello { .. }) => c.hello = Some(m),
@@ -321,6 +327,7 @@ impl WsClient {
                     ServerMessage::ReplayState { replay } => {
                         self.replay_states.push((replay, self.samples.len()));
                     }
+                    ServerMessage::Links { links } => self.links.push(*links),
                     other => return Some(Some(other)),
                 }
             }

@@ -1,7 +1,7 @@
 //! A station configured for the arena (`[vehicle] kind = "arena"`) against a VRPN publisher
 //! and a drive receiver over loopback: it reports the arena vehicle, becomes ready on the poses
 //! it receives, sends armed drive packets every tick once armed, and a burst of zero-output
-//! packets flagged *killed* on a kill.
+//! packets flagged *killed* on a kill, on the wire in the tick the kill took effect.
 
 use std::net::UdpSocket;
 use std::time::Duration;
@@ -103,6 +103,43 @@ async fn an_arena_station_flies_on_vrpn_poses_and_zeroes_the_drive_on_a_kill() {
         burst
             .iter()
             .all(|p| p.flags & flags::KILLED != 0 && p.amplitude_v.iter().all(|a| a.to_bits() == 0))
+    );
+    // Within one tick: the burst leaves in the very tick the kill took effect (as its event
+    // gives it), right after the previous tick's armed packet, and nothing armed after it.
+    let killed_at = station
+        .hub
+        .recent_events()
+        .iter()
+        .find_map(|e| match e.kind {
+            protocol::EventKind::StateChanged {
+                to: controller::flight::FlightState::Killed,
+                ..
+            } => Some(e.tick),
+            _ => None,
+        })
+        .expect("the kill's event");
+    assert!(
+        burst.iter().all(|p| p.tick == killed_at),
+        "kill at tick {killed_at}, burst at ticks {:?}",
+        burst.iter().map(|p| p.tick).collect::<Vec<_>>()
+    );
+    let first_zero = after
+        .iter()
+        .position(|p| p.flags & flags::ZERO_BURST != 0)
+        .expect("the burst");
+    let armed_before: Vec<u64> = after[..first_zero].iter().map(|p| p.tick).collect();
+    if let Some(&last_armed) = armed_before.last() {
+        assert_eq!(
+            last_armed + 1,
+            killed_at,
+            "one tick apart: {armed_before:?}"
+        );
+    }
+    assert!(
+        after[first_zero..]
+            .iter()
+            .all(|p| p.flags & flags::ZERO_BURST != 0),
+        "nothing but the burst after it: {after:?}"
     );
     station.stop().await;
     publisher.abort();

@@ -207,6 +207,12 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
         "page status: {s}; errors: {:?}",
         browser.errors
     );
+    // The token was taken out of the address bar (and the history) once read.
+    let address = browser.eval("window.location.href").await.unwrap();
+    assert!(
+        !address.to_string().contains("token"),
+        "the token stays in the address bar: {address}"
+    );
     let load_s = opened.elapsed().as_secs_f64();
 
     take_off_from_the_keyboard(&mut browser, &station).await;

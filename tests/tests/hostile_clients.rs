@@ -159,15 +159,87 @@ async fn a_foreign_host_or_a_foreign_pages_websocket_is_refused() {
     let (status, body) = get_with(addr, "/api/ws", &upgrade("http://evil.example")).await;
     assert_eq!(status, 403, "{body}");
     assert!(body.contains("http://evil.example"), "{body}");
-    for origin in [format!("http://{addr}"), "http://dev.lab:5173".to_owned()] {
+    // /foxglove the same, and Foxglove's web app (server.foxglove_origins) too.
+    let foxglove = |origin: &str| {
+        format!(
+            "{}sec-websocket-protocol: foxglove.websocket.v1\r\n",
+            upgrade(origin)
+        )
+    };
+    let (status, body) = get_with(addr, "/foxglove", &foxglove("http://evil.example")).await;
+    assert_eq!(status, 403, "{body}");
+    let accepted = [
+        ("/api/ws", upgrade(&format!("http://{addr}"))),
+        ("/api/ws", upgrade("http://dev.lab:5173")),
+        ("/foxglove", foxglove("https://app.foxglove.dev")),
+        ("/foxglove", foxglove(&format!("http://{addr}"))),
+    ];
+    for (path, headers) in accepted {
         let mut tcp = tokio::net::TcpStream::connect(addr)
             .await
             .expect("connects");
-        let request = format!("GET /api/ws HTTP/1.1\r\n{}\r\n", upgrade(&origin));
+        let request = format!("GET {path} HTTP/1.1\r\n{headers}\r\n");
         tcp.write_all(request.as_bytes()).await.expect("writes");
         let mut head = [0_u8; 12];
         tcp.read_exact(&mut head).await.expect("a status line");
-        assert_eq!(&head, b"HTTP/1.1 101", "{origin}");
+        assert_eq!(&head, b"HTTP/1.1 101", "{path}: {headers}");
     }
+    station.stop().await;
+}
+
+/// Writes `head` then trickles `trickle` one byte every 200 ms; what the station answered
+/// (empty: it closed without an answer) once it closed the connection, and whether it closed
+/// before the trickle was done.
+async fn trickle(addr: std::net::SocketAddr, head: &str, trickle: &[u8]) -> (String, bool) {
+    let mut tcp = tokio::net::TcpStream::connect(addr)
+        .await
+        .expect("connects");
+    tcp.write_all(head.as_bytes())
+        .await
+        .expect("writes the head");
+    let (mut read, mut write) = tcp.into_split();
+    let bytes = trickle.to_vec();
+    let writer = tokio::spawn(async move {
+        for b in bytes {
+            tokio::time::sleep(Duration::from_millis(200)).await;
+            if write.write_all(&[b]).await.is_err() {
+                return true; // the station closed first
+            }
+        }
+        false
+    });
+    let mut answer = Vec::new();
+    let _ = tokio::time::timeout(Duration::from_mins(1), read.read_to_end(&mut answer)).await;
+    let closed_early = !writer.is_finished() || writer.await.unwrap_or(false);
+    (String::from_utf8_lossy(&answer).into_owned(), closed_early)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_trickles_its_headers_or_its_body_is_dropped_before_it_is_done() {
+    let mut config = test_config(4.0);
+    config.server.header_read_timeout_s = 1.0;
+    config.server.request_timeout_s = 1.0;
+    let station = start(&config).await;
+    let addr = station.addr;
+    // A slowloris: a header byte every 200 ms (14 lines, 30 s of them); dropped after a second.
+    let head = format!("GET /api/status HTTP/1.1\r\nhost: {addr}\r\n");
+    let headers = "x-slow: 1\r\n".repeat(14);
+    let (answer, early) = trickle(addr, &head, headers.as_bytes()).await;
+    assert!(
+        early,
+        "the connection outlived its headers' deadline: {answer:?}"
+    );
+    assert!(!answer.contains("200 OK"), "{answer}");
+    // A body of 100 bytes, a byte every 200 ms: 408 after a second, the connection closed.
+    let body_head = format!(
+        "PUT /api/mode HTTP/1.1\r\nhost: {addr}\r\nauthorization: Bearer {TOKEN}\r\n\
+         content-type: application/json\r\ncontent-length: 100\r\n\r\n"
+    );
+    let (answer, early) = trickle(addr, &body_head, &[b' '; 100]).await;
+    assert!(answer.starts_with("HTTP/1.1 408"), "{answer}");
+    assert!(early, "answered only once the body was done");
+    // The station answers everyone else meanwhile and after.
+    let status = tests::http1::http(addr, TOKEN, "GET", "/api/status", None);
+    assert!(matches!(status, Some((200, _))), "{status:?}");
     station.stop().await;
 }

@@ -107,6 +107,21 @@ async fn a_flight_is_recorded_tick_for_tick_from_arming_to_disarming_and_served_
         "{:?}",
         meta["beeline.summary"]
     );
+    // The configuration in force, every section with its defaults, the token left out.
+    let replay = recorder::ReplayFile::open(&dir.join(&name)).expect("opens");
+    let configuration: serde_json::Value = serde_json::from_slice(
+        replay
+            .attachment("configuration.json")
+            .expect("the configuration is attached"),
+    )
+    .expect("JSON");
+    let file_keys = &configuration["configuration"];
+    assert_eq!(file_keys["recording"]["dir"], json!(dir.to_path_buf()));
+    assert_eq!(file_keys["loop"]["speed"], 4.0);
+    assert_eq!(file_keys["server"]["max_ws_clients"], 64);
+    assert!(file_keys["server"]["token"].is_null());
+    assert!(!configuration.to_string().contains(TOKEN));
+    assert!(configuration["scenario"].is_object() && configuration["vehicle"].is_object());
 
     // REST: listed complete with its summary, downloaded as written, deleted with the token.
     let list = request(&station, "GET", "/api/recordings", None, None).await;
@@ -146,6 +161,15 @@ async fn a_flight_is_recorded_tick_for_tick_from_arming_to_disarming_and_served_
     let deleted = request(&station, "DELETE", &path, Some(TOKEN), None).await;
     assert_eq!(deleted.status, 200, "{}", deleted.text);
     assert!(!dir.join(&name).exists());
+    // The deletion is an event, with who made it.
+    viewer.pump_for(Duration::from_millis(200)).await;
+    let deletion = viewer.events.iter().find_map(|e| match &e.kind {
+        EventKind::RecordingDeleted { file } => Some((file.clone(), e.who.clone())),
+        _ => None,
+    });
+    let (file, who) = deletion.expect("an event says the file was deleted");
+    assert_eq!(file, name);
+    assert!(who.starts_with("rest"), "{who}");
     let list = request(&station, "GET", "/api/recordings", None, None).await;
     assert_eq!(list.json, json!([]));
     station.stop().await;

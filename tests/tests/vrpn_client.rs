@@ -215,6 +215,71 @@ async fn in_vrpns_default_mode_the_server_connects_back_and_sends_by_udp() {
     client
         .wait_for("50 accepted by UDP", |h| h.gate.accepted == 50)
         .await;
+    // A datagram from another host (127.0.0.2 is this machine's loopback too, but not the
+    // server's address) is dropped unread and counted: it could carry any pose.
+    let stranger = UdpSocket::bind("127.0.0.2:0").await.expect("bind");
+    let mut forged = Vec::new();
+    publisher.report(stamp(50), &at([0.0, 0.0, 0.12], LEVEL), &mut forged);
+    stranger
+        .send_to(&forged, (udp.host.as_str(), udp.port))
+        .await
+        .expect("send");
+    client
+        .wait_for("the stranger's datagram counted", |h| {
+            h.foreign_datagrams == 1
+        })
+        .await;
+    // The server's own next datagram is taken as before.
+    let mut datagram = Vec::new();
+    publisher.report(stamp(51), &at(HOVER_M, LEVEL), &mut datagram);
+    sender
+        .send_to(&datagram, (udp.host.as_str(), udp.port))
+        .await
+        .expect("send");
+    client
+        .wait_for("the server's next one accepted", |h| h.gate.accepted == 51)
+        .await;
+    assert_eq!(client.health().foreign_datagrams, 1);
     drop(socket);
+    client.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn connections_that_fail_wait_twice_as_long_each_time_up_to_the_cap_and_a_good_one_resets_it()
+{
+    // A server that takes each connection and hangs up at once, without a greeting.
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let port = listener.local_addr().expect("address").port();
+    let client = start_client(&format!("Bee@tcp://127.0.0.1:{port}"));
+    let mut accepted = Vec::new();
+    for _ in 0..7 {
+        let (socket, _) = listener.accept().await.expect("the client connects");
+        accepted.push(tokio::time::Instant::now());
+        drop(socket);
+    }
+    // The waits between them: 40, 80, 160 ms, then the cap of 200 ms (from 20 ms, doubled
+    // after each connection that delivered nothing). A sleep never ends early, so each gap
+    // is at least its wait (1 ms for the timer's granularity).
+    let gaps: Vec<Duration> = accepted.windows(2).map(|w| w[1] - w[0]).collect();
+    let waits_ms = [40, 80, 160, 200, 200, 200];
+    for (gap, wait_ms) in gaps.iter().zip(waits_ms) {
+        assert!(
+            *gap + Duration::from_millis(1) >= Duration::from_millis(wait_ms),
+            "gaps {gaps:?}, waits {waits_ms:?} ms"
+        );
+    }
+    // A connection that delivers a pose: the next wait is the shortest again (20 ms instead
+    // of the cap's 200).
+    let socket = publish(&listener, &[at(HOVER_M, LEVEL)], 0).await;
+    client.wait_for("the pose", |h| h.gate.accepted == 1).await;
+    let good_ended = tokio::time::Instant::now();
+    drop(socket);
+    let (_socket, _) = listener.accept().await.expect("the client connects again");
+    let gap = good_ended.elapsed();
+    assert!(
+        gap < Duration::from_millis(200),
+        "after a good connection the client waited {gap:?}, as long as the cap"
+    );
+    assert!(client.health().reconnects >= 7, "{:?}", client.health());
     client.stop().await;
 }

@@ -2,7 +2,8 @@
 //! WebSocket more than `server.max_ws_clients` is refused at the upgrade (503, with the reason);
 //! a client that sends faster than `server.max_ws_messages_per_s` or repeats wrong `auth`
 //! messages is closed with 1008 and the reason, and the station says so in an event; an error
-//! about thousands of bad keys lists the first twenty and says how many there were.
+//! about thousands of bad keys lists the first twenty and says how many there were; a client
+//! that answers no ping within `server.ws_idle_timeout_s` is closed as gone (1001).
 
 use std::time::Duration;
 
@@ -139,5 +140,74 @@ async fn an_error_about_thousands_of_keys_lists_twenty_and_says_how_many() {
         a.json["message"]
     );
     assert!(a.text.len() < 8 * 1024, "{} bytes", a.text.len());
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_answers_no_ping_is_closed_as_gone_and_one_that_does_stays() {
+    let mut config = test_config(4.0);
+    config.server.ws_idle_timeout_s = 1.0;
+    let station = start(&config).await;
+    let url = format!("ws://{}/api/ws?history=false&rate_hz=0", station.addr);
+    // A dead client: it reads nothing, so it answers no ping (the library answers while it
+    // reads), and sends nothing.
+    let (mut dead, _) = tokio_tungstenite::connect_async(&url)
+        .await
+        .expect("connects");
+    // A live one: it reads all along (its pongs go out as it reads), and sends nothing either.
+    let (mut live, _) = tokio_tungstenite::connect_async(&url)
+        .await
+        .expect("connects");
+    let mut pings = 0;
+    let until = tokio::time::Instant::now() + Duration::from_secs(3);
+    while let Ok(Some(m)) = tokio::time::timeout_at(until, live.next()).await {
+        match m.expect("the live client stays connected") {
+            Message::Ping(_) => pings += 1,
+            Message::Close(frame) => panic!("the live client was closed: {frame:?}"),
+            _ => {}
+        }
+    }
+    assert!(
+        pings >= 3,
+        "pinged every third of the time-out: {pings} pings in 3 s"
+    );
+    let (ok, reply) = {
+        let m = json!({"id": 1, "type": "get_status"}).to_string();
+        live.send(Message::Text(m.into())).await.expect("sends");
+        let mut answer = None;
+        while let Ok(Some(Ok(m))) = tokio::time::timeout(Duration::from_secs(5), live.next()).await
+        {
+            if let Message::Text(t) = m {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).expect("JSON");
+                if v["type"] == "reply" {
+                    answer = Some(v);
+                    break;
+                }
+            }
+        }
+        let v = answer.expect("a reply");
+        (v["ok"] == true, v)
+    };
+    assert!(ok, "{reply}");
+    // The dead one was closed as gone (its close frame, 1001, may be lost to the library's
+    // write of the pongs it owed, into a socket the station has closed), and the station says
+    // why in an event.
+    match close_of(&mut dead).await {
+        Some((code, reason)) => {
+            assert_eq!(code, CloseCode::Away);
+            assert!(reason.contains("ws_idle_timeout_s"), "{reason}");
+        }
+        None => assert!(
+            tokio::time::timeout(Duration::from_secs(5), dead.next())
+                .await
+                .is_ok_and(|m| !matches!(m, Some(Ok(_)))),
+            "the dead client's connection is still open"
+        ),
+    }
+    let said = station.hub.recent_events().into_iter().any(|e| {
+        matches!(&e.kind, EventKind::Warning { message }
+            if message.contains("closed") && message.contains("ws_idle_timeout_s"))
+    });
+    assert!(said, "no event says the dead client was closed");
     station.stop().await;
 }

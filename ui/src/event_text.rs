@@ -257,6 +257,7 @@ pub fn sentence_for(e: &Event, me: &str) -> String {
                 format!("recording {file} ended: {detail}")
             }
         }
+        EventKind::RecordingDeleted { file } => format!("recording {file} deleted {by}"),
         EventKind::ControlChanged { from, to } => {
             let name = |w: &str| {
                 if !me.is_empty() && w == me {

@@ -284,6 +284,11 @@ impl DashState {
                 });
             }
             ServerMessage::ReplayState { replay } => self.apply_replay_state(replay),
+            ServerMessage::Links { links } => {
+                if let Some(st) = &mut self.status {
+                    st.links = Some(*links);
+                }
+            }
             ServerMessage::Reply {
                 id,
                 ok,
@@ -327,7 +332,9 @@ impl DashState {
                 self.trajectory_form.follow(new);
                 self.trajectory = Some(new.clone());
             }
-            EventKind::RecordingChanged { .. } => self.recordings_stale = true,
+            EventKind::RecordingChanged { .. } | EventKind::RecordingDeleted { .. } => {
+                self.recordings_stale = true;
+            }
             EventKind::ControlChanged { from, to } => {
                 if let Some(st) = &mut self.status {
                     st.control = to.as_ref().map(|who| protocol::api::ControlHolder {

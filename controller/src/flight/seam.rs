@@ -129,6 +129,11 @@ impl<V: Vehicle> FlightLoop<V> {
         &self.vehicle
     }
 
+    /// The vehicle, to change it between ticks (a test's fault injection, say).
+    pub fn vehicle_mut(&mut self) -> &mut V {
+        &mut self.vehicle
+    }
+
     /// Stops (or restores) the delivery of mocap frames to the flight step, as when the
     /// tracking system loses the vehicle (a dropout drill; the vehicle still produces them).
     pub fn set_mocap_blocked(&mut self, blocked: bool) {

@@ -117,6 +117,8 @@ pub struct FlightController {
     features_ready: bool,
     desired_filter_time_s: Option<f64>,
     outliers_rejected: u64,
+    /// Mocap frames dropped in flight because they repeated the previous pose bit for bit.
+    frozen_rejected: u64,
     /// Gains in force before a `set_config`, until the next step has re-based ξ.
     pending_gain_rebase: Option<PositionGains>,
     /// A controller switch (`true`: to the MRAC) whose ξ re-base the next step applies.
@@ -165,6 +167,7 @@ impl FlightController {
             features_ready: false,
             desired_filter_time_s: None,
             outliers_rejected: 0,
+            frozen_rejected: 0,
             pending_gain_rebase: None,
             pending_mrac_toggle: None,
             external_checks: PreArm::READY,

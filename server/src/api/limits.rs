@@ -18,6 +18,15 @@ pub struct ConnectionLimits {
     /// Wrong tokens in a row from one address over REST before it is answered 429 for a
     /// back-off (1 s, doubling, at most 60 s).
     pub rest_auth_backoff_after: u32,
+    /// How long a client may take to send a request's head before its connection is closed
+    /// (and how long an idle keep-alive connection stays open).
+    pub header_read_timeout: std::time::Duration,
+    /// How long a request may take from its head to its answer (its body read and handled)
+    /// before it is answered 408.
+    pub request_timeout: std::time::Duration,
+    /// How long a WebSocket may stay silent — no message, no answer to the pings sent every
+    /// third of it — before it is closed (1001) as dead.
+    pub ws_idle_timeout: std::time::Duration,
 }
 
 impl Default for ConnectionLimits {
@@ -28,6 +37,9 @@ impl Default for ConnectionLimits {
             max_ws_messages_per_s: 100,
             max_failed_auth: 3,
             rest_auth_backoff_after: 10,
+            header_read_timeout: std::time::Duration::from_secs(10),
+            request_timeout: std::time::Duration::from_secs(30),
+            ws_idle_timeout: std::time::Duration::from_secs(30),
         }
     }
 }

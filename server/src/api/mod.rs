@@ -10,6 +10,7 @@ pub mod auth_guard;
 pub mod dashboard;
 pub mod error;
 pub mod foxglove;
+pub mod http_server;
 pub mod limits;
 pub mod openapi;
 pub mod origins;

@@ -24,6 +24,8 @@ pub struct AllowedOrigins {
     pub hosts: Vec<String>,
     /// Origins (`scheme://host[:port]`) that may open `/api/ws` from a browser, lower case.
     pub origins: Vec<String>,
+    /// Origins whose pages may open `/foxglove` besides those (Foxglove's web app), lower case.
+    pub foxglove_origins: Vec<String>,
 }
 
 /// The host part of a `Host` value (`name:port`, `[v6]:port`, `v4`), lower case.
@@ -94,11 +96,26 @@ pub(crate) async fn check_host(
 /// # Errors
 /// 403 naming the origin.
 pub(crate) fn check_origin(app: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
+    check_origin_also(app, headers, &[])
+}
+
+/// The `Origin` check of a WebSocket upgrade to `/foxglove`: also the pages of
+/// `[server] foxglove_origins` (Foxglove's web app by default).
+///
+/// # Errors
+/// 403 naming the origin.
+pub(crate) fn check_foxglove_origin(app: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
+    check_origin_also(app, headers, &app.origins.foxglove_origins)
+}
+
+fn check_origin_also(app: &AppState, headers: &HeaderMap, also: &[String]) -> Result<(), ApiError> {
     let Some(origin) = headers.get(ORIGIN).and_then(|v| v.to_str().ok()) else {
         return Ok(());
     };
     let host = headers.get(HOST).and_then(|v| v.to_str().ok());
-    if app.origins.accepts_origin(origin, host) {
+    if app.origins.accepts_origin(origin, host)
+        || also.contains(&origin.trim().trim_end_matches('/').to_ascii_lowercase())
+    {
         Ok(())
     } else {
         Err(ApiError::new(
@@ -136,7 +153,7 @@ mod tests {
         }
         let lab = AllowedOrigins {
             hosts: vec!["station.lab".to_owned()],
-            origins: Vec::new(),
+            ..AllowedOrigins::default()
         };
         assert!(lab.serves_host("Station.Lab:8080"));
     }
@@ -144,8 +161,8 @@ mod tests {
     #[test]
     fn the_own_origin_and_allowed_ones_may_open_the_websocket() {
         let o = AllowedOrigins {
-            hosts: Vec::new(),
             origins: vec!["http://dev.lab:5173".to_owned()],
+            ..AllowedOrigins::default()
         };
         assert!(o.accepts_origin("http://127.0.0.1:8080", Some("127.0.0.1:8080")));
         assert!(o.accepts_origin("http://dev.lab:5173", Some("127.0.0.1:8080")));

@@ -156,5 +156,9 @@ pub(crate) async fn delete(
         .map_err(|e| ApiError::new(ErrorCode::Internal, format!("deleting {name}: {e}")))?;
     let _ = tokio::fs::remove_file(files::summary_path(&path)).await;
     tracing::info!("recording {name} deleted by {who}");
+    app.hub.emit_now(
+        &who,
+        protocol::EventKind::RecordingDeleted { file: name.clone() },
+    );
     Ok(Json(name))
 }

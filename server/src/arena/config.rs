@@ -16,12 +16,12 @@ use std::net::{SocketAddr, ToSocketAddrs};
 use controller::math::quat::from_euler_zyx;
 use controller::mocap::convention::{FrameConvention, SignedAxis};
 use controller::mocap::gate::GateLimits;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::ConfigError;
 
 /// `[arena]` as written.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ArenaSection {
     /// The tracker's VRPN address.
@@ -44,7 +44,7 @@ pub struct ArenaSection {
 }
 
 /// Where a motion-capture frame's capture time comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CaptureTime {
     /// The tracker's time stamp, when plausible (else the receipt).

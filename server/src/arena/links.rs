@@ -204,6 +204,7 @@ impl ArenaLinks {
                 rejected: MocapRejections::from(&g),
                 reconnects: m.reconnects,
                 queue_drops: m.queue_drops,
+                foreign_datagrams: m.foreign_datagrams,
             },
             drive: DriveLinkStatus {
                 address: self.drive_address.clone(),

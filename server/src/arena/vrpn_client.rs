@@ -59,6 +59,8 @@ pub struct LinkHealth {
     pub newest: Option<Instant>,
     /// Accepted poses dropped because the loop had not taken the queue's oldest yet.
     pub queue_drops: u64,
+    /// Datagrams from another host than the server's, dropped unread.
+    pub foreign_datagrams: u64,
     /// Accepted poses per second.
     pub rate: super::links::RateMeter,
 }
@@ -93,33 +95,36 @@ pub async fn run(
     let mut backoff = config.backoff_min;
     loop {
         gate.restart();
-        let link = Link {
+        let mut link = Link {
             config: &config,
             gate: &mut gate,
             out: &out,
             health: &health,
             recorder: recorder.as_deref(),
+            delivered: false,
         };
         let result = tokio::select! {
             r = link.serve() => r,
             _ = stop.wait_for(|s| *s) => return,
         };
+        let delivered = link.delivered;
         {
             let mut h = lock(&health);
             h.connected = false;
             h.reconnects += 1;
         }
-        match result {
-            // A connection that delivered frames was healthy: start the back-off afresh.
-            Ok(true) => backoff = config.backoff_min,
-            Ok(false) => backoff = (backoff * 2).min(config.backoff_max),
-            Err(e) => {
-                tracing::warn!(
-                    "motion capture {}: {e}; reconnecting in {backoff:?}",
-                    config.address
-                );
-                backoff = (backoff * 2).min(config.backoff_max);
-            }
+        // A connection that delivered frames was healthy, however it ended (a server that
+        // crashes resets it): the back-off starts afresh. One that delivered nothing doubles it.
+        backoff = if delivered {
+            config.backoff_min
+        } else {
+            (backoff * 2).min(config.backoff_max)
+        };
+        if let Err(e) = result {
+            tracing::warn!(
+                "motion capture {}: {e}; reconnecting in {backoff:?}",
+                config.address
+            );
         }
         tokio::select! {
             () = tokio::time::sleep(backoff) => {}
@@ -139,11 +144,14 @@ struct Link<'a> {
     out: &'a ArrayQueue<ReceivedPose>,
     health: &'a Mutex<LinkHealth>,
     recorder: Option<&'a RecorderLink>,
+    /// The connection delivered an accepted frame.
+    delivered: bool,
 }
 
 impl Link<'_> {
-    /// Connects and reads until the connection ends; `Ok(true)` when it delivered frames.
-    async fn serve(mut self) -> Result<bool, String> {
+    /// Connects and reads until the connection ends (`delivered` says whether it delivered
+    /// frames).
+    async fn serve(&mut self) -> Result<(), String> {
         let a = &self.config.address;
         let mut session = Session::new(&a.tracker);
         let (mut tcp, udp) = match a.transport {
@@ -171,7 +179,12 @@ impl Link<'_> {
         tcp.write_all(&hello)
             .await
             .map_err(|e| format!("writing: {e}"))?;
-        let mut delivered = false;
+        // Poses by UDP are taken from the server's host only: anyone on the network can send a
+        // datagram to the port, and a forged pose would fly the vehicle.
+        let server_ip = tcp
+            .peer_addr()
+            .map_err(|e| format!("the server's address: {e}"))?
+            .ip();
         let mut stream_buf = vec![0u8; 16 * 1024];
         let mut datagram = vec![0u8; 2048];
         loop {
@@ -179,7 +192,7 @@ impl Link<'_> {
                 n = tcp.read(&mut stream_buf) => {
                     let n = n.map_err(|e| format!("reading: {e}"))?;
                     if n == 0 {
-                        return Ok(delivered);
+                        return Ok(());
                     }
                     session.push_stream(&stream_buf[..n]);
                     let mut events = Vec::new();
@@ -189,7 +202,11 @@ impl Link<'_> {
                     events
                 }
                 n = recv(udp.as_ref(), &mut datagram) => {
-                    let n = n.map_err(|e| format!("reading UDP: {e}"))?;
+                    let (n, from) = n.map_err(|e| format!("reading UDP: {e}"))?;
+                    if !same_host(from.ip(), server_ip) {
+                        lock(self.health).foreign_datagrams += 1;
+                        continue;
+                    }
                     session.datagram(&datagram[..n]).map_err(|e| e.to_string())?
                 }
             };
@@ -197,7 +214,9 @@ impl Link<'_> {
                 match event {
                     SessionEvent::Connected(_) => lock(self.health).connected = true,
                     SessionEvent::ServerUdp(_) => {}
-                    SessionEvent::Report { time, pose } => delivered |= self.take(time, &pose),
+                    SessionEvent::Report { time, pose } => {
+                        self.delivered |= self.take(time, &pose);
+                    }
                 }
             }
         }
@@ -274,12 +293,17 @@ fn verdict(r: controller::mocap::gate::Rejection) -> &'static str {
     }
 }
 
-/// Waits for a datagram, or for ever without a UDP socket.
-async fn recv(udp: Option<&UdpSocket>, buf: &mut [u8]) -> std::io::Result<usize> {
+/// Waits for a datagram and its sender, or for ever without a UDP socket.
+async fn recv(udp: Option<&UdpSocket>, buf: &mut [u8]) -> std::io::Result<(usize, SocketAddr)> {
     match udp {
-        Some(socket) => socket.recv(buf).await,
+        Some(socket) => socket.recv_from(buf).await,
         None => std::future::pending().await,
     }
+}
+
+/// Whether two addresses name the same host (an IPv4 address and its IPv6-mapped form too).
+fn same_host(a: std::net::IpAddr, b: std::net::IpAddr) -> bool {
+    a.to_canonical() == b.to_canonical()
 }
 
 /// VRPN's default mode: listen on a TCP port, ask the server over UDP to connect to it (again

@@ -212,7 +212,8 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     let scenario = flight_setup::scenario(&args.scenario)?;
     let mut exp = Experiment::paper(&args.scenario, scenario, args.seed);
-    exp.config = flight_setup::flight_config(&args.params)?;
+    let (params, config) = flight_setup::certified_flags(&args.params)?;
+    exp.config = config;
     exp.param_overrides.clone_from(&args.params);
     exp.trim = args.trim.plan();
     exp.shard = shard(args.shard.as_deref())?;
@@ -253,7 +254,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
             label.run,
             label.mode.key().replace('+', "_")
         );
-        match FlightMcap::create(&recordings.join(&name), args, label) {
+        match FlightMcap::create(&recordings.join(&name), args, label, &params) {
             Ok(sink) => Some(Box::new(
                 sink.into_sink(name, std::sync::Arc::clone(&mcap_errors)),
             )),

@@ -27,9 +27,10 @@ use controller::trajectory::Trajectory;
 use protocol::EstimatorIssue;
 
 pub use link::{LoopChannels, LoopLife, TickClock};
+pub use pacing::wait_until;
 pub use pacing::{Pacing, PacingError};
 pub use realtime::last_core;
-pub use realtime::{Placement, RealtimeOutcome};
+pub use realtime::{Placement, RealtimeOutcome, apply as apply_placement};
 pub use tick::{FlownVehicle, LoopCore};
 
 /// A command for the loop, applied at the start of the next tick. A configuration travels

@@ -132,8 +132,10 @@ impl Pacing {
 /// How long a tick later than the stall bound keeps the loop from counting as on time.
 const LATE_KEEPS_NOT_ON_TIME: Duration = Duration::from_secs(1);
 
-/// Sleeps until `spin` before `deadline`, then spins to it; returns the wake-up instant.
-fn wait_until(deadline: Instant, spin: Duration) -> Instant {
+/// Sleeps until `spin` before `deadline`, then spins to it; returns the wake-up instant (the
+/// loop's way of waiting for its tick, which `beeline doctor`'s probe shares).
+#[must_use]
+pub fn wait_until(deadline: Instant, spin: Duration) -> Instant {
     let now = Instant::now();
     if let Some(sleep) = deadline.checked_duration_since(now + spin) {
         std::thread::sleep(sleep);

@@ -46,6 +46,8 @@ struct Pump {
     newest: (u64, f64),
     /// A real vehicle's links as last reported in events.
     links: LinkStates,
+    /// The recorder's drops as last reported in events.
+    recorder_drops: crate::recording::DropReporter,
 }
 
 /// Runs the pump until the task is aborted.
@@ -66,6 +68,7 @@ pub async fn run_pump(hub: Arc<Hub>) {
         last_beat_ns: 0,
         newest: (0, 0.0),
         links: LinkStates::default(),
+        recorder_drops: crate::recording::DropReporter::default(),
     };
     loop {
         interval.tick().await;
@@ -122,6 +125,16 @@ impl Pump {
             hub.remember(&shared);
             if let Some(recorder) = &hub.info.recorder {
                 recorder.offer_samples(&shared);
+                let due = self.recorder_drops.due(
+                    recorder.dropped_samples(),
+                    recorder.dropped_events(),
+                    std::time::Instant::now(),
+                );
+                if let Some(message) = due {
+                    tracing::warn!("{message}");
+                    let (tick, time_s) = self.newest;
+                    hub.emit(tick, time_s, "recorder", EventKind::Warning { message });
+                }
             }
             // No receiver is not an error: nobody is watching.
             let _ = hub.telemetry.send(shared);

@@ -143,6 +143,12 @@ impl Hub {
         self.info.nominal_vehicle
     }
 
+    /// A real vehicle's links (`None`: the simulation).
+    #[must_use]
+    pub fn links(&self) -> Option<&crate::arena::links::ArenaLinks> {
+        self.info.links.as_ref()
+    }
+
     /// The flight recorder's queue, when recording is on.
     #[must_use]
     pub fn recorder(&self) -> Option<&std::sync::Arc<crate::recording::RecorderLink>> {

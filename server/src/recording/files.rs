@@ -1,5 +1,6 @@
 //! The recordings' folder: file names from the wall clock, the summary written beside each
-//! finished file (`NAME.mcap.json`), the listing, and the names a request may use.
+//! file (`NAME.mcap.json`: once a second while it is written, and when it is finished), the
+//! listing, and the names a request may use.
 
 use std::path::{Path, PathBuf};
 
@@ -104,11 +105,12 @@ pub fn list(dir: &Path, live: Option<&str>) -> std::io::Result<Vec<RecordingEntr
         let summary: Option<FlightSummary> = std::fs::read(summary_path(&path))
             .ok()
             .and_then(|b| serde_json::from_slice(&b).ok());
+        // Complete when the file ends as a finished MCAP file does (with the station's summary
+        // beside it or not: a headless flight's, one copied in). A cut one keeps the summary
+        // the recorder wrote beside it once a second: its start and length up to then.
         let state = if live == Some(name.as_str()) {
             RecordingFileState::Recording
-        } else if summary.is_some() || finished(&path) {
-            // A file without the station's summary (a headless flight's, one copied in) is
-            // complete when it ends as a finished MCAP file does.
+        } else if finished(&path) {
             RecordingFileState::Complete
         } else {
             RecordingFileState::Cut

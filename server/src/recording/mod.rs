@@ -7,11 +7,13 @@
 
 pub mod config;
 pub mod files;
+pub mod tally;
 mod thread;
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use protocol::Event;
 use protocol::recordings::{RecorderState, RecordingStatus};
@@ -145,6 +147,43 @@ pub fn flight_info<const N: usize>(
     info
 }
 
+/// The recorder's drops are reported at most this often while they go on.
+const DROP_REPORT_EVERY: Duration = Duration::from_secs(1);
+
+/// Turns the recorder's drop counts into warnings for the event log: the first drop at once,
+/// then at most one warning a second while the queue stays full, each with what was lost
+/// since the one before.
+#[derive(Debug, Default)]
+pub struct DropReporter {
+    /// Ticks and events dropped as of the last warning.
+    reported: (u64, u64),
+    last: Option<Instant>,
+}
+
+impl DropReporter {
+    /// The warning due at `now`, if any, for the link's totals `samples` (ticks) and `events`
+    /// (events and motion-capture reports).
+    pub fn due(&mut self, samples: u64, events: u64, now: Instant) -> Option<String> {
+        let (samples_before, events_before) = self.reported;
+        if (samples, events) == self.reported
+            || self
+                .last
+                .is_some_and(|at| now.duration_since(at) < DROP_REPORT_EVERY)
+        {
+            return None;
+        }
+        self.reported = (samples, events);
+        self.last = Some(now);
+        Some(format!(
+            "the recorder cannot keep up (its queue is full): {} ticks and {} events or \
+             motion-capture reports were not recorded ({samples} ticks since the station \
+             started); the recording has gaps, the flight goes on",
+            samples - samples_before,
+            events - events_before
+        ))
+    }
+}
+
 /// The status of a station that does not record.
 #[must_use]
 pub fn off_status() -> RecordingStatus {
@@ -154,5 +193,77 @@ pub fn off_status() -> RecordingStatus {
         bytes: 0,
         dropped_samples: 0,
         error: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn link(queue: usize) -> (Arc<RecorderLink>, Receiver<Input>) {
+        RecorderLink::new(RecordingSettings {
+            dir: std::path::PathBuf::from("unused"),
+            always: false,
+            rotate_bytes: 1 << 20,
+            queue,
+        })
+    }
+
+    #[test]
+    fn a_full_queue_drops_and_counts_every_tick_and_event_it_could_not_take() {
+        let (link, rx) = link(16);
+        let batch: TelemetryBatch = (0..3)
+            .map(|tick| {
+                protocol::TelemetrySample::resting(
+                    tick,
+                    0.0,
+                    controller::flight::FlightState::Flying,
+                )
+            })
+            .collect();
+        // Nobody reads: 16 batches fit, the next 4 are dropped whole.
+        for _ in 0..20 {
+            link.offer_samples(&batch);
+        }
+        assert_eq!(link.dropped_samples(), 4 * 3);
+        assert_eq!(link.status().dropped_samples, 12, "the status shows it");
+        let event = Arc::new(protocol::Event {
+            seq: 1,
+            tick: 0,
+            time_s: 0.0,
+            unix_ms: 0,
+            who: "test".to_owned(),
+            kind: protocol::EventKind::Warning {
+                message: "x".to_owned(),
+            },
+        });
+        link.offer_event(&event);
+        assert_eq!(link.dropped_events(), 1);
+        // Once the writer takes from the queue, offers go through again.
+        let _ = rx.recv();
+        link.offer_samples(&batch);
+        assert_eq!(link.dropped_samples(), 12);
+    }
+
+    #[test]
+    fn drops_are_reported_at_once_then_at_most_once_a_second_with_what_was_lost_since() {
+        let mut r = DropReporter::default();
+        let t0 = Instant::now();
+        assert_eq!(r.due(0, 0, t0), None, "nothing dropped");
+        let first = r.due(12, 1, t0).expect("the first drop at once");
+        assert!(first.contains("12 ticks and 1 events"), "{first}");
+        assert_eq!(r.due(40, 1, t0 + Duration::from_millis(500)), None);
+        let next = r
+            .due(40, 1, t0 + Duration::from_secs(1))
+            .expect("a second later");
+        assert!(
+            next.contains("28 ticks and 0 events") && next.contains("(40 ticks"),
+            "{next}"
+        );
+        assert_eq!(
+            r.due(40, 1, t0 + Duration::from_secs(5)),
+            None,
+            "no new drop"
+        );
     }
 }

@@ -4,19 +4,20 @@
 //! when the vehicle is disarmed again, and stops a file that fails with an event, trying again
 //! at the next flight.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use controller::flight::{FailsafeReason, FlightState};
+use controller::flight::FlightState;
 use protocol::recordings::{FlightSummary, RecorderState};
 use protocol::{Event, EventKind, TelemetrySample};
 use recorder::{FlightInfo, RecordError, Recording, SyncFile};
 
 use super::files::{free_name, stamp, summary_path};
+use super::tally::{Tally, summary_metadata};
 use super::{Input, RecorderLink};
 use crate::hub::Hub;
 
@@ -31,64 +32,6 @@ const WHO: &str = "recorder";
 /// disarm itself, which the hub emits once the loop's reply is in), unless one of them comes
 /// first.
 const CLOSE_GRACE: Duration = Duration::from_millis(250);
-
-/// What the summary of a file is computed from.
-#[derive(Debug, Default)]
-struct Tally {
-    started_unix_ms: u64,
-    first_time_s: Option<f64>,
-    last_time_s: f64,
-    ticks: u64,
-    events: u64,
-    flying_ticks: u64,
-    sum_e2: [f64; 3],
-    failsafes: Vec<FailsafeReason>,
-    last_failsafe: Option<FailsafeReason>,
-    dropped_at_start: u64,
-}
-
-impl Tally {
-    fn add(&mut self, s: &TelemetrySample) {
-        if self.first_time_s.is_none() {
-            self.first_time_s = Some(s.time_s);
-            self.started_unix_ms = s.unix_time_ns / 1_000_000;
-        }
-        self.last_time_s = s.time_s;
-        self.ticks += 1;
-        if s.state == FlightState::Flying {
-            self.flying_ticks += 1;
-            for (sum, e) in self.sum_e2.iter_mut().zip(s.position_error_m) {
-                *sum += f64::from(e).powi(2);
-            }
-        }
-        if s.failsafe != self.last_failsafe {
-            if let Some(r) = s.failsafe {
-                self.failsafes.push(r);
-            }
-            self.last_failsafe = s.failsafe;
-        }
-    }
-
-    fn summary(&self, dropped_now: u64, dt_s: f64) -> FlightSummary {
-        #[expect(clippy::cast_precision_loss, reason = "tick counts")]
-        let n = self.flying_ticks.max(1) as f64;
-        FlightSummary {
-            started_unix_ms: self.started_unix_ms,
-            duration_s: self.last_time_s - self.first_time_s.unwrap_or(self.last_time_s),
-            ticks: self.ticks,
-            events: self.events,
-            dropped_samples: dropped_now - self.dropped_at_start,
-            #[expect(clippy::cast_precision_loss, reason = "tick counts")]
-            flying_s: self.flying_ticks as f64 * dt_s,
-            rms_m: if self.flying_ticks == 0 {
-                [0.0; 3]
-            } else {
-                self.sum_e2.map(|s| (s / n).sqrt())
-            },
-            failsafes: self.failsafes.clone(),
-        }
-    }
-}
 
 struct Open {
     rec: Recording<SyncFile>,
@@ -228,6 +171,14 @@ impl Writer {
             self.fail(&e);
         } else if o.rec.bytes_written() > self.link.settings.rotate_bytes {
             self.finish("rotated at the size limit; the flight goes on in the next file");
+        } else {
+            // The summary so far beside the file: a file cut by a crash is listed with its
+            // start, length and errors up to its last second. (A summary that cannot be
+            // written fails nothing: the file itself is what matters.)
+            let summary = o
+                .tally
+                .summary(self.link.dropped_samples(), self.hub.dt_s());
+            let _ = write_summary(&o.path, &summary);
         }
     }
 
@@ -297,10 +248,7 @@ impl Writer {
                 return;
             }
         }
-        let tally = Tally {
-            dropped_at_start: self.link.dropped_samples(),
-            ..Tally::default()
-        };
+        let tally = Tally::dropped_before(self.link.dropped_samples());
         tracing::info!("recording the flight into {}", path.display());
         self.link.set_status(|st| {
             st.state = RecorderState::Recording;
@@ -323,21 +271,16 @@ impl Writer {
         let summary = o
             .tally
             .summary(self.link.dropped_samples(), self.hub.dt_s());
-        let mut meta = BTreeMap::new();
-        if let Ok(serde_json::Value::Object(map)) = serde_json::to_value(&summary) {
-            for (k, v) in map {
-                meta.insert(k, v.to_string());
-            }
-        }
+        let mut meta = summary_metadata(&summary);
         meta.insert(
             "dropped_events_since_start".to_owned(),
             self.link.dropped_events().to_string(),
         );
         let bytes = o.rec.bytes_written();
-        let written = o.rec.finish(&meta).and_then(|()| {
-            let json = serde_json::to_vec_pretty(&summary).unwrap_or_default();
-            std::fs::write(summary_path(&o.path), json).map_err(RecordError::from)
-        });
+        let written = o
+            .rec
+            .finish(&meta)
+            .and_then(|()| write_summary(&o.path, &summary).map_err(RecordError::from));
         if let Err(e) = written {
             self.failed(&o.name, &e);
             return;
@@ -394,4 +337,15 @@ impl Writer {
             },
         );
     }
+}
+
+/// Writes `summary` beside the recording at `path` (`NAME.mcap.json`), whole or not at all: a
+/// crash while it is written leaves the one before.
+fn write_summary(path: &std::path::Path, summary: &FlightSummary) -> std::io::Result<()> {
+    let target = summary_path(path);
+    let mut partial = target.clone().into_os_string();
+    partial.push(".partial");
+    let json = serde_json::to_vec_pretty(summary).unwrap_or_default();
+    std::fs::write(&partial, json)?;
+    std::fs::rename(&partial, &target)
 }

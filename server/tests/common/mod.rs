@@ -4,15 +4,11 @@
 // Each test file compiles this module on its own and uses a part of it.
 #![allow(dead_code, reason = "each test file uses some of these helpers")]
 
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::net::{SocketAddr, TcpListener};
 use std::process::Child;
-use std::time::{Duration, Instant};
 
 /// The operator token the test stations are started with.
 pub const TOKEN: &str = "station-process-token";
-/// Longer than any answer of a healthy station on a loaded two-core machine.
-pub const ANSWER_WAIT: Duration = Duration::from_secs(5);
 
 /// Kills the station process when the test ends, whatever happens.
 pub struct ChildStation(pub Child);
@@ -43,24 +39,7 @@ pub fn http(
     path: &str,
     body: Option<&str>,
 ) -> Option<(u16, String)> {
-    let mut tcp = TcpStream::connect_timeout(&addr, ANSWER_WAIT).ok()?;
-    tcp.set_read_timeout(Some(ANSWER_WAIT)).ok()?;
-    tcp.set_write_timeout(Some(ANSWER_WAIT)).ok()?;
-    let body = body.unwrap_or("");
-    let request = format!(
-        "{method} {path} HTTP/1.1\r\nhost: {addr}\r\nconnection: close\r\nauthorization: Bearer {TOKEN}\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{body}",
-        body.len()
-    );
-    tcp.write_all(request.as_bytes()).ok()?;
-    let mut answer = String::new();
-    tcp.read_to_string(&mut answer).ok()?;
-    let status = answer.split(' ').nth(1)?.parse().ok()?;
-    let body = answer
-        .split("\r\n\r\n")
-        .nth(1)
-        .unwrap_or_default()
-        .to_owned();
-    Some((status, body))
+    tests::http1::http(addr, TOKEN, method, path, body)
 }
 
 /// Waits until the station at `addr` answers `GET /api/status`.
@@ -68,14 +47,7 @@ pub fn http(
 /// # Panics
 /// When it has not answered within a minute.
 pub fn wait_until_answering(addr: SocketAddr) {
-    let started = Instant::now();
-    while http(addr, "GET", "/api/status", None).is_none() {
-        assert!(
-            started.elapsed() < Duration::from_mins(1),
-            "the station never answered"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    tests::http1::wait_until_answering(addr, TOKEN);
 }
 
 /// Starts `beeline serve` with `config` on a free port, its output discarded, and waits until
@@ -85,10 +57,45 @@ pub fn wait_until_answering(addr: SocketAddr) {
 /// When it cannot start or never answers.
 #[must_use]
 pub fn start_station(config: &std::path::Path) -> (ChildStation, SocketAddr) {
+    start_station_under(&[], config)
+}
+
+/// As [`start_station`], run by the command `wrapper` (e.g. `prlimit --fsize=N --`), which
+/// ends by running its arguments.
+///
+/// # Panics
+/// When it cannot start or never answers.
+#[must_use]
+pub fn start_station_under(
+    wrapper: &[&str],
+    config: &std::path::Path,
+) -> (ChildStation, SocketAddr) {
     let addr: SocketAddr = format!("127.0.0.1:{}", free_port())
         .parse()
         .expect("an address");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_beeline"))
+    (start_station_at(addr, wrapper, config), addr)
+}
+
+/// As [`start_station_under`], on `addr`.
+///
+/// # Panics
+/// When it cannot start or never answers.
+#[must_use]
+pub fn start_station_at(
+    addr: SocketAddr,
+    wrapper: &[&str],
+    config: &std::path::Path,
+) -> ChildStation {
+    let beeline = env!("CARGO_BIN_EXE_beeline");
+    let mut command = match wrapper.split_first() {
+        None => std::process::Command::new(beeline),
+        Some((program, args)) => {
+            let mut c = std::process::Command::new(program);
+            c.args(args).arg(beeline);
+            c
+        }
+    };
+    let child = command
         .args(["serve", "--addr", &addr.to_string(), "--token", TOKEN])
         .arg("--config")
         .arg(config)
@@ -99,7 +106,7 @@ pub fn start_station(config: &std::path::Path) -> (ChildStation, SocketAddr) {
         .expect("starts beeline");
     let station = ChildStation(child);
     wait_until_answering(addr);
-    (station, addr)
+    station
 }
 
 /// Arms as soon as the station is ready (refused as `not_ready` until then), then takes off.
@@ -107,16 +114,32 @@ pub fn start_station(config: &std::path::Path) -> (ChildStation, SocketAddr) {
 /// # Panics
 /// When it is not ready within 30 s, or a command fails otherwise.
 pub fn arm_and_take_off(addr: SocketAddr) {
-    let started = Instant::now();
-    loop {
-        match http(addr, "POST", "/api/flight/arm", None) {
-            Some((200, _)) => break,
-            Some((409, body)) if body.contains("not_ready") => {}
-            other => panic!("arm: {other:?}"),
-        }
-        assert!(started.elapsed() < Duration::from_secs(30), "never ready");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let takeoff = http(addr, "POST", "/api/flight/takeoff", None);
-    assert!(matches!(takeoff, Some((200, _))), "{takeoff:?}");
+    tests::http1::arm_and_take_off(addr, TOKEN);
+}
+
+/// A scratch folder `beeline-NAME-PID` (emptied) with a station configuration that records
+/// every flight of the untrimmed vehicle into its `recordings/` (no real-time priority, no
+/// pinning, no run marker): the folder, the configuration file and the recordings' folder.
+///
+/// # Panics
+/// When the folder or the file cannot be written.
+#[must_use]
+pub fn recording_station_config(
+    name: &str,
+) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("beeline-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let recordings = dir.join("recordings");
+    std::fs::create_dir_all(&dir).expect("scratch folder");
+    let config = dir.join("station.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[server]\ntrack_runs = false\n[loop]\nrealtime_priority = false\npin_core = false\n\
+             [vehicle]\ntrim = \"none\"\n[recording]\ndir = \"{}\"\n",
+            recordings.display()
+        ),
+    )
+    .expect("writes the configuration");
+    (dir, config, recordings)
 }

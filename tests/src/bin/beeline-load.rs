@@ -8,7 +8,9 @@
 //! (`/foxglove`) subscribe to every channel at `--foxglove-rate-hz` beside that load, and their
 //! latency (the record's Message Data stamp, the tick's wall clock, to receipt) is measured too.
 //! Before the load it probes the machine's own scheduling noise (a thread that only reads the
-//! clock). Prints one JSON report.
+//! clock). With `--station-pid`, it samples the station's resident memory, open descriptors and
+//! threads through the flight and reports their growth after a warm-up (a soak: `--seconds
+//! 3600 --sample-every-s 60`). Prints one JSON report.
 //!
 //! `cargo run --release -p tests --bin beeline-load -- --addr 127.0.0.1:8080 --token T --seconds 60`
 
@@ -51,6 +53,109 @@ struct Args {
     /// Seconds of the scheduling-noise probe before the load.
     #[arg(long, default_value_t = 5.0)]
     probe_seconds: f64,
+    /// The station's process id (same machine): its resident memory, open descriptors and
+    /// threads are sampled every `--sample-every-s` through the flight (a soak).
+    #[arg(long)]
+    station_pid: Option<u32>,
+    /// Seconds between the station's samples.
+    #[arg(long, default_value_t = 60.0)]
+    sample_every_s: f64,
+    /// The samples before this many seconds of flight are the warm-up (not compared).
+    #[arg(long, default_value_t = 60.0)]
+    warm_up_s: f64,
+}
+
+/// The probe that ran beside the loaded loop, and the loop's lateness against it: the median
+/// over one-second windows of each one's p99 (the loop's from its timing, the probe's from its
+/// wake-ups), and their ratio — what the loop adds beyond what the machine imposes.
+fn machine_beside(
+    probe: &server::doctor::ProbeResult,
+    timings: &[LoopTiming],
+) -> serde_json::Value {
+    let mut loop_p99: Vec<f64> = timings.iter().map(|t| t.lateness_p99_us).collect();
+    let mut probe_p99 = probe.window_p99_us.clone();
+    let loop_median = controller::metrics::quantile(&mut loop_p99, 0.5);
+    let probe_median = controller::metrics::quantile(&mut probe_p99, 0.5);
+    json!({
+        "wakeups": probe.wakeups,
+        "p50_us": probe.p50_us,
+        "p99_us": probe.p99_us,
+        "p999_us": probe.p999_us,
+        "max_us": probe.max_us,
+        "missed": probe.missed,
+        "loop_lateness_p99_us_median_window": loop_median,
+        "probe_lateness_p99_us_median_window": probe_median,
+        "loop_over_probe": loop_median.zip(probe_median).map(|(l, p)| l / p.max(1.0)),
+    })
+}
+
+/// One sample of the station's process: resident memory, open descriptors, threads.
+#[derive(Debug, Clone, Copy)]
+struct ProcessSample {
+    at_s: f64,
+    rss_mb: f64,
+    fds: usize,
+    threads: usize,
+}
+
+/// The station process `pid` now, `at_s` into the flight; `None` when it is gone.
+fn sample_process(pid: u32, at_s: f64) -> Option<ProcessSample> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let kb = |key: &str| {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(key))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+    };
+    let count = |dir: &str| std::fs::read_dir(format!("/proc/{pid}/{dir}")).map(Iterator::count);
+    Some(ProcessSample {
+        at_s,
+        rss_mb: kb("VmRSS:")? / 1e3,
+        fds: count("fd").ok()?,
+        threads: count("task").ok()?,
+    })
+}
+
+/// Samples process `pid` every `every` until `stop`.
+async fn soak(pid: u32, every: Duration, stop: Arc<AtomicBool>) -> Vec<ProcessSample> {
+    let started = Instant::now();
+    let mut samples = Vec::new();
+    let mut tick = tokio::time::interval(every);
+    while !stop.load(Ordering::Relaxed) {
+        tick.tick().await;
+        // Only while the load runs: once it stops, its connections close.
+        if let Some(s) = sample_process(pid, started.elapsed().as_secs_f64())
+            .filter(|_| !stop.load(Ordering::Relaxed))
+        {
+            samples.push(s);
+        }
+    }
+    samples
+}
+
+/// What the soak's samples say after the warm-up: the growth of each figure from the first
+/// sample after it to the last.
+fn soak_report(samples: &[ProcessSample], warm_up_s: f64) -> serde_json::Value {
+    let listed: Vec<serde_json::Value> = samples
+        .iter()
+        .map(|s| json!({"at_s": s.at_s, "rss_mb": s.rss_mb, "fds": s.fds, "threads": s.threads}))
+        .collect();
+    let after: Vec<&ProcessSample> = samples.iter().filter(|s| s.at_s >= warm_up_s).collect();
+    let (Some(first), Some(last)) = (after.first(), after.last()) else {
+        return json!({"samples": listed, "after_warm_up": null});
+    };
+    let peak_rss = after.iter().map(|s| s.rss_mb).fold(0.0, f64::max);
+    json!({
+        "samples": listed,
+        "warm_up_s": warm_up_s,
+        "after_warm_up": {
+            "samples": after.len(),
+            "rss_growth_mb": last.rss_mb - first.rss_mb,
+            "rss_peak_mb": peak_rss,
+            "fds_growth": i64::try_from(last.fds).unwrap_or(0) - i64::try_from(first.fds).unwrap_or(0),
+            "threads_growth": i64::try_from(last.threads).unwrap_or(0) - i64::try_from(first.threads).unwrap_or(0),
+        },
+    })
 }
 
 fn now_ns() -> u64 {
@@ -213,6 +318,15 @@ async fn call(ws: &mut Ws, request: serde_json::Value) -> serde_json::Value {
     }
 }
 
+/// Reads `ws` for `d`, dropping what arrives (the station's pings are answered as it reads: a
+/// connection nobody reads for `server.ws_idle_timeout_s` is closed as dead).
+async fn keep_reading(ws: &mut Ws, d: Duration) {
+    let until = tokio::time::Instant::now() + d;
+    while let Ok(Some(m)) = tokio::time::timeout_at(until, ws.next()).await {
+        assert!(m.is_ok(), "operator connection closed");
+    }
+}
+
 /// An HTTP/1.1 keep-alive connection to the station (hyper's client).
 type Http = hyper::client::conn::http1::SendRequest<http_body_util::Empty<hyper::body::Bytes>>;
 
@@ -263,6 +377,13 @@ async fn main() {
         })
         .collect();
 
+    let soaking = args.station_pid.map(|pid| {
+        tokio::spawn(soak(
+            pid,
+            Duration::from_secs_f64(args.sample_every_s),
+            Arc::clone(&stop),
+        ))
+    });
     // REST polling at 50 requests/s; it also collects the loop's timing windows.
     let timings: Arc<Mutex<Vec<LoopTiming>>> = Arc::default();
     let poller = {
@@ -319,7 +440,22 @@ async fn main() {
     assert_eq!(r["ok"], true, "takeoff refused: {r}");
     let started = Instant::now();
     let flight = Duration::from_secs_f64(args.seconds);
-    tokio::time::sleep(flight / 3).await;
+    // The machine beside the loaded loop: `beeline doctor`'s probe on the core the loop is not
+    // pinned to (the loop takes the last), for as long as the flight.
+    let beside = {
+        let seconds = args.seconds;
+        tokio::task::spawn_blocking(move || {
+            server::doctor::probe(
+                seconds,
+                server::flight_loop::Placement {
+                    realtime_priority: false,
+                    core: Some(0),
+                },
+                Duration::from_micros(150),
+            )
+        })
+    };
+    keep_reading(&mut op, flight / 3).await;
     let circle = json!({"kind": "circle", "center_m": [0.0, 0.0, 0.1], "radius_m": 0.1, "rate_rad_s": 1.0, "phase_rad": 0.0, "yaw_rad": 0.0});
     let r = call(
         &mut op,
@@ -327,7 +463,7 @@ async fn main() {
     )
     .await;
     assert_eq!(r["ok"], true, "{r}");
-    tokio::time::sleep(flight.saturating_sub(started.elapsed())).await;
+    keep_reading(&mut op, flight.saturating_sub(started.elapsed())).await;
     let status = call(&mut op, next(json!({"type": "get_status"}))).await;
     let _ = call(&mut op, next(json!({"type": "command", "command": "land"}))).await;
     stop.store(true, Ordering::Relaxed);
@@ -350,6 +486,11 @@ async fn main() {
         foxglove_messages += n;
         foxglove_skip_warnings += w;
     }
+    let beside = beside.await.expect("the probe");
+    let soaked = match soaking {
+        Some(task) => soak_report(&task.await.expect("sampler"), args.warm_up_s),
+        None => json!(null),
+    };
     let timings = timings.lock().await.clone();
     // The windows that started after take-off.
     let worst = |f: fn(&LoopTiming) -> f64| timings.iter().map(f).fold(0.0, f64::max);
@@ -385,6 +526,8 @@ async fn main() {
         "telemetry_skipped": {"2000_hz": fast_skipped, "100_hz": slow_skipped},
         "rest_status_latency_ms": percentiles(&mut rest),
         "machine_probe_before_load": probe,
+        "machine_probe_during_load": machine_beside(&beside, &timings),
+        "station_process": soaked,
     });
     println!(
         "{}",

@@ -68,7 +68,7 @@ pub fn mark_color(e: &Event) -> Color32 {
         | EventKind::TrajectoryChanged { .. }
         | EventKind::ModeChanged { .. }
         | EventKind::ControlChanged { .. } => Color32::from_rgb(90, 220, 120),
-        EventKind::LoopResumed { .. } => Color32::GRAY,
+        EventKind::LoopResumed { .. } | EventKind::RecordingDeleted { .. } => Color32::GRAY,
     }
 }
 

@@ -271,9 +271,17 @@ pub fn link_lines(links: &Links, age_s: Option<f64>) -> [(String, bool); 2] {
     let ms = |s: Option<f64>| s.map_or_else(|| "–".to_owned(), |s| format!("{:.1} ms", s * 1e3));
     let mocap = if m.connected {
         let fresh = age_s.is_some_and(|a| a <= MOCAP_LATE_S);
+        let foreign = if m.foreign_datagrams > 0 {
+            format!(
+                " · {} datagrams from other hosts dropped",
+                m.foreign_datagrams
+            )
+        } else {
+            String::new()
+        };
         (
             format!(
-                "mocap {:.0} Hz · age {} · latency {} · rejected {} · reconnects {}",
+                "mocap {:.0} Hz · age {} · latency {} · rejected {} · reconnects {}{foreign}",
                 m.frame_rate_hz,
                 ms(age_s),
                 ms(m.latency_s),

@@ -292,6 +292,7 @@ fn links(
             },
             reconnects: 1,
             queue_drops: 0,
+            foreign_datagrams: 0,
         },
         drive: DriveLinkStatus {
             address: "udp://10.0.0.6:9000".to_owned(),

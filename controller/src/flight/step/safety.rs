@@ -100,6 +100,15 @@ impl FlightController {
                 self.outliers_rejected += 1;
                 return None;
             }
+            // A flying vehicle never holds still to the last bit, and a tracker's noise never
+            // repeats: a pose repeated exactly is a tracker that lost the body and sends its
+            // last pose again. It is not a measurement, so it does not refresh the frame's age
+            // and the stale-mocap failsafe fires as for a dropout. (On the ground a noiseless
+            // tracker may repeat a resting pose.)
+            if self.state.is_powered() && repeats(&frame, &last) {
+                self.frozen_rejected += 1;
+                return None;
+            }
         }
         self.last_frame = Some(frame);
         Some(frame)
@@ -115,6 +124,13 @@ impl FlightController {
     #[must_use]
     pub fn outliers_rejected(&self) -> u64 {
         self.outliers_rejected
+    }
+
+    /// Mocap frames dropped in flight because they repeated the previous pose exactly (a
+    /// frozen tracker).
+    #[must_use]
+    pub fn frozen_rejected(&self) -> u64 {
+        self.frozen_rejected
     }
 
     pub(super) fn enter_failsafe(&mut self, reason: FailsafeReason, time_s: f64, position: &Vec3) {
@@ -146,4 +162,22 @@ pub(super) fn setpoint_z_below(player: &TrajectoryPlayer, t_s: f64, height_m: f6
 /// The blend used when a failsafe takes over the reference (0.5 s).
 pub(super) fn failsafe_blend() -> BlendDuration {
     BlendDuration::new(0.5).unwrap_or_else(|_| unreachable!("0.5 s is a valid blend"))
+}
+
+/// Whether `frame` repeats `last`'s pose bit for bit.
+fn repeats(frame: &MocapFrame, last: &MocapFrame) -> bool {
+    let bits = |f: &MocapFrame| {
+        let q = f.attitude.quaternion();
+        [
+            f.position_m.x,
+            f.position_m.y,
+            f.position_m.z,
+            q.w,
+            q.i,
+            q.j,
+            q.k,
+        ]
+        .map(f64::to_bits)
+    };
+    bits(frame) == bits(last)
 }

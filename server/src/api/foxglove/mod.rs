@@ -129,6 +129,7 @@ pub(crate) async fn upgrade(
     ws: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
     let ws = ws.map_err(|e| bad(format!("GET /foxglove needs a WebSocket upgrade: {e}")))?;
+    crate::api::origins::check_foxglove_origin(&app, &headers)?;
     let Query(q) = query.map_err(|e| bad(format!("bad query: {}", e.body_text())))?;
     app.admit_ws_client()?;
     let rate_hz = match q.rate_hz {
@@ -152,7 +153,11 @@ pub(crate) async fn upgrade(
     };
     let subprotocol = chosen_subprotocol(&headers)?;
     let hub = Arc::clone(&app.hub);
-    let access = Access { rate_hz, operator };
+    let access = Access {
+        rate_hz,
+        operator,
+        max_messages_per_s: app.limits.max_ws_messages_per_s,
+    };
     Ok(ws
         .protocols([subprotocol])
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
@@ -170,6 +175,8 @@ struct Access {
     rate_hz: Option<f64>,
     /// Whether the URL carried the operator token.
     operator: bool,
+    /// Messages the client may send in a second (`server.max_ws_messages_per_s`).
+    max_messages_per_s: u32,
 }
 
 /// What the reader asks of the writer.
@@ -236,7 +243,20 @@ async fn run_connection(hub: Arc<Hub>, peer: Peer, access: Access, socket: WebSo
     let mut writing = tokio::spawn(writer.run(sink, controls_rx));
     let setting = Arc::new(AtomicBool::new(false));
     let reading = async {
+        let mut rate = crate::api::limits::MessageRate::new();
         while let Some(Ok(message)) = stream.next().await {
+            if !matches!(message, Message::Ping(_) | Message::Pong(_))
+                && !rate.admit(access.max_messages_per_s)
+            {
+                let message = format!(
+                    "{who} closed: more than {} messages in a second \
+                     (server.max_ws_messages_per_s)",
+                    access.max_messages_per_s
+                );
+                tracing::warn!("{message}");
+                hub.emit_now(&who, protocol::EventKind::Warning { message });
+                break;
+            }
             let control = match message {
                 Message::Text(text) => match read_op(&hub, text.as_str(), access) {
                     Read::Now(c) => Some(c),

@@ -223,7 +223,9 @@ async fn run_connection(
     let (requests_tx, requests_rx) = mpsc::channel(REQUEST_QUEUE);
     let (subscription_tx, subscription_rx) = watch::channel(subscription);
     tracing::info!(who = %who, "WebSocket client connected");
-    let writer = Writer::new(subscription_rx, &who);
+    let mut writer = Writer::new(subscription_rx, &who);
+    writer.links = hub.links().cloned();
+    writer.ping_every = limits.ws_idle_timeout / 3;
     let (close_tx, close_rx) = oneshot::channel();
     let mut writer = tokio::spawn(writer.run(
         sink,
@@ -351,7 +353,22 @@ impl Reader {
     /// Reads until the client goes or breaks a limit; then returns the close frame to send (and
     /// the stream, to read the client's answer to it).
     async fn run(mut self, mut stream: Stream) -> (Option<CloseFrame>, Stream) {
-        while let Some(incoming) = stream.next().await {
+        let idle = self.limits.ws_idle_timeout;
+        loop {
+            // The writer pings every third of the idle time-out: a live client answers.
+            let Ok(next) = tokio::time::timeout(idle, stream.next()).await else {
+                let why = format!(
+                    "nothing received for {:.0} s, not even an answer to a ping \
+                     (server.ws_idle_timeout_s)",
+                    idle.as_secs_f64()
+                );
+                let frame = CloseFrame {
+                    code: axum::extract::ws::close_code::AWAY,
+                    ..self.close_for(why)
+                };
+                return (Some(frame), stream);
+            };
+            let Some(incoming) = next else { break };
             if !matches!(incoming, Ok(Message::Ping(_) | Message::Pong(_)))
                 && !self.rate.admit(self.limits.max_ws_messages_per_s)
             {
@@ -561,7 +578,14 @@ struct Writer {
     skipped: u64,
     picked: Vec<protocol::TelemetrySample>,
     who: String,
+    /// A real vehicle's links, sent once a second ([`LINKS_EVERY`]) while telemetry is taken.
+    links: Option<crate::arena::links::ArenaLinks>,
+    /// How often the client is pinged (a third of the idle time-out the reader enforces).
+    pub(super) ping_every: Duration,
 }
+
+/// How often a connection that takes telemetry is sent a real vehicle's links.
+const LINKS_EVERY: Duration = Duration::from_secs(1);
 
 /// A write that failed or timed out: the connection ends.
 struct WriteFailed;
@@ -587,7 +611,17 @@ impl Writer {
             skipped: 0,
             picked: Vec::new(),
             who: who.to_owned(),
+            links: None,
+            ping_every: ConnectionLimits::default().ws_idle_timeout / 3,
         }
+    }
+
+    /// The links message, when this connection is due one.
+    fn links_message(&self) -> Option<ServerMessage> {
+        let links = self.links.as_ref()?;
+        self.period_ticks().map(|_| ServerMessage::Links {
+            links: Box::new(links.status()),
+        })
     }
 
     async fn run(
@@ -610,6 +644,9 @@ impl Writer {
         if self.flush(&mut sink).await.is_err() {
             return;
         }
+        let mut links_every = tokio::time::interval(LINKS_EVERY);
+        links_every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut pings = ping_interval(self.ping_every);
         loop {
             let written = tokio::select! {
                 biased;
@@ -634,6 +671,11 @@ impl Writer {
                         Ok(())
                     }
                     Err(RecvError::Closed) => return,
+                },
+                _ = pings.tick() => send(&mut sink, Message::Ping(axum::body::Bytes::new())).await,
+                _ = links_every.tick(), if self.links.is_some() => match self.links_message() {
+                    Some(m) => send_json(&mut sink, &m).await,
+                    None => Ok(()),
                 },
                 batch = telemetry.recv() => match batch {
                     Ok(batch) => {
@@ -767,6 +809,13 @@ impl Writer {
         self.picked.clear();
         Ok(())
     }
+}
+
+/// Pings every `every`, the first one `every` from now.
+fn ping_interval(every: Duration) -> tokio::time::Interval {
+    let mut pings = tokio::time::interval_at(tokio::time::Instant::now() + every, every);
+    pings.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    pings
 }
 
 fn to_json<T: serde::Serialize>(v: &T) -> serde_json::Value {

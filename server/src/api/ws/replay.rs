@@ -151,8 +151,10 @@ pub(super) async fn run_connection(
     let (requests_tx, requests_rx) = mpsc::channel(REQUEST_QUEUE);
     let (subscription_tx, subscription_rx) = watch::channel(subscription);
     tracing::info!(who = %who, "WebSocket client connected, replaying {name}");
+    let mut writer = Writer::new(subscription_rx, &who);
+    writer.ping_every = limits.ws_idle_timeout / 3;
     let playback = Playback {
-        writer: Writer::new(subscription_rx, &who),
+        writer,
         hub: Arc::clone(&hub),
         player: Some(player),
         seeks: 0,
@@ -239,6 +241,7 @@ impl Playback {
         }
         let mut clock = tokio::time::interval(REPLAY_PERIOD);
         clock.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut pings = super::ping_interval(self.writer.ping_every);
         loop {
             let done = tokio::select! {
                 biased;
@@ -257,6 +260,10 @@ impl Playback {
                     None => return,
                 },
                 _ = clock.tick() => self.play_on(&mut sink).await,
+                _ = pings.tick() => sink
+                    .send(Message::Ping(axum::body::Bytes::new()))
+                    .await
+                    .map_err(|_| Ended),
             };
             if done.is_err() {
                 let _ = sink.close().await;
