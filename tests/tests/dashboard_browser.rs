@@ -217,11 +217,27 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
 
     take_off_from_the_keyboard(&mut browser, &station).await;
     // `BEELINE_MEASURE=1` keeps flying until the plots hold a full 30-s window at 500 Hz (the
-    // performance figures of the README); otherwise a few seconds suffice for the assertions.
-    let settle = if std::env::var_os("BEELINE_MEASURE").is_some() {
-        33
+    // performance figures of the README), `BEELINE_MEASURE_S=600` for ten minutes, and
+    // `BEELINE_MEASURE_TWO=1` with a second dashboard open beside it (issue 18's measurement);
+    // otherwise a few seconds suffice for the assertions.
+    let settle = std::env::var("BEELINE_MEASURE_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(if std::env::var_os("BEELINE_MEASURE").is_some() {
+            33
+        } else {
+            3
+        });
+    let second = if std::env::var_os("BEELINE_MEASURE_TWO").is_some() {
+        let profile = scratch_dir(&format!("chromium-profile-{name}-second"));
+        let mut other = Browser::launch(&chromium, &profile, flags).await.unwrap();
+        other
+            .open(&format!("http://{}/", station.addr))
+            .await
+            .unwrap();
+        Some(other)
     } else {
-        3
+        None
     };
     tokio::time::sleep(Duration::from_secs(settle)).await;
 
@@ -241,6 +257,13 @@ async fn fly_the_dashboard(name: &str, flags: &[&str]) -> Option<Value> {
 
     let s = status(&mut browser).await;
     let measured = s.clone();
+    if let Some(mut other) = second {
+        eprintln!(
+            "the second dashboard after {settle} s: {}",
+            status(&mut other).await
+        );
+        other.close().await;
+    }
     mocap_dropout_then_a_late_viewer(&mut browser, &station).await;
     let s = measured;
     eprintln!(

@@ -79,6 +79,8 @@ pub struct LoopChannels {
     heartbeat_ns: AtomicU64,
     wall_period_ns: AtomicU64,
     life: AtomicU8,
+    /// A stall the next tick suffers, µs (0: none): a fault-injection hook for tests.
+    stall_next_tick_us: AtomicU64,
 }
 
 impl LoopChannels {
@@ -102,6 +104,22 @@ impl LoopChannels {
             heartbeat_ns: AtomicU64::new(0),
             wall_period_ns: AtomicU64::new(0),
             life: AtomicU8::new(RUNNING),
+            stall_next_tick_us: AtomicU64::new(0),
+        }
+    }
+
+    /// Fault injection for tests: the next paced tick is held `d` before it runs, as when the
+    /// machine takes the CPU away from the loop thread.
+    pub fn stall_next_tick(&self, d: std::time::Duration) {
+        let us = u64::try_from(d.as_micros()).unwrap_or(u64::MAX);
+        self.stall_next_tick_us.store(us, Ordering::Release);
+    }
+
+    /// The stall injected for this tick, taken (it happens once).
+    pub(super) fn take_stall(&self) -> Option<std::time::Duration> {
+        match self.stall_next_tick_us.swap(0, Ordering::AcqRel) {
+            0 => None,
+            us => Some(std::time::Duration::from_micros(us)),
         }
     }
 

@@ -92,7 +92,7 @@ impl Pacing {
         let mut base = Instant::now();
         let mut k: u32 = 0;
         // A tick later than the stall bound keeps the loop "not on time" (a pre-arm check) for
-        // a while after it.
+        // a while after it (see below).
         let stall = Duration::from_secs_f64(protocol::api::LOOP_STALL_S).max(period * 4);
         let mut late_until: Option<Instant> = None;
         while !channels.stop.load(Ordering::Acquire) {
@@ -106,8 +106,16 @@ impl Pacing {
                 late_until = Some(woke + LATE_KEEPS_NOT_ON_TIME);
             }
             core.set_on_time(late_until.is_none_or(|until| woke >= until));
+            if let Some(held) = channels.take_stall() {
+                std::thread::sleep(held); // a test's injected fault
+            }
             core.tick(channels.clock());
             let end = Instant::now();
+            // A tick that ended later than the stall bound after its deadline — it woke late
+            // or ran long — keeps the loop "not on time" for a while.
+            if self.paced && end.saturating_duration_since(deadline) > stall {
+                late_until = Some(end + LATE_KEEPS_NOT_ON_TIME);
+            }
             let next = deadline + period;
             let overrun = self.paced && end > next;
             window.record(

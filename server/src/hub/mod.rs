@@ -288,6 +288,12 @@ impl Hub {
         self.info.replay.as_deref()
     }
 
+    /// Fault injection for tests: the loop's next tick is held `d` (see
+    /// [`LoopChannels::stall_next_tick`]).
+    pub fn stall_loop_once(&self, d: std::time::Duration) {
+        self.channels.stall_next_tick(d);
+    }
+
     /// An event from the station's own side (the recorder, say), stamped with the newest
     /// tick.
     pub fn emit_now(&self, who: &str, kind: EventKind) {

@@ -157,6 +157,7 @@ pub(crate) async fn upgrade(
         rate_hz,
         operator,
         max_messages_per_s: app.limits.max_ws_messages_per_s,
+        idle_timeout: app.limits.ws_idle_timeout,
     };
     Ok(ws
         .protocols([subprotocol])
@@ -177,6 +178,9 @@ struct Access {
     operator: bool,
     /// Messages the client may send in a second (`server.max_ws_messages_per_s`).
     max_messages_per_s: u32,
+    /// How long the client may stay silent, not even answering a ping
+    /// (`server.ws_idle_timeout_s`).
+    idle_timeout: std::time::Duration,
 }
 
 /// What the reader asks of the writer.
@@ -239,12 +243,23 @@ async fn run_connection(hub: Arc<Hub>, peer: Peer, access: Access, socket: WebSo
     tracing::info!(who = %who, "Foxglove client connected");
     let (sink, mut stream) = socket.split();
     let (controls_tx, controls_rx) = mpsc::channel(CONTROL_QUEUE);
-    let writer = Writer::new(Arc::clone(&hub));
+    let writer = Writer::new(Arc::clone(&hub), access.idle_timeout / 3);
     let mut writing = tokio::spawn(writer.run(sink, controls_rx));
     let setting = Arc::new(AtomicBool::new(false));
     let reading = async {
         let mut rate = crate::api::limits::MessageRate::new();
-        while let Some(Ok(message)) = stream.next().await {
+        loop {
+            let Ok(next) = tokio::time::timeout(access.idle_timeout, stream.next()).await else {
+                let message = format!(
+                    "{who} closed: nothing received for {:.0} s, not even an answer to a ping \
+                     (server.ws_idle_timeout_s)",
+                    access.idle_timeout.as_secs_f64()
+                );
+                tracing::warn!("{message}");
+                hub.emit_now(&who, protocol::EventKind::Warning { message });
+                break;
+            };
+            let Some(Ok(message)) = next else { break };
             if !matches!(message, Message::Ping(_) | Message::Pong(_))
                 && !rate.admit(access.max_messages_per_s)
             {

@@ -40,6 +40,8 @@ pub(super) struct Writer {
     scene: Scene,
     last_skip_report: Option<Instant>,
     skipped: u64,
+    /// How often the client is pinged (a third of the reader's idle time-out).
+    ping_every: std::time::Duration,
 }
 
 /// The write failed or timed out: the connection ends.
@@ -71,7 +73,7 @@ fn message_data(subscription: u32, timestamp_ns: u64, payload: &[u8]) -> Message
 
 impl Writer {
     /// A writer with no subscriptions yet.
-    pub(super) fn new(hub: Arc<Hub>) -> Self {
+    pub(super) fn new(hub: Arc<Hub>, ping_every: std::time::Duration) -> Self {
         let scene = hub.scene();
         Self {
             hub,
@@ -80,6 +82,7 @@ impl Writer {
             scene,
             last_skip_report: None,
             skipped: 0,
+            ping_every,
         }
     }
 
@@ -104,6 +107,11 @@ impl Writer {
         {
             return;
         }
+        let mut pings = tokio::time::interval_at(
+            tokio::time::Instant::now() + self.ping_every,
+            self.ping_every,
+        );
+        pings.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         loop {
             let done = tokio::select! {
                 biased;
@@ -111,6 +119,7 @@ impl Writer {
                     Some(c) => self.control(&mut sink, c).await,
                     None => return,
                 },
+                _ = pings.tick() => send(&mut sink, Message::Ping(axum::body::Bytes::new())).await,
                 e = events.recv() => match e {
                     Ok(e) => self.event(&mut sink, &e).await,
                     Err(RecvError::Lagged(_)) => {
