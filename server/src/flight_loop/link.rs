@@ -117,6 +117,10 @@ impl LoopChannels {
 
     /// The stall injected for this tick, taken (it happens once).
     pub(super) fn take_stall(&self) -> Option<std::time::Duration> {
+        // A plain load on every tick; the read-modify-write only when a stall was asked for.
+        if self.stall_next_tick_us.load(Ordering::Relaxed) == 0 {
+            return None;
+        }
         match self.stall_next_tick_us.swap(0, Ordering::AcqRel) {
             0 => None,
             us => Some(std::time::Duration::from_micros(us)),

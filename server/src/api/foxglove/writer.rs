@@ -107,11 +107,7 @@ impl Writer {
         {
             return;
         }
-        let mut pings = tokio::time::interval_at(
-            tokio::time::Instant::now() + self.ping_every,
-            self.ping_every,
-        );
-        pings.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut pings = crate::api::ws::ping_interval(self.ping_every);
         loop {
             let done = tokio::select! {
                 biased;

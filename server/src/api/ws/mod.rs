@@ -812,7 +812,7 @@ impl Writer {
 }
 
 /// Pings every `every`, the first one `every` from now.
-fn ping_interval(every: Duration) -> tokio::time::Interval {
+pub(crate) fn ping_interval(every: Duration) -> tokio::time::Interval {
     let mut pings = tokio::time::interval_at(tokio::time::Instant::now() + every, every);
     pings.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     pings
