@@ -36,20 +36,35 @@ async fn schemathesis_finds_nothing_the_document_does_not_say() {
     let station = tests::start(&tests::test_config(1.0)).await;
     let url = format!("http://{}/api/openapi.json", station.addr);
     let config = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("schemathesis.toml");
-    let output = tokio::task::spawn_blocking(move || {
-        Command::new(st)
-            .arg("--config-file")
-            .arg(config)
-            .args(["run", &url, "--checks", "all", "--seed", "1"])
-            .args(["--max-examples", MAX_EXAMPLES])
-            .args(["-H", &format!("Authorization: Bearer {}", tests::TOKEN)])
-            .env("NO_COLOR", "1")
-            .output()
-    })
-    .await
-    .expect("the fuzzer's thread")
-    .expect("schemathesis runs");
-    let report = String::from_utf8_lossy(&output.stdout);
+    let run = || {
+        let (st, config, url) = (st.clone(), config.clone(), url.clone());
+        tokio::task::spawn_blocking(move || {
+            Command::new(st)
+                .arg("--config-file")
+                .arg(config)
+                .args(["run", &url, "--checks", "all", "--seed", "1"])
+                .args(["--max-examples", MAX_EXAMPLES])
+                .args(["-H", &format!("Authorization: Bearer {}", tests::TOKEN)])
+                .env("NO_COLOR", "1")
+                .output()
+        })
+    };
+    let mut output = run()
+        .await
+        .expect("the fuzzer's thread")
+        .expect("schemathesis runs");
+    let mut report = String::from_utf8_lossy(&output.stdout).into_owned();
+    // schemathesis' HTTP client is no WebSocket client: when the station's first frame after a
+    // 101 arrives in the same read as the 101, the client drops the connection as aborted. That
+    // is the client's, not the station's: the run is made once more, and must then pass whole.
+    if !output.status.success() && only_upgrade_aborts(&report) {
+        eprintln!("{report}\n(the client aborted after a 101; once more)");
+        output = run()
+            .await
+            .expect("the fuzzer's thread")
+            .expect("schemathesis runs");
+        report = String::from_utf8_lossy(&output.stdout).into_owned();
+    }
     eprintln!("{report}\n{}", String::from_utf8_lossy(&output.stderr));
     assert!(
         output.status.success(),
@@ -59,4 +74,31 @@ async fn schemathesis_finds_nothing_the_document_does_not_say() {
     // `server_routes.rs`' list.
     assert!(report.contains("Tested: 19"), "{report}");
     station.stop().await;
+}
+
+/// Whether the run's only problems are network errors on the WebSocket upgrades, the connection
+/// aborted by the client after the station's 101 (no failed check, no other operation).
+fn only_upgrade_aborts(report: &str) -> bool {
+    let errors: Vec<&str> = report
+        .lines()
+        .filter(|l| l.starts_with('_') && l.trim_matches('_').trim().len() > 1)
+        .map(|l| l.trim_matches('_').trim())
+        .collect();
+    !report.contains("FAILURES")
+        && report.contains("Connection aborted")
+        && !errors.is_empty()
+        && errors
+            .iter()
+            .all(|op| *op == "GET /api/ws" || *op == "GET /foxglove")
+}
+
+#[test]
+fn only_an_abort_after_an_upgrade_earns_a_second_run() {
+    let aborted = "=== ERRORS ===\n____ GET /api/ws ____\nNetwork Error\nConnection failed\n    Connection aborted.\n";
+    assert!(only_upgrade_aborts(aborted));
+    let other =
+        "=== ERRORS ===\n____ GET /api/status ____\nNetwork Error\n    Connection aborted.\n";
+    assert!(!only_upgrade_aborts(other));
+    let failed = "=== FAILURES ===\n____ GET /api/ws ____\n    Connection aborted.\n";
+    assert!(!only_upgrade_aborts(failed));
 }
