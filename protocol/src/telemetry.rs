@@ -642,13 +642,13 @@ mod tests {
             })
         );
         let mut bad = out.clone();
-        // Failsafe reasons are 1–5 (0: none).
-        bad[FRAME_HEADER_BYTES + 25] = 6;
+        // Failsafe reasons are 1–6 (0: none).
+        bad[FRAME_HEADER_BYTES + 25] = 7;
         assert!(matches!(
             decode_frame(&bad),
             Err(TelemetryDecodeError::BadCode {
                 offset: 25,
-                value: 6,
+                value: 7,
                 ..
             })
         ));

@@ -415,6 +415,9 @@ pub struct VehicleSection {
     pub estimator: RateEstimator,
     /// Hover trim of the simulated vehicle before the station starts (`hover` or `none`).
     pub trim: TrimArg,
+    /// The simulated vehicle flies on through a stalled loop on its last command, as a real
+    /// one does (`false`: the simulation waits for the loop, and nothing in it sees a stall).
+    pub sim_keeps_wall_time: bool,
 }
 
 impl Default for VehicleSection {
@@ -427,6 +430,7 @@ impl Default for VehicleSection {
             controller: PositionController::Mrac,
             estimator: RateEstimator::Ekf,
             trim: TrimArg::Hover,
+            sim_keeps_wall_time: false,
         }
     }
 }
@@ -556,6 +560,8 @@ pub struct Resolved {
     pub scenario: Scenario,
     /// Simulator seed.
     pub seed: u64,
+    /// The simulated vehicle flies on through a stalled loop (`vehicle.sim_keeps_wall_time`).
+    pub sim_keeps_wall_time: bool,
     /// Initial mission.
     pub trajectory: Trajectory,
     /// Initial mode.
@@ -635,27 +641,8 @@ impl ServerConfig {
         let addr: SocketAddr = addr_text
             .parse()
             .map_err(|e| invalid("server.addr", addr_text, &format!("not HOST:PORT ({e})")))?;
-        let (token, token_generated) = match overrides.token.as_ref().or(self.server.token.as_ref())
-        {
-            Some(t) if t.len() < 8 || t.chars().any(char::is_whitespace) => {
-                return Err(invalid(
-                    "server.token",
-                    &"(hidden)",
-                    "must be at least 8 characters without spaces",
-                ));
-            }
-            Some(t) => (t.clone(), false),
-            None => {
-                let token = generate_token().map_err(|e| {
-                    invalid(
-                        "server.token",
-                        &"(none)",
-                        &format!("cannot draw one from the OS ({e}); set BEELINE_TOKEN"),
-                    )
-                })?;
-                (token, true)
-            }
-        };
+        let (token, token_generated) =
+            operator_token(overrides.token.as_ref().or(self.server.token.as_ref()))?;
         let within = |key, value: usize, range: std::ops::RangeInclusive<usize>| {
             if range.contains(&value) {
                 Ok(())
@@ -714,6 +701,7 @@ impl ServerConfig {
             scenario_name: self.vehicle.scenario.clone(),
             scenario,
             seed: self.vehicle.seed,
+            sim_keeps_wall_time: self.vehicle.sim_keeps_wall_time,
             trajectory,
             mode: Mode {
                 controller: self.vehicle.controller,
@@ -735,6 +723,29 @@ impl ServerConfig {
         c.server.addr = addr.to_string();
         c.server.token = None;
         serde_json::to_value(&c).unwrap_or(serde_json::Value::Null)
+    }
+}
+
+/// The operator token: the one given (at least 8 characters, no spaces), or a fresh one from
+/// the OS (`true`: generated).
+fn operator_token(given: Option<&String>) -> Result<(String, bool), ConfigError> {
+    let invalid = |value: &str, reason: String| ConfigError::Invalid {
+        key: "server.token",
+        value: value.to_owned(),
+        reason,
+    };
+    match given {
+        Some(t) if t.len() < 8 || t.chars().any(char::is_whitespace) => Err(invalid(
+            "(hidden)",
+            "must be at least 8 characters without spaces".to_owned(),
+        )),
+        Some(t) => Ok((t.clone(), false)),
+        None => generate_token().map(|t| (t, true)).map_err(|e| {
+            invalid(
+                "(none)",
+                format!("cannot draw one from the OS ({e}); set BEELINE_TOKEN"),
+            )
+        }),
     }
 }
 

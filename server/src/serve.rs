@@ -65,7 +65,7 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
     // The loop flies the simulated Bee++ or the arena's vehicle through the same seam.
     let (flight, mocap) = match &resolved.arena {
         None => {
-            let flight = Simulation::new(
+            let mut flight = Simulation::new(
                 resolved.flight_config.clone(),
                 resolved.mode,
                 resolved.trajectory.clone(),
@@ -73,9 +73,11 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
                 resolved.seed,
             )
             .with_context(|| format!("scenario {}", resolved.scenario_name))?
-            .into_loop()
-            .boxed();
-            (flight, None)
+            .into_loop();
+            flight
+                .vehicle_mut()
+                .set_keeps_wall_time(resolved.sim_keeps_wall_time);
+            (flight.boxed(), None)
         }
         Some(arena) => {
             let poses = Arc::new(ArrayQueue::new(MOCAP_QUEUE));

@@ -41,9 +41,15 @@ impl SimSample {
 
 /// The simulated Bee++ on the other side of the seam: the plant's mocap model delivers the
 /// frames, and the commanded amplitudes drive its actuators over the tick.
+///
+/// By default its world waits for the loop: a stalled loop stalls the simulation too, so
+/// nothing in it sees the stall. [`SimulatedBee::set_keeps_wall_time`] makes it fly on through a
+/// stall on the last command, as a real vehicle does (a drill of what a stall does).
 #[derive(Debug, Clone)]
 pub struct SimulatedBee {
     plant: Plant,
+    keeps_wall_time: bool,
+    last_voltages_v: [f64; WING_COUNT],
 }
 
 impl SimulatedBee {
@@ -58,7 +64,14 @@ impl SimulatedBee {
     ) -> Result<Self, FieldError> {
         Ok(Self {
             plant: Plant::new(nominal, scenario, seed)?,
+            keeps_wall_time: false,
+            last_voltages_v: [0.0; WING_COUNT],
         })
+    }
+
+    /// Flies on through a stalled loop (`true`) or waits for it (the default).
+    pub fn set_keeps_wall_time(&mut self, keeps: bool) {
+        self.keeps_wall_time = keeps;
     }
 
     /// The plant.
@@ -74,11 +87,22 @@ impl Vehicle for SimulatedBee {
     }
 
     fn actuate(&mut self, voltages_v: &[f64; WING_COUNT], dt_s: f64) {
+        self.last_voltages_v = *voltages_v;
         self.plant.step(voltages_v, dt_s);
     }
 
     fn truth(&self) -> Option<RigidBodyState> {
         Some(*self.plant.state())
+    }
+
+    fn keeps_wall_time(&self) -> bool {
+        self.keeps_wall_time
+    }
+
+    fn hold(&mut self, periods: u64, dt_s: f64) {
+        for _ in 0..periods {
+            self.plant.step(&self.last_voltages_v, dt_s);
+        }
     }
 }
 
@@ -154,6 +178,18 @@ impl Simulation {
     /// As [`FlightController::command`].
     pub fn command(&mut self, command: StateCommand) -> Result<FlightState, CommandError> {
         self.flight.command(command)
+    }
+
+    /// Flies on through a stalled loop (`true`) or waits for it (the default): see
+    /// [`SimulatedBee`].
+    pub fn set_keeps_wall_time(&mut self, keeps: bool) {
+        self.flight.vehicle_mut().set_keeps_wall_time(keeps);
+    }
+
+    /// The loop stalls for `periods` ticks between this tick and the next: see
+    /// [`FlightLoop::stalled_for`]. Returns whether the simulated world moved on.
+    pub fn stall_for(&mut self, periods: u64) -> bool {
+        self.flight.stalled_for(periods)
     }
 
     /// Steps on the ground until every pre-arm check passes (the attitude estimator warmed up

@@ -3,13 +3,14 @@
 //! the overrun and the tick's length, re-bases its schedule instead of rushing ticks to catch up,
 //! numbers every tick (no tick lost, the record's wall clock showing the gap), and the longer
 //! stall is reported as `loop_stalled` then `loop_resumed` and fails the pre-arm check
-//! `loop_on_time` for a second; the simulated flight goes on. (In the simulation the world
-//! waits for the loop; with a real vehicle it does not, and the frames after a stall arrive with
-//! their true age: a stall past `failsafe.mocap_stale_s` fires the stale-mocap failsafe.)
+//! `loop_on_time` for a second. By default the simulated world waits for the loop and the
+//! flight goes on. A world that moves on (a real vehicle, or `vehicle.sim_keeps_wall_time`)
+//! flew on the last command meanwhile: the flight clock jumps by the stall, the estimators
+//! propagate over it, and a stall past `failsafe.loop_stall_s` fires the loop-stalled failsafe.
 
 use std::time::Duration;
 
-use controller::flight::{FlightState, PreArmCheck};
+use controller::flight::{FailsafeReason, FlightState, PreArmCheck};
 use protocol::EventKind;
 use tests::{WsClient, start, test_config};
 
@@ -113,6 +114,77 @@ async fn a_stalled_tick_is_counted_and_reported_and_the_flight_goes_on() {
             .last()
             .is_some_and(|s| s.state == FlightState::Flying),
         "still flying"
+    );
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stall_in_a_world_that_moves_on_is_on_the_flight_clock_and_past_the_bound_fails_safe() {
+    // The simulated vehicle flies on through a stall, as a real one does; the loop at real-time
+    // priority where the OS grants it, so that only the injected stalls pass the bound.
+    let mut config = test_config(1.0);
+    config.vehicle.sim_keeps_wall_time = true;
+    config.flight_loop.realtime_priority = true;
+    let station = start(&config).await;
+    let mut op = WsClient::connect(&station, "?rate_hz=2000").await;
+    op.take_off().await;
+    assert!(
+        op.until(Duration::from_secs(30), |s| s.state == FlightState::Flying)
+            .await
+    );
+
+    // 30 ms: the next tick is numbered next and stamped 30 ms later; the flight goes on.
+    let before = op.samples.len().saturating_sub(1);
+    station.hub.stall_loop_once(Duration::from_millis(30));
+    let widest_clock_gap_s = |samples: &[protocol::TelemetrySample]| {
+        samples
+            .windows(2)
+            .filter(|w| w[1].tick == w[0].tick + 1)
+            .map(|w| w[1].time_s - w[0].time_s)
+            .fold(0.0, f64::max)
+    };
+    for _ in 0..50 {
+        if widest_clock_gap_s(&op.samples[before..]) >= 0.029 {
+            break;
+        }
+        op.pump_for(Duration::from_millis(100)).await;
+    }
+    let gap_s = widest_clock_gap_s(&op.samples[before..]);
+    assert!(
+        (0.029..0.05).contains(&gap_s),
+        "the flight clock moved on by the stall: {gap_s} s"
+    );
+    op.pump_for(Duration::from_millis(500)).await;
+    let after = &op.samples[before..];
+    assert!(
+        after.windows(2).all(|w| w[1].tick == w[0].tick + 1),
+        "every tick, in order"
+    );
+    assert!(
+        after
+            .iter()
+            .all(|s| s.failsafe.is_none() && s.state == FlightState::Flying),
+        "flown through"
+    );
+
+    // 120 ms: past failsafe.loop_stall_s, the loop-stalled failsafe and its descent.
+    station.hub.stall_loop_once(Duration::from_millis(120));
+    let s = until_status(&station, &mut op, "the loop-stalled failsafe", |s| {
+        s.failsafe.is_some()
+    })
+    .await;
+    assert_eq!(s.failsafe, Some(FailsafeReason::LoopStalled), "{s:?}");
+    assert_eq!(s.state, FlightState::Failsafe);
+    op.pump_for(Duration::from_millis(200)).await;
+    assert!(
+        op.events.iter().any(|e| matches!(
+            e.kind,
+            EventKind::Failsafe {
+                reason: FailsafeReason::LoopStalled,
+                state: FlightState::Failsafe,
+            }
+        )),
+        "the event names the failsafe"
     );
     station.stop().await;
 }

@@ -109,6 +109,11 @@ pub struct FailsafeParams {
     pub yaw_lost_s: f64,
     /// What the yaw-lost failsafe does.
     pub action_yaw_lost: FailsafeAction,
+    /// Longest time between two ticks of the control loop before the loop-stalled failsafe
+    /// fires, s.
+    pub loop_stall_s: f64,
+    /// What the loop-stalled failsafe does.
+    pub action_loop_stalled: FailsafeAction,
     /// Vertical speed of the failsafe descent, m/s.
     pub descent_rate_m_s: f64,
     /// Largest tilt from level at which the vehicle may be armed, rad.
@@ -126,6 +131,7 @@ impl FailsafeParams {
             R::Geofence => self.action_geofence,
             R::Tilt => self.action_tilt,
             R::YawLost => self.action_yaw_lost,
+            R::LoopStalled => self.action_loop_stalled,
             R::NonFinite => FailsafeAction::Kill,
         }
     }
@@ -459,6 +465,8 @@ impl Builder<'_> {
             yaw_error_limit_rad: self.value(failsafe::yaw_error_limit_rad),
             yaw_lost_s: self.value(failsafe::yaw_lost_s),
             action_yaw_lost: self.value(failsafe::action_yaw_lost),
+            loop_stall_s: self.value(failsafe::loop_stall_s),
+            action_loop_stalled: self.value(failsafe::action_loop_stalled),
             descent_rate_m_s: self.value(failsafe::descent_rate_m_s),
             prearm_tilt_limit_rad: self.value(failsafe::prearm_tilt_limit_rad),
         };

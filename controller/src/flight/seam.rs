@@ -37,6 +37,17 @@ pub trait Vehicle: std::fmt::Debug {
     fn drive_link_up(&self) -> bool {
         true
     }
+
+    /// Whether the vehicle's world moves on while the loop stalls — a real vehicle's does. A
+    /// simulation may instead wait for the loop, so that nothing in it sees the stall.
+    fn keeps_wall_time(&self) -> bool {
+        true
+    }
+
+    /// The loop stalled through `periods` ticks of `dt_s`, in which the vehicle held its last
+    /// command; a simulation that keeps wall time flies them. Called only when
+    /// [`Vehicle::keeps_wall_time`]; a real vehicle has nothing to do.
+    fn hold(&mut self, _periods: u64, _dt_s: f64) {}
 }
 
 impl<V: Vehicle + ?Sized> Vehicle for Box<V> {
@@ -59,15 +70,27 @@ impl<V: Vehicle + ?Sized> Vehicle for Box<V> {
     fn drive_link_up(&self) -> bool {
         (**self).drive_link_up()
     }
+
+    fn keeps_wall_time(&self) -> bool {
+        (**self).keeps_wall_time()
+    }
+
+    fn hold(&mut self, periods: u64, dt_s: f64) {
+        (**self).hold(periods, dt_s);
+    }
 }
 
-/// The flight step closed over one vehicle: tick `k` at `t_k = k·T_s` hands the newest frame
-/// to [`FlightController::step`] and the resulting command to the vehicle.
+/// The flight step closed over one vehicle: tick `k` at `t_k = (k + s)·T_s` hands the newest
+/// frame to [`FlightController::step`] and the resulting command to the vehicle, where `s`
+/// counts the periods a stalled loop missed in a world that did not wait for it (0 for a
+/// loop that never stalls, or a simulation that waits).
 #[derive(Debug, Clone)]
 pub struct FlightLoop<V> {
     flight: FlightController,
     vehicle: V,
     tick: u64,
+    /// Periods the loop missed while the vehicle's world moved on.
+    missed: u64,
     mocap_blocked: bool,
     loop_on_time: bool,
 }
@@ -80,6 +103,7 @@ impl<V: Vehicle> FlightLoop<V> {
             flight,
             vehicle,
             tick: 0,
+            missed: 0,
             mocap_blocked: false,
             loop_on_time: true,
         }
@@ -95,6 +119,7 @@ impl<V: Vehicle> FlightLoop<V> {
             flight: self.flight,
             vehicle: Box::new(self.vehicle),
             tick: self.tick,
+            missed: self.missed,
             mocap_blocked: self.mocap_blocked,
             loop_on_time: self.loop_on_time,
         }
@@ -109,7 +134,27 @@ impl<V: Vehicle> FlightLoop<V> {
     /// Flight-clock time of the next tick, s.
     #[must_use]
     pub fn time_s(&self) -> f64 {
-        self.tick as f64 * self.flight.config().dt_s
+        (self.tick + self.missed) as f64 * self.flight.config().dt_s
+    }
+
+    /// Control periods the loop missed while the vehicle's world moved on.
+    #[must_use]
+    pub fn missed_periods(&self) -> u64 {
+        self.missed
+    }
+
+    /// The loop could not run for `periods` control periods (it stalled). A vehicle that keeps
+    /// wall time held its last command through them: the flight clock moves on by as much,
+    /// the next tick's estimators propagate over the whole gap, and a gap past
+    /// `failsafe.loop_stall_s` fires the loop-stalled failsafe. A vehicle that waits for the
+    /// loop (a simulation) saw nothing: the clock stays. Returns whether the clock moved.
+    pub fn stalled_for(&mut self, periods: u64) -> bool {
+        if periods == 0 || !self.vehicle.keeps_wall_time() {
+            return false;
+        }
+        self.vehicle.hold(periods, self.flight.config().dt_s);
+        self.missed = self.missed.saturating_add(periods);
+        true
     }
 
     /// The flight controller.

@@ -125,6 +125,11 @@ pub struct FlightController {
     pending_mrac_toggle: Option<bool>,
     /// The pre-arm checks the caller makes (vehicle link, loop timing) that fail.
     external_checks: PreArm,
+    /// Flight-clock time of the previous tick, s (`None` before the first).
+    previous_tick_s: Option<f64>,
+    /// Time since the previous tick, s: the control period, or more after the loop stalled
+    /// in a world that did not wait for it.
+    tick_gap_s: f64,
 }
 
 impl FlightController {
@@ -171,6 +176,8 @@ impl FlightController {
             pending_gain_rebase: None,
             pending_mrac_toggle: None,
             external_checks: PreArm::READY,
+            previous_tick_s: None,
+            tick_gap_s: 0.0,
         }
     }
 
@@ -253,6 +260,22 @@ impl FlightController {
             .with(PreArmCheck::Level, !level)
     }
 
+    /// The time since the previous tick: the control period exactly, unless the clock moved on
+    /// by more than one and a half (a missed period adds a whole one); the period at the first
+    /// tick, and when the clock did not move forward (a caller that steps without a clock).
+    fn gap_since_previous_tick(&mut self, time_s: f64) -> f64 {
+        let dt = self.config.dt_s;
+        let gap = self
+            .previous_tick_s
+            .map_or(dt, |previous| time_s - previous);
+        self.previous_tick_s = Some(time_s);
+        if gap.is_finite() && gap > 1.5 * dt {
+            gap
+        } else {
+            dt
+        }
+    }
+
     fn on_ground(&self) -> bool {
         self.last_frame
             .is_none_or(|f| f.position_m.z < ON_GROUND_HEIGHT_M)
@@ -271,6 +294,7 @@ impl FlightController {
     /// position law (5), the desired attitude (6), and the attitude law and mixer (7).
     pub fn step(&mut self, input: &TickInput) -> FlightSample {
         let t = input.time_s;
+        self.tick_gap_s = self.gap_since_previous_tick(t);
         let est = self.estimate(input);
         self.check_failsafes(t, &est);
         let descent_over = self.advance_phases(t, &est.position_m);

@@ -87,6 +87,10 @@ pub enum FailsafeReason {
     /// The yaw error stayed beyond `failsafe.yaw_error_limit_rad` for `failsafe.yaw_lost_s`:
     /// the vehicle spins, its yaw authority lost.
     YawLost,
+    /// The control loop did not run for longer than `failsafe.loop_stall_s`: the vehicle flew
+    /// on its last command, unattended (a stalled computer; only a vehicle whose world moves
+    /// on while the loop stalls, a real one, can see it).
+    LoopStalled,
     /// An estimate or a command was not finite.
     NonFinite,
 }

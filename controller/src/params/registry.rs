@@ -222,6 +222,10 @@ crate::parameters! {
         yaw_lost_s: real = 0.5, "s" in [0.01, 10.0] step 0.05; flight;
         /// What the yaw-lost failsafe does: position-controlled descent or kill
         action_yaw_lost: choice(FailsafeAction) = "descend"; flight;
+        /// A gap between two control ticks longer than this fires the loop-stalled failsafe: the vehicle flew that long on its last command, unattended (the station's stall bound, 50 ms, is the default; only a vehicle whose world moves on while the loop stalls sees a gap)
+        loop_stall_s: real = 0.05, "s" in [0.002, 1.0] step 0.001; flight;
+        /// What the loop-stalled failsafe does: position-controlled descent or kill
+        action_loop_stalled: choice(FailsafeAction) = "descend"; flight;
         /// Vertical speed of the failsafe descent
         descent_rate_m_s: real = 0.05, "m/s" in [0.005, 1.0] step 0.005; flight;
         /// Arm and take-off are refused while the measured attitude is tilted more than this (15°) from level: an inverted or fallen vehicle must be set upright first

@@ -60,6 +60,7 @@ impl Code for FailsafeReason {
         (Self::Tilt, "tilt"),
         (Self::NonFinite, "non_finite"),
         (Self::YawLost, "yaw_lost"),
+        (Self::LoopStalled, "loop_stalled"),
     ];
     const WHAT: &'static str = "failsafe reason";
 }

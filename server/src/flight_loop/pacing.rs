@@ -129,12 +129,29 @@ impl Pacing {
                 let _ = channels.timing.push(window.finish(drops));
             }
             k += 1;
-            if !self.paced || end > next + period * MAX_TICKS_BEHIND || k == u32::MAX {
-                base = if self.paced && end > next { end } else { next };
+            if self.paced && end > next + period * MAX_TICKS_BEHIND {
+                // Too far behind to catch up. A vehicle whose world moved on meanwhile gets
+                // the missed periods on its flight clock, and the schedule stays on its grid;
+                // a simulation that waited resumes from now.
+                let missed = whole_periods(end - next, period);
+                base = if core.stalled_for(missed) {
+                    next + period * u32::try_from(missed).unwrap_or(u32::MAX)
+                } else {
+                    end
+                };
+                k = 0;
+            } else if !self.paced || k == u32::MAX {
+                base = next;
                 k = 0;
             }
         }
     }
+}
+
+/// Whole periods in `late` (at most `u32::MAX`).
+fn whole_periods(late: Duration, period: Duration) -> u64 {
+    let n = late.as_nanos() / period.as_nanos().max(1);
+    u64::try_from(n.min(u128::from(u32::MAX))).unwrap_or(u64::from(u32::MAX))
 }
 
 /// How long a tick later than the stall bound keeps the loop from counting as on time.

@@ -62,6 +62,12 @@ impl LoopCore {
         self.flight.set_loop_on_time(on_time);
     }
 
+    /// The loop missed `periods` ticks (it stalled): see [`FlownVehicle::stalled_for`].
+    /// Returns whether the flight clock moved on (a vehicle whose world did not wait).
+    pub fn stalled_for(&mut self, periods: u64) -> bool {
+        self.flight.stalled_for(periods)
+    }
+
     /// The flight and its vehicle (for tests between ticks).
     #[must_use]
     pub fn flight(&self) -> &FlownVehicle {

@@ -49,6 +49,9 @@ fn reason_title(r: FailsafeReason, mocap_lost: Option<f64>) -> String {
         FailsafeReason::Geofence => "FAILSAFE: the vehicle left the geofence".to_owned(),
         FailsafeReason::Tilt => "FAILSAFE: the vehicle tilted past the limit".to_owned(),
         FailsafeReason::YawLost => "FAILSAFE: the vehicle lost its yaw (it spins)".to_owned(),
+        FailsafeReason::LoopStalled => {
+            "FAILSAFE: the control loop stalled (the station's computer held it)".to_owned()
+        }
         FailsafeReason::NonFinite => "FAILSAFE: an estimate or command was not a number".to_owned(),
     }
 }

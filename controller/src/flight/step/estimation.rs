@@ -32,7 +32,10 @@ pub(super) struct Estimate {
 impl FlightController {
     pub(super) fn estimate(&mut self, input: &TickInput) -> Estimate {
         let t = input.time_s;
-        let dt = self.config.dt_s;
+        // The estimators follow the time that passed: a tick's period, or the whole gap after
+        // the loop stalled while the vehicle flew on (the laws integrate one period: they did
+        // not act in the gap).
+        let dt = self.tick_gap_s;
         let new_frame = self.ingest(input.mocap);
         let cfg = &self.config;
         // The MEKF's torque input: τ_cmd through the nominal actuator lag (SPEC §1.1 τ_act), so

@@ -9,8 +9,8 @@ use super::{
 use crate::math::is_finite3;
 
 impl FlightController {
-    /// Stage 3: while powered, a stale mocap, the geofence, the tilt limit or a non-finite
-    /// estimate fires the failsafe; during a failsafe descent, losing the mocap makes it blind
+    /// Stage 3: while powered, a stalled loop, a stale mocap, the geofence, the tilt limit, a
+    /// non-finite estimate or a lost yaw fires the failsafe; during a failsafe descent, losing the mocap makes it blind
     /// and a non-finite estimate kills.
     pub(super) fn check_failsafes(&mut self, t: f64, est: &Estimate) {
         let (position, velocity, w_hat) = (&est.position_m, &est.velocity_m_s, &est.rate_rad_s);
@@ -18,7 +18,10 @@ impl FlightController {
         let touching_down = self.state == FlightState::Landing && position.z < TOUCHDOWN_HEIGHT_M;
         if self.state.is_powered() && self.failsafe.is_none() && !touching_down {
             let fs = &self.config.failsafe;
-            let reason = if self.mocap_age_s(t) > fs.mocap_stale_s {
+            // A stall is checked first: whatever else is wrong after it, it is the cause.
+            let reason = if self.tick_gap_s > fs.loop_stall_s {
+                Some(FailsafeReason::LoopStalled)
+            } else if self.mocap_age_s(t) > fs.mocap_stale_s {
                 Some(FailsafeReason::MocapStale)
             } else if (0..3)
                 .any(|i| position[i] < fs.geofence_min_m[i] || position[i] > fs.geofence_max_m[i])
