@@ -87,7 +87,7 @@ fn start_station(dir: &std::path::Path, mocap_port: u16, drive_port: u16) -> (Ki
     std::fs::write(
         &config,
         format!(
-            "[server]\ntrack_runs = false\n[loop]\nrealtime_priority = false\npin_core = false\n\
+            "[server]\ntrack_runs = false\n[loop]\nrealtime_priority = true\npin_core = false\n\
              [vehicle]\nkind = \"arena\"\nscenario = \"nominal\"\nseed = 1\n\
              [arena]\nmocap = \"Bee@127.0.0.1:{mocap_port}\"\ndrive = \"udp://127.0.0.1:{drive_port}\"\n\
              [recording]\nenabled = false\n"

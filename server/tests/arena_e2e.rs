@@ -62,6 +62,10 @@ fn arena_station_config(arena: &Arena, tcp_only: bool) -> ServerConfig {
     let scheme = if tcp_only { "tcp://" } else { "" };
     config.arena.mocap = format!("Bee@{scheme}127.0.0.1:{}", arena.mocap_addr.port());
     config.arena.drive = format!("udp://{}", arena.drive_addr);
+    // A real vehicle's flight clock follows the wall: a loop stalled past
+    // failsafe.loop_stall_s by a loaded machine would fail the flight safe. Real-time priority
+    // where the OS grants it keeps the loop's stalls to the machine's own.
+    config.flight_loop.realtime_priority = true;
     config
 }
 
@@ -357,7 +361,7 @@ fn the_station_killed_with_sigkill_mid_flight_leaves_the_arena_zeroing_its_drive
     std::fs::write(
         &config,
         format!(
-            "[server]\ntrack_runs = false\n[loop]\nrealtime_priority = false\npin_core = false\n\
+            "[server]\ntrack_runs = false\n[loop]\nrealtime_priority = true\npin_core = false\n\
              [vehicle]\nkind = \"arena\"\nscenario = \"{SCENARIO}\"\nseed = {SEED}\n\
              [arena]\nmocap = \"Bee@127.0.0.1:{}\"\ndrive = \"udp://{}\"\n\
              [recording]\nenabled = false\n",

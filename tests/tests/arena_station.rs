@@ -59,6 +59,9 @@ async fn an_arena_station_flies_on_vrpn_poses_and_zeroes_the_drive_on_a_kill() {
     drive.set_nonblocking(true).expect("non-blocking");
     let mut config = test_config(1.0);
     config.vehicle.kind = VehicleKind::Arena;
+    // The flight clock of a real vehicle follows the wall (a stall past failsafe.loop_stall_s
+    // fails safe): the loop at real-time priority where the OS grants it.
+    config.flight_loop.realtime_priority = true;
     config.arena.mocap = format!("Bee@tcp://127.0.0.1:{mocap_port}");
     config.arena.drive = format!("udp://{}", drive.local_addr().expect("address"));
     let station = start(&config).await;
