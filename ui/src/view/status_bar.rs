@@ -4,7 +4,7 @@
 //! under it, when something is wrong, the banner (see [`super::banner`]).
 
 use protocol::api::LoopHealth;
-use protocol::links::{DriveFault, Links};
+use protocol::links::{DriveAckStatus, DriveFault, Links};
 use protocol::recordings::{RecorderState, RecordingStatus};
 use protocol::{FlightState, StateCommand};
 
@@ -217,11 +217,9 @@ fn second_line(ui: &mut egui::Ui, s: &DashState) {
         if let Some(links) = s.status.as_ref().and_then(|st| st.links.as_ref()) {
             // The telemetry's frame age is newer than the status's (refreshed once a second).
             let age_s = s.latest().and_then(|l| l.mocap_age_s).map(f64::from);
-            for (text, ok) in link_lines(links, age_s) {
-                ui.colored_label(
-                    if ok { GREEN } else { RED },
-                    egui::RichText::new(text).small(),
-                );
+            let powered = s.latest().is_some_and(|l| l.state.is_powered());
+            for (text, colour) in link_lines(links, age_s, powered) {
+                ui.colored_label(colour, egui::RichText::new(text).small());
                 ui.separator();
             }
         }
@@ -262,10 +260,19 @@ pub fn geofence(state: &DashState) -> Option<([f32; 3], [f32; 3])> {
 /// failsafe default is 50 ms).
 const MOCAP_LATE_S: f64 = 0.02;
 
-/// The top bar's lines about a real vehicle's links, each with whether it is healthy; the
-/// newest frame's age is `age_s` when the telemetry gives it, else the status's.
+/// While the vehicle is powered the drive side's newest acknowledgement is late past this, s
+/// (the simulated arena acknowledges every 10 ms).
+const DRIVE_ACK_LATE_S: f64 = 0.1;
+
+/// The top bar's lines about a real vehicle's links, each in its colour: green healthy, amber
+/// not verified, red failing. The newest frame's age is `age_s` when the telemetry gives it,
+/// else the status's; `powered` says whether the station is driving the wings now.
 #[must_use]
-pub fn link_lines(links: &Links, age_s: Option<f64>) -> [(String, bool); 2] {
+pub fn link_lines(
+    links: &Links,
+    age_s: Option<f64>,
+    powered: bool,
+) -> [(String, egui::Color32); 2] {
     let m = &links.mocap;
     let age_s = age_s.or(m.newest_age_s);
     let ms = |s: Option<f64>| s.map_or_else(|| "–".to_owned(), |s| format!("{:.1} ms", s * 1e3));
@@ -288,7 +295,7 @@ pub fn link_lines(links: &Links, age_s: Option<f64>) -> [(String, bool); 2] {
                 m.rejected.total(),
                 m.reconnects
             ),
-            fresh,
+            if fresh { GREEN } else { RED },
         )
     } else {
         (
@@ -296,35 +303,19 @@ pub fn link_lines(links: &Links, age_s: Option<f64>) -> [(String, bool); 2] {
                 "MOTION CAPTURE LOST: no connection to {} (reconnects {})",
                 m.address, m.reconnects
             ),
-            false,
+            RED,
         )
     };
     let d = &links.drive;
-    let ack = d.ack.as_ref().map_or_else(
-        || "no acks".to_owned(),
-        |a| {
-            let faults = if a.faults.is_empty() {
-                "ok".to_owned()
-            } else {
-                let names: Vec<&str> = a
-                    .faults
-                    .iter()
-                    .map(|f| match f {
-                        DriveFault::Amplifier => "AMPLIFIER",
-                        DriveFault::Undervoltage => "UNDERVOLTAGE",
-                        DriveFault::TimedOut => "TIMED OUT (outputs zeroed)",
-                    })
-                    .collect();
-                format!("FAULT {}", names.join(", "))
-            };
-            format!(
-                "ack {} ago, {faults}, supply {:.0} V",
-                ms(Some(a.age_s)),
-                a.supply_v
+    let (ack, colour) = d.ack.as_ref().map_or_else(
+        || {
+            (
+                "no acknowledgement from the drive side yet (it may send none)".to_owned(),
+                AMBER,
             )
         },
+        |a| drive_ack_words(a, powered),
     );
-    let drive_ok = d.ack.as_ref().is_none_or(|a| a.faults.is_empty());
     let drive = (
         format!(
             "drive sent {} · failed {} · {}{ack}",
@@ -335,9 +326,40 @@ pub fn link_lines(links: &Links, age_s: Option<f64>) -> [(String, bool); 2] {
                 l.p50_us, l.p99_us
             ))
         ),
-        drive_ok,
+        colour,
     );
     [mocap, drive]
+}
+
+/// The drive side's newest acknowledgement in words, and its colour: red with a fault, amber
+/// when late while the wings are driven (disarmed, the station sends nothing to acknowledge).
+fn drive_ack_words(a: &DriveAckStatus, powered: bool) -> (String, egui::Color32) {
+    let ms = format!("{:.1} ms", a.age_s * 1e3);
+    if !a.faults.is_empty() {
+        let names: Vec<&str> = a
+            .faults
+            .iter()
+            .map(|f| match f {
+                DriveFault::Amplifier => "AMPLIFIER",
+                DriveFault::Undervoltage => "UNDERVOLTAGE",
+                DriveFault::TimedOut => "TIMED OUT (outputs zeroed)",
+            })
+            .collect();
+        let text = format!(
+            "ack {ms} ago, FAULT {}, supply {:.0} V",
+            names.join(", "),
+            a.supply_v
+        );
+        (text, RED)
+    } else if powered && a.age_s > DRIVE_ACK_LATE_S {
+        let text = format!("ack {ms} ago (LATE), ok, supply {:.0} V", a.supply_v);
+        (text, AMBER)
+    } else {
+        (
+            format!("ack {ms} ago, ok, supply {:.0} V", a.supply_v),
+            GREEN,
+        )
+    }
 }
 
 /// The top bar's line about the flight recorder, with whether all is well; `None` when

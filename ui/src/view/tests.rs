@@ -319,29 +319,64 @@ fn links(
 
 #[test]
 fn the_link_lines_give_rate_age_latency_and_rejections_and_turn_red_when_a_link_fails() {
-    let [(mocap, ok), (drive, drive_ok)] = panels::link_lines(&links(true, 0.001, vec![]), None);
+    use crate::view::status_bar::{GREEN, RED};
+    let [(mocap, mocap_colour), (drive, drive_colour)] =
+        panels::link_lines(&links(true, 0.001, vec![]), None, true);
     assert_eq!(
         mocap,
         "mocap 500 Hz · age 1.0 ms · latency 3.1 ms · rejected 2 · reconnects 1"
     );
-    assert!(ok && drive_ok, "{drive}");
+    assert!(mocap_colour == GREEN && drive_colour == GREEN, "{drive}");
     assert_eq!(
         drive,
         "drive sent 4000 · failed 0 · pose-to-drive p50 60 µs p99 240 µs · ack 4.0 ms ago, ok, supply 250 V"
     );
-    let [(_, ok), _] = panels::link_lines(&links(true, 0.2, vec![]), None);
-    assert!(!ok, "a frame 200 ms old is not healthy");
-    let [(mocap, ok), _] = panels::link_lines(&links(true, 0.001, vec![]), Some(0.3));
+    let [(_, colour), _] = panels::link_lines(&links(true, 0.2, vec![]), None, true);
+    assert_eq!(colour, RED, "a frame 200 ms old is not healthy");
+    let [(mocap, colour), _] = panels::link_lines(&links(true, 0.001, vec![]), Some(0.3), true);
     assert!(
-        !ok && mocap.contains("age 300.0 ms"),
+        colour == RED && mocap.contains("age 300.0 ms"),
         "the telemetry's newer age wins: {mocap}"
     );
-    let [(mocap, ok), (drive, drive_ok)] = panels::link_lines(
+    let [(mocap, colour), (drive, drive_colour)] = panels::link_lines(
         &links(false, 3.0, vec![protocol::links::DriveFault::TimedOut]),
         None,
+        true,
     );
-    assert!(!ok && mocap.starts_with("MOTION CAPTURE LOST"), "{mocap}");
-    assert!(!drive_ok && drive.contains("FAULT TIMED OUT"), "{drive}");
+    assert!(
+        colour == RED && mocap.starts_with("MOTION CAPTURE LOST"),
+        "{mocap}"
+    );
+    assert!(
+        drive_colour == RED && drive.contains("FAULT TIMED OUT"),
+        "{drive}"
+    );
+}
+
+#[test]
+fn the_drive_line_is_amber_until_the_drive_side_acknowledges_and_when_its_acks_are_late_in_flight()
+{
+    use crate::view::status_bar::{AMBER, GREEN};
+    let mut l = links(true, 0.001, vec![]);
+    l.drive.ack = None;
+    let [_, (drive, colour)] = panels::link_lines(&l, None, false);
+    assert_eq!(colour, AMBER, "never acknowledged is not verified: {drive}");
+    assert!(
+        drive.contains("no acknowledgement from the drive side yet"),
+        "{drive}"
+    );
+    let mut l = links(true, 0.001, vec![]);
+    if let Some(a) = l.drive.ack.as_mut() {
+        a.age_s = 0.35;
+    }
+    let [_, (drive, colour)] = panels::link_lines(&l, None, true);
+    assert!(
+        colour == AMBER && drive.contains("350.0 ms ago (LATE)"),
+        "{drive}"
+    );
+    // Disarmed, the station sends nothing, so an old acknowledgement is no warning.
+    let [_, (drive, colour)] = panels::link_lines(&l, None, false);
+    assert_eq!(colour, GREEN, "{drive}");
 }
 
 #[test]
