@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 use super::position::{CertifiedPositionGains, Vec9};
 use super::rbf::{RBF_CAPACITY, RBF_INPUT_DIM, RbfFeatures, RbfNetwork, RbfParams};
 use crate::math::Vec3;
+use crate::math::sums::{dot, sum_of_squares};
 
 /// Robustness modification of the adaptation law (SPEC §3.8).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -164,7 +165,7 @@ impl MracState {
         if self.engaged {
             let n = config.network.count();
             for (axis, column) in self.weights.iter().enumerate() {
-                f[axis] = column.iter().zip(&phi[..n]).map(|(w, p)| w * p).sum();
+                f[axis] = dot(&column[..n], &phi[..n]);
             }
             let limit = config.params.force_limit_n;
             if limit > 0.0 {
@@ -322,12 +323,9 @@ impl MracState {
         eps: f64,
         dt_s: f64,
     ) {
-        let mut theta2 = 0.0;
-        let mut grad_dot_y = 0.0;
-        for (w, f) in self.weights[axis].iter().zip(&phi[..n]) {
-            theta2 += w * w;
-            grad_dot_y += w * scale * f;
-        }
+        let column = &self.weights[axis][..n];
+        let theta2 = sum_of_squares(column);
+        let grad_dot_y = scale * dot(column, &phi[..n]);
         let t2 = theta_max * theta_max;
         let f = ((1.0 + eps) * theta2 - t2) / (eps * t2);
         // ∇f = 2(1+ε)θ/(ε θ_max²); the correction y − f ∇f ∇fᵀ y / ‖∇f‖² only needs θ·y/‖θ‖².
@@ -345,7 +343,7 @@ impl MracState {
     /// Column norms ‖Ŵ_{:,j}‖ (N), for telemetry and tests.
     #[must_use]
     pub fn weight_norms(&self) -> Vec3 {
-        Vec3::from_fn(|axis, _| self.weights[axis].iter().map(|w| w * w).sum::<f64>().sqrt())
+        Vec3::from_fn(|axis, _| sum_of_squares(&self.weights[axis]).sqrt())
     }
 
     /// Back to the pre-take-off state without allocating: not engaged, reference model and

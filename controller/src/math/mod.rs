@@ -6,6 +6,7 @@ pub mod lyapunov;
 pub mod quat;
 pub mod riccati;
 pub mod rng;
+pub mod sums;
 
 /// A 3-vector of `f64` (frame and unit given by the name of the binding holding it).
 pub type Vec3 = nalgebra::Vector3<f64>;
