@@ -34,6 +34,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[expect(clippy::float_cmp, reason = "small integers, exact in binary")]
     fn the_dot_product_of_every_length_matches_the_plain_sum() {
         let a: Vec<f64> = (0..41).map(|i| f64::from(i) * 0.37 - 3.0).collect();
         let b: Vec<f64> = (0..41).map(|i| 1.0 / (1.0 + f64::from(i))).collect();
