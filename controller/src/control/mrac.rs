@@ -343,7 +343,17 @@ impl MracState {
     /// Column norms ‖Ŵ_{:,j}‖ (N), for telemetry and tests.
     #[must_use]
     pub fn weight_norms(&self) -> Vec3 {
-        Vec3::from_fn(|axis, _| sum_of_squares(&self.weights[axis]).sqrt())
+        self.weight_norms_over(RBF_CAPACITY)
+    }
+
+    /// Column norms over the first `rows` rows: the network's size, beyond which the rows stay
+    /// 0 (the flight step's per-tick figure, without summing the unused rows).
+    #[must_use]
+    pub fn weight_norms_over(&self, rows: usize) -> Vec3 {
+        Vec3::from_fn(|axis, _| {
+            let column = &self.weights[axis];
+            sum_of_squares(&column[..rows.min(column.len())]).sqrt()
+        })
     }
 
     /// Back to the pre-take-off state without allocating: not engaged, reference model and

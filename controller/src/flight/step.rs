@@ -305,7 +305,9 @@ impl FlightController {
             // Nothing flies, so there is nothing to keep bumpless: the next flight starts afresh.
             self.pending_gain_rebase = None;
             self.pending_mrac_toggle = None;
-            sample.mrac_weight_norms_n = self.mrac.weight_norms();
+            sample.mrac_weight_norms_n = self
+                .mrac
+                .weight_norms_over(self.config.mrac.network.count());
             self.last_torque_nm = Vec3::zeros();
             return sample;
         }
@@ -320,7 +322,9 @@ impl FlightController {
         sample.desired_force_n = desired.force_n;
         sample.adaptive_force_n = force.adaptive_force_n;
         sample.mrac_error = self.mrac.last_error;
-        sample.mrac_weight_norms_n = self.mrac.weight_norms();
+        sample.mrac_weight_norms_n = self
+            .mrac
+            .weight_norms_over(self.config.mrac.network.count());
         sample.mrac_engaged = self.mrac.engaged;
         sample.position_integral_m_s = self.position.integral_m_s;
         sample.thrust_n = actuation.thrust_n;
