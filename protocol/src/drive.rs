@@ -32,8 +32,9 @@ pub const DRIVE_VERSION: u16 = 1;
 pub const DRIVE_LEN: usize = 64;
 /// Length of a [`DriveAck`], bytes.
 pub const ACK_LEN: usize = 32;
-/// The drive side zeroes its outputs when no valid packet arrived for this long, s.
-pub const DRIVE_TIMEOUT_S: f64 = 0.020;
+/// The drive side zeroes its outputs when no valid packet arrived for this long, s (the
+/// simulated Bee++ holds a command no longer either).
+pub use controller::vehicle::DRIVE_TIMEOUT_S;
 /// Zero-output packets the station sends on kill, disarm and shutdown.
 pub const ZERO_BURST: usize = 8;
 /// Wings, in the mixer's order.

@@ -76,13 +76,10 @@ impl Player {
     /// As [`ReplayFile::open`].
     pub fn open(path: &Path, name: &str) -> Result<Self, ReplayError> {
         let mut file = ReplayFile::open(path)?;
-        let (first, last) = (*file.first(), *file.last());
-        #[expect(clippy::cast_precision_loss, reason = "tick counts well below 2^52")]
-        let dt_s = if last.tick > first.tick {
-            (last.time_s - first.time_s) / (last.tick - first.tick) as f64
-        } else {
-            1.0 / 2000.0
-        };
+        let first = *file.first();
+        // The station's control period (the file's span over its ticks would be longer when
+        // a stall put missed periods on the flight clock).
+        let dt_s = controller::flight::CONTROL_PERIOD_S;
         let cursor = file.seek(first.time_s)?;
         Ok(Self {
             name: name.to_owned(),

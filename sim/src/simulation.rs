@@ -1,6 +1,7 @@
 //! The closed loop of the simulated Bee++ and the flight step, for batch runs and tests.
 //!
-//! Each control tick `k` at `t_k = k·T_s`: the newest mocap frame that has arrived by `t_k` is
+//! Each control tick `k` at `t_k = k·T_s` (plus the periods of a stall, when the vehicle flies
+//! on through one: [`SimulatedBee`]): the newest mocap frame that has arrived by `t_k` is
 //! handed to [`FlightController::step`], and the plant integrates the commanded voltages over
 //! `[t_k, t_{k+1})` with its substeps. Unpaced and deterministic: the same configuration,
 //! scenario and seed give bit-identical flights.
@@ -15,7 +16,7 @@ use controller::math::Vec3;
 use controller::mocap::MocapFrame;
 use controller::trajectory::Trajectory;
 use controller::validate::FieldError;
-use controller::vehicle::{VehicleParams, WING_COUNT};
+use controller::vehicle::{DRIVE_TIMEOUT_S, VehicleParams, WING_COUNT};
 
 /// Longest wait on the ground for the attitude estimator before a take-off gives up, s.
 const WARM_UP_TIMEOUT_S: f64 = 30.0;
@@ -44,7 +45,8 @@ impl SimSample {
 ///
 /// By default its world waits for the loop: a stalled loop stalls the simulation too, so
 /// nothing in it sees the stall. [`SimulatedBee::set_keeps_wall_time`] makes it fly on through a
-/// stall on the last command, as a real vehicle does (a drill of what a stall does).
+/// stall as a real vehicle does (a drill of what a stall does): on the last command until the
+/// drive's timeout, then with the wings off.
 #[derive(Debug, Clone)]
 pub struct SimulatedBee {
     plant: Plant,
@@ -99,9 +101,18 @@ impl Vehicle for SimulatedBee {
         self.keeps_wall_time
     }
 
+    /// The drive holds the last command until its timeout, then zeroes the wings, as a real
+    /// drive must ([`DRIVE_TIMEOUT_S`]).
     fn hold(&mut self, periods: u64, dt_s: f64) {
+        let mut held_s = 0.0;
         for _ in 0..periods {
-            self.plant.step(&self.last_voltages_v, dt_s);
+            held_s += dt_s;
+            let v = if held_s <= DRIVE_TIMEOUT_S + 0.5 * dt_s {
+                self.last_voltages_v
+            } else {
+                [0.0; WING_COUNT]
+            };
+            self.plant.step(&v, dt_s);
         }
     }
 }

@@ -1,7 +1,7 @@
 //! A stalled flight loop (issue 17 §4) as the flight sees it. A simulation that waits for the
 //! loop sees nothing: its clock and its world stop with the loop. A vehicle whose world moves on
-//! (a real one, or the simulation told to keep wall time) holds its last command through the
-//! stall; the flight clock then jumps by the missed periods while the ticks stay numbered in
+//! (a real one, or the simulation told to keep wall time) flies on through the stall, on its
+//! last command until the drive's 20-ms timeout and with the wings off after it; the flight clock then jumps by the missed periods while the ticks stay numbered in
 //! order, the estimators propagate over the whole gap, and a gap past `failsafe.loop_stall_s`
 //! (50 ms) fires the loop-stalled failsafe, whose position-controlled descent lands the vehicle.
 
@@ -80,9 +80,10 @@ fn a_30_ms_stall_in_a_world_that_moves_on_is_on_the_flight_clock_and_flown_throu
         .iter()
         .map(|s| s.position_error_m().norm())
         .fold(0.0, f64::max);
-    // 30 ms on the last command costs 11 mm (against 0.4 mm without a stall). With the
-    // estimators blind to the gap (one period of prediction) it cost 17 mm.
-    assert!(worst_m < 0.014, "worst error {worst_m} m after the stall");
+    // 30 ms unattended (20 ms on the last command, then the drive's timeout zeroes the wings)
+    // costs 8.4 mm, against 0.4 mm without a stall. With the estimators blind to the gap (one
+    // period of prediction) it cost 11.3 mm.
+    assert!(worst_m < 0.010, "worst error {worst_m} m after the stall");
 }
 
 #[test]

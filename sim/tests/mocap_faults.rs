@@ -95,6 +95,14 @@ impl Vehicle for FaultyTracker {
     fn truth(&self) -> Option<RigidBodyState> {
         self.bee.truth()
     }
+
+    fn keeps_wall_time(&self) -> bool {
+        self.bee.keeps_wall_time()
+    }
+
+    fn hold(&mut self, periods: u64, dt_s: f64) {
+        self.bee.hold(periods, dt_s);
+    }
 }
 
 /// A hovering vehicle (nominal scenario, seed 1) whose tracker will have `fault`, the fault's

@@ -51,6 +51,14 @@ impl Vehicle for Recorded {
     fn truth(&self) -> Option<RigidBodyState> {
         self.inner.truth()
     }
+
+    fn keeps_wall_time(&self) -> bool {
+        self.inner.keeps_wall_time()
+    }
+
+    fn hold(&mut self, periods: u64, dt_s: f64) {
+        self.inner.hold(periods, dt_s);
+    }
 }
 
 /// A vehicle that is nothing but a script: recorded frames in, commands kept.

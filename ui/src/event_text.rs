@@ -147,7 +147,7 @@ fn reason_words(r: FailsafeReason) -> &'static str {
         FailsafeReason::Tilt => "tilted past the limit",
         FailsafeReason::NonFinite => "an estimate or command was not finite",
         FailsafeReason::YawLost => "lost its yaw (spinning)",
-        FailsafeReason::LoopStalled => "was left on its last command by a stalled control loop",
+        FailsafeReason::LoopStalled => "was left unattended by a stalled control loop",
     }
 }
 

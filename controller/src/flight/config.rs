@@ -110,7 +110,7 @@ pub struct FailsafeParams {
     /// What the yaw-lost failsafe does.
     pub action_yaw_lost: FailsafeAction,
     /// Longest time between two ticks of the control loop before the loop-stalled failsafe
-    /// fires, s.
+    /// fires, s (a stall under 20 periods is caught up tick by tick and shows no gap).
     pub loop_stall_s: f64,
     /// What the loop-stalled failsafe does.
     pub action_loop_stalled: FailsafeAction,

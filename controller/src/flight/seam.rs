@@ -44,9 +44,10 @@ pub trait Vehicle: std::fmt::Debug {
         true
     }
 
-    /// The loop stalled through `periods` ticks of `dt_s`, in which the vehicle held its last
-    /// command; a simulation that keeps wall time flies them. Called only when
-    /// [`Vehicle::keeps_wall_time`]; a real vehicle has nothing to do.
+    /// The loop stalled through `periods` ticks of `dt_s`, in which the vehicle's drive held
+    /// its last command until its timeout and then zeroed the wings
+    /// ([`crate::vehicle::DRIVE_TIMEOUT_S`]); a simulation that keeps wall time flies them.
+    /// Called only when [`Vehicle::keeps_wall_time`]; a real vehicle has nothing to do.
     fn hold(&mut self, _periods: u64, _dt_s: f64) {}
 }
 
@@ -144,7 +145,8 @@ impl<V: Vehicle> FlightLoop<V> {
     }
 
     /// The loop could not run for `periods` control periods (it stalled). A vehicle that keeps
-    /// wall time held its last command through them: the flight clock moves on by as much,
+    /// wall time flew on through them (its drive holding the last command until its timeout,
+    /// then the wings off): the flight clock moves on by as much,
     /// the next tick's estimators propagate over the whole gap, and a gap past
     /// `failsafe.loop_stall_s` fires the loop-stalled failsafe. A vehicle that waits for the
     /// loop (a simulation) saw nothing: the clock stays. Returns whether the clock moved.

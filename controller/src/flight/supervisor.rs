@@ -88,8 +88,9 @@ pub enum FailsafeReason {
     /// the vehicle spins, its yaw authority lost.
     YawLost,
     /// The control loop did not run for longer than `failsafe.loop_stall_s`: the vehicle flew
-    /// on its last command, unattended (a stalled computer; only a vehicle whose world moves
-    /// on while the loop stalls, a real one, can see it).
+    /// unattended, on its last command until the drive's timeout and with the wings off after
+    /// it (a stalled computer; only a vehicle whose world moves on while the loop stalls, a
+    /// real one, can see it).
     LoopStalled,
     /// An estimate or a command was not finite.
     NonFinite,

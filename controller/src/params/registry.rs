@@ -222,8 +222,8 @@ crate::parameters! {
         yaw_lost_s: real = 0.5, "s" in [0.01, 10.0] step 0.05; flight;
         /// What the yaw-lost failsafe does: position-controlled descent or kill
         action_yaw_lost: choice(FailsafeAction) = "descend"; flight;
-        /// A gap between two control ticks longer than this fires the loop-stalled failsafe: the vehicle flew that long on its last command, unattended (the station's stall bound, 50 ms, is the default; only a vehicle whose world moves on while the loop stalls sees a gap)
-        loop_stall_s: real = 0.05, "s" in [0.002, 1.0] step 0.001; flight;
+        /// A gap between two control ticks longer than this fires the loop-stalled failsafe: the vehicle flew that long unattended, on its last command until the drive's 20-ms timeout and with the wings off after it (the station's stall bound, 50 ms, is the default; only a vehicle whose world moves on while the loop stalls sees a gap, and a stall under 20 periods, 10 ms, is caught up tick by tick and never reaches the flight clock, hence the lower bound)
+        loop_stall_s: real = 0.05, "s" in [0.011, 1.0] step 0.001; flight;
         /// What the loop-stalled failsafe does: position-controlled descent or kill
         action_loop_stalled: choice(FailsafeAction) = "descend"; flight;
         /// Vertical speed of the failsafe descent

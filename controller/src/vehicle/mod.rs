@@ -21,6 +21,11 @@ pub use validate::validate;
 /// Number of wings (and actuators) of the Bee++.
 pub const WING_COUNT: usize = 4;
 
+/// The wings' drive electronics zero their outputs when no command arrived for this long, s:
+/// a requirement on a real drive (the drive link's timeout, `protocol::drive`), which the
+/// simulated vehicle keeps too.
+pub const DRIVE_TIMEOUT_S: f64 = 0.020;
+
 /// Per-wing azimuth about b3, rad: FL, BL, BR, FR.
 pub const WING_AZIMUTH_RAD: [f64; WING_COUNT] = [
     std::f64::consts::FRAC_PI_4,

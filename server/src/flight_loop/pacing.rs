@@ -7,8 +7,10 @@ use std::time::{Duration, Instant};
 use super::LoopCore;
 use super::timing::TimingWindow;
 
-/// Ticks the loop may fall behind its deadlines before it gives up catching up and re-bases
-/// them on the present (each late tick counts as an overrun either way).
+/// Ticks the loop may fall behind its deadlines before it gives up catching up (running the
+/// missed ticks back to back) and re-bases them: on the present when the vehicle's world waits
+/// for the loop, on the same grid with the missed periods on the flight clock when it does not
+/// (each late tick counts as an overrun either way).
 const MAX_TICKS_BEHIND: u32 = 20;
 /// Ticks per timing window when unpaced (one flight second at 2 kHz).
 const UNPACED_WINDOW_TICKS: usize = 2000;
@@ -109,6 +111,11 @@ impl Pacing {
             if let Some(held) = channels.take_stall() {
                 std::thread::sleep(held); // a test's injected fault
             }
+            let slot = if self.paced {
+                self.catch_up_before_the_tick(core, deadline, &mut base, &mut k)
+            } else {
+                deadline
+            };
             core.tick(channels.clock());
             let end = Instant::now();
             // A tick that ended later than the stall bound after its deadline — it woke late
@@ -116,8 +123,8 @@ impl Pacing {
             if self.paced && end.saturating_duration_since(deadline) > stall {
                 late_until = Some(end + LATE_KEEPS_NOT_ON_TIME);
             }
-            let next = deadline + period;
-            let overrun = self.paced && end > next;
+            let next = slot + period;
+            let overrun = self.paced && end > deadline + period;
             window.record(
                 woke.saturating_duration_since(deadline),
                 end - woke,
@@ -130,9 +137,8 @@ impl Pacing {
             }
             k += 1;
             if self.paced && end > next + period * MAX_TICKS_BEHIND {
-                // Too far behind to catch up. A vehicle whose world moved on meanwhile gets
-                // the missed periods on its flight clock, and the schedule stays on its grid;
-                // a simulation that waited resumes from now.
+                // The tick itself ran too long to catch up: as before it (see
+                // `catch_up_before_the_tick`), or a simulation that waited resumes from now.
                 let missed = whole_periods(end - next, period);
                 base = if core.stalled_for(missed) {
                     next + period * u32::try_from(missed).unwrap_or(u32::MAX)
@@ -145,6 +151,35 @@ impl Pacing {
                 k = 0;
             }
         }
+    }
+}
+
+impl Pacing {
+    /// Called when a tick begins, after its deadline: a tick that begins too far behind to
+    /// catch up, in a world that moved on meanwhile (a real vehicle), first takes the missed
+    /// periods onto its flight clock, so that it runs at its true time and the vehicle holds
+    /// the previous tick's command through the gap. The schedule stays on its grid (`base`
+    /// and `k` re-based). Returns the tick's slot on the grid. A world that waits (the
+    /// default simulation) is left alone: the schedule re-bases on the present after the tick.
+    fn catch_up_before_the_tick(
+        &self,
+        core: &mut LoopCore,
+        deadline: Instant,
+        base: &mut Instant,
+        k: &mut u32,
+    ) -> Instant {
+        let period = self.wall_period();
+        let begun = Instant::now();
+        if begun <= deadline + period * MAX_TICKS_BEHIND {
+            return deadline;
+        }
+        let missed = whole_periods(begun - deadline, period);
+        if !core.stalled_for(missed) {
+            return deadline;
+        }
+        *base = deadline + period * u32::try_from(missed).unwrap_or(u32::MAX);
+        *k = 0;
+        *base
     }
 }
 

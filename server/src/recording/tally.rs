@@ -16,6 +16,13 @@ pub struct Tally {
     ticks: u64,
     pub(crate) events: u64,
     flying_ticks: u64,
+    /// Flying stretches begun (each counts one period; a stretch's later ticks count the
+    /// time since the tick before, so a stall flown through is counted whole).
+    flying_stretches: u64,
+    /// Time between consecutive flying ticks, summed, s.
+    flying_between_s: f64,
+    /// The previous tick's time when it was flying.
+    last_flying_s: Option<f64>,
     sum_e2: [f64; 3],
     failsafes: Vec<FailsafeReason>,
     last_failsafe: Option<FailsafeReason>,
@@ -42,9 +49,16 @@ impl Tally {
         self.ticks += 1;
         if s.state == FlightState::Flying {
             self.flying_ticks += 1;
+            match self.last_flying_s {
+                Some(previous) => self.flying_between_s += s.time_s - previous,
+                None => self.flying_stretches += 1,
+            }
+            self.last_flying_s = Some(s.time_s);
             for (sum, e) in self.sum_e2.iter_mut().zip(s.position_error_m) {
                 *sum += f64::from(e).powi(2);
             }
+        } else {
+            self.last_flying_s = None;
         }
         if s.failsafe != self.last_failsafe {
             if let Some(r) = s.failsafe {
@@ -66,7 +80,7 @@ impl Tally {
             events: self.events,
             dropped_samples: dropped_now - self.dropped_at_start,
             #[expect(clippy::cast_precision_loss, reason = "tick counts")]
-            flying_s: self.flying_ticks as f64 * dt_s,
+            flying_s: self.flying_stretches as f64 * dt_s + self.flying_between_s,
             rms_m: if self.flying_ticks == 0 {
                 [0.0; 3]
             } else {
@@ -87,4 +101,34 @@ pub fn summary_metadata(summary: &FlightSummary) -> BTreeMap<String, String> {
         }
     }
     meta
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flying_time_counts_a_stall_flown_through_and_not_the_time_on_the_ground() {
+        let dt = 5e-4;
+        let mut tally = Tally::default();
+        // 100 ticks on the ground, 1000 flying with a 30-ms stall on the flight clock after
+        // the 500th, 100 landed.
+        let mut time_s = 0.0;
+        for tick in 0..1200_u64 {
+            let state = match tick {
+                0..100 => FlightState::Armed,
+                100..1100 => FlightState::Flying,
+                _ => FlightState::Landed,
+            };
+            tally.add(&TelemetrySample::resting(tick, time_s, state));
+            time_s += if tick == 600 { dt + 0.03 } else { dt };
+        }
+        let summary = tally.summary(0, dt);
+        assert_eq!(summary.ticks, 1200);
+        assert!(
+            (summary.flying_s - (1000.0 * dt + 0.03)).abs() < 1e-9,
+            "{}",
+            summary.flying_s
+        );
+    }
 }

@@ -217,8 +217,11 @@ fn second_line(ui: &mut egui::Ui, s: &DashState) {
         if let Some(links) = s.status.as_ref().and_then(|st| st.links.as_ref()) {
             // The telemetry's frame age is newer than the status's (refreshed once a second).
             let age_s = s.latest().and_then(|l| l.mocap_age_s).map(f64::from);
-            let powered = s.latest().is_some_and(|l| l.state.is_powered());
-            for (text, colour) in link_lines(links, age_s, powered) {
+            // The station sends the drive a packet every tick from arming on.
+            let driving = s
+                .latest()
+                .is_some_and(|l| l.state == FlightState::Armed || l.state.is_powered());
+            for (text, colour) in link_lines(links, age_s, driving) {
                 ui.colored_label(colour, egui::RichText::new(text).small());
                 ui.separator();
             }
@@ -260,18 +263,19 @@ pub fn geofence(state: &DashState) -> Option<([f32; 3], [f32; 3])> {
 /// failsafe default is 50 ms).
 const MOCAP_LATE_S: f64 = 0.02;
 
-/// While the vehicle is powered the drive side's newest acknowledgement is late past this, s
+/// While the station sends packets the drive side's newest acknowledgement is late past this, s
 /// (the simulated arena acknowledges every 10 ms).
 const DRIVE_ACK_LATE_S: f64 = 0.1;
 
 /// The top bar's lines about a real vehicle's links, each in its colour: green healthy, amber
 /// not verified, red failing. The newest frame's age is `age_s` when the telemetry gives it,
-/// else the status's; `powered` says whether the station is driving the wings now.
+/// else the status's; `driving` says whether the station sends the drive packets now (armed
+/// or flying).
 #[must_use]
 pub fn link_lines(
     links: &Links,
     age_s: Option<f64>,
-    powered: bool,
+    driving: bool,
 ) -> [(String, egui::Color32); 2] {
     let m = &links.mocap;
     let age_s = age_s.or(m.newest_age_s);
@@ -314,7 +318,7 @@ pub fn link_lines(
                 AMBER,
             )
         },
-        |a| drive_ack_words(a, powered),
+        |a| drive_ack_words(a, driving),
     );
     let drive = (
         format!(
@@ -332,8 +336,8 @@ pub fn link_lines(
 }
 
 /// The drive side's newest acknowledgement in words, and its colour: red with a fault, amber
-/// when late while the wings are driven (disarmed, the station sends nothing to acknowledge).
-fn drive_ack_words(a: &DriveAckStatus, powered: bool) -> (String, egui::Color32) {
+/// when late while the station sends packets (disarmed it sends none to acknowledge).
+fn drive_ack_words(a: &DriveAckStatus, driving: bool) -> (String, egui::Color32) {
     let ms = format!("{:.1} ms", a.age_s * 1e3);
     if !a.faults.is_empty() {
         let names: Vec<&str> = a
@@ -351,7 +355,7 @@ fn drive_ack_words(a: &DriveAckStatus, powered: bool) -> (String, egui::Color32)
             a.supply_v
         );
         (text, RED)
-    } else if powered && a.age_s > DRIVE_ACK_LATE_S {
+    } else if driving && a.age_s > DRIVE_ACK_LATE_S {
         let text = format!("ack {ms} ago (LATE), ok, supply {:.0} V", a.supply_v);
         (text, AMBER)
     } else {
