@@ -38,6 +38,8 @@ struct Transition {
     phi11: Mat3,
     phi12: Mat3,
     phi22: Mat3,
+    /// `Φ₂₂ = I` (the constant-rate model, `A₂₂ = 0`): its products are skipped.
+    phi22_is_identity: bool,
     q11: Mat3,
     q12: Mat3,
     q22: Mat3,
@@ -148,13 +150,35 @@ impl Transition {
         let (s11, s22) = (block(s, 0, 0), block(s, 3, 3));
         let i3 = Mat3::identity();
         let a12_s22 = s22 * dt;
+        let phi11 = i3 + a11 + a11 * a11 * 0.5;
+        let phi12 = i3 * dt + (a11 + a22) * (0.5 * dt);
+        // The models' noise drives the rate only (S₁₁ = 0), and the constant-rate model has
+        // A₂₂ = 0: the terms they zero are skipped, which gives the same numbers (what is
+        // left out adds exact zeros) for half the 3×3 products.
+        let q11 = if is_zero(&s11) {
+            a12_s22 * dt / 3.0
+        } else {
+            let m11 = a11 * s11;
+            s11 + (m11 + m11.transpose()) * 0.5 + (m11 * a11.transpose() + a12_s22 * dt) / 3.0
+        };
+        if is_zero(&a22) {
+            return Self {
+                phi11,
+                phi12,
+                phi22: i3,
+                phi22_is_identity: true,
+                q11,
+                q12: a12_s22 * 0.5,
+                q22: s22,
+            };
+        }
         let a22_s22 = a22 * s22;
-        let m11 = a11 * s11;
         Self {
-            phi11: i3 + a11 + a11 * a11 * 0.5,
-            phi12: i3 * dt + (a11 + a22) * (0.5 * dt),
+            phi11,
+            phi12,
             phi22: i3 + a22 + a22 * a22 * 0.5,
-            q11: s11 + (m11 + m11.transpose()) * 0.5 + (m11 * a11.transpose() + a12_s22 * dt) / 3.0,
+            phi22_is_identity: false,
+            q11,
             q12: a12_s22 * 0.5 + a12_s22 * a22.transpose() / 3.0,
             q22: s22 + (a22_s22 + a22_s22.transpose()) * 0.5 + a22_s22 * a22.transpose() / 3.0,
         }
@@ -166,8 +190,14 @@ impl Transition {
         let top_left = self.phi11 * p11 + self.phi12 * p12.transpose();
         let top_right = self.phi11 * p12 + self.phi12 * p22;
         let c11 = top_left * self.phi11.transpose() + top_right * self.phi12.transpose() + self.q11;
-        let c12 = top_right * self.phi22.transpose() + self.q12;
-        let c22 = self.phi22 * p22 * self.phi22.transpose() + self.q22;
+        let (c12, c22) = if self.phi22_is_identity {
+            (top_right + self.q12, p22 + self.q22)
+        } else {
+            (
+                top_right * self.phi22.transpose() + self.q12,
+                self.phi22 * p22 * self.phi22.transpose() + self.q22,
+            )
+        };
         let mut out = Mat6::zeros();
         out.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&((c11 + c11.transpose()) * 0.5));
@@ -177,6 +207,11 @@ impl Transition {
             .copy_from(&((c22 + c22.transpose()) * 0.5));
         out
     }
+}
+
+/// Every entry exactly zero.
+fn is_zero(m: &Mat3) -> bool {
+    m.iter().all(|x| *x == 0.0)
 }
 
 /// The dense 6×6 form of [`Transition::apply`] (tests only).
@@ -259,6 +294,42 @@ mod block_tests {
         assert!(worst < 4e-16, "{worst}");
         let big = Vec3::new(0.2, 0.0, 0.0);
         assert_eq!(step_rotation(&big), exp_map(&big).into_inner());
+    }
+
+    #[test]
+    fn the_structured_steps_without_attitude_noise_or_rate_dynamics_equal_the_dense_products() {
+        // The filters' own structure: noise on the rate only (S₁₁ = 0), and the constant-rate
+        // model's A₂₂ = 0 (the body-rate model's A₂₂ is not zero).
+        let w = Vec3::new(0.7, -1.3, 2.1);
+        let l = Mat6::from_fn(|r, c| {
+            if c <= r {
+                0.1 + 0.01 * (r + 2 * c) as f64
+            } else {
+                0.0
+            }
+        });
+        let p = l * l.transpose();
+        for f_ww in [
+            Mat3::zeros(),
+            Mat3::new(-2.0, 0.1, 0.0, 0.1, -3.0, 0.2, 0.0, 0.2, -1.0),
+        ] {
+            let mut a = Mat6::zeros();
+            a.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&w)));
+            a.fixed_view_mut::<3, 3>(0, 3).copy_from(&Mat3::identity());
+            a.fixed_view_mut::<3, 3>(3, 3).copy_from(&f_ww);
+            a *= 5e-4;
+            let mut s = Mat6::zeros();
+            s.fixed_view_mut::<3, 3>(3, 3)
+                .copy_from(&(Mat3::new(100.0, 3.0, 0.0, 3.0, 90.0, 1.0, 0.0, 1.0, 80.0) * 5e-4));
+            let t = Transition::new(&a, &s);
+            assert_eq!(t.phi22_is_identity, f_ww == Mat3::zeros());
+            let (fast, dense) = (t.apply(&p), propagated_covariance_dense(&a, &p, &s));
+            assert!(
+                (fast - dense).norm() < 1e-14 * dense.norm(),
+                "{}",
+                (fast - dense).norm()
+            );
+        }
     }
 
     #[test]
