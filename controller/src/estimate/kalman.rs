@@ -296,11 +296,26 @@ mod block_tests {
         assert_eq!(step_rotation(&big), exp_map(&big).into_inner());
     }
 
-    #[test]
-    fn the_structured_steps_without_attitude_noise_or_rate_dynamics_equal_the_dense_products() {
-        // The filters' own structure: noise on the rate only (S₁₁ = 0), and the constant-rate
-        // model's A₂₂ = 0 (the body-rate model's A₂₂ is not zero).
-        let w = Vec3::new(0.7, -1.3, 2.1);
+    /// `A = F·dt` of the attitude–rate models at rate `w` with rate block `f_ww`, dt = 0.5 ms.
+    fn scaled_jacobian(w: &Vec3, f_ww: &Mat3) -> Mat6 {
+        let mut a = Mat6::zeros();
+        a.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(w)));
+        a.fixed_view_mut::<3, 3>(0, 3).copy_from(&Mat3::identity());
+        a.fixed_view_mut::<3, 3>(3, 3).copy_from(f_ww);
+        a * 5e-4
+    }
+
+    /// `S = GQ_cGᵀ·dt`, block-diagonal, with attitude noise `s11_density` and a fixed rate block.
+    fn scaled_noise(s11_density: &Mat3) -> Mat6 {
+        let mut s = Mat6::zeros();
+        s.fixed_view_mut::<3, 3>(0, 0).copy_from(s11_density);
+        s.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&Mat3::new(100.0, 3.0, 0.0, 3.0, 90.0, 1.0, 0.0, 1.0, 80.0));
+        s * 5e-4
+    }
+
+    /// A full, positive-definite covariance.
+    fn covariance() -> Mat6 {
         let l = Mat6::from_fn(|r, c| {
             if c <= r {
                 0.1 + 0.01 * (r + 2 * c) as f64
@@ -308,27 +323,32 @@ mod block_tests {
                 0.0
             }
         });
-        let p = l * l.transpose();
+        l * l.transpose()
+    }
+
+    fn assert_equals_the_dense_products(t: &Transition, a: &Mat6, s: &Mat6) {
+        let p = covariance();
+        let (fast, dense) = (t.apply(&p), propagated_covariance_dense(a, &p, s));
+        assert!(
+            (fast - dense).norm() < 1e-14 * dense.norm(),
+            "{}",
+            (fast - dense).norm()
+        );
+    }
+
+    #[test]
+    fn the_structured_steps_without_attitude_noise_or_rate_dynamics_equal_the_dense_products() {
+        // The filters' own structure: noise on the rate only (S₁₁ = 0), and the constant-rate
+        // model's A₂₂ = 0 (the body-rate model's A₂₂ is not zero).
+        let w = Vec3::new(0.7, -1.3, 2.1);
         for f_ww in [
             Mat3::zeros(),
             Mat3::new(-2.0, 0.1, 0.0, 0.1, -3.0, 0.2, 0.0, 0.2, -1.0),
         ] {
-            let mut a = Mat6::zeros();
-            a.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&w)));
-            a.fixed_view_mut::<3, 3>(0, 3).copy_from(&Mat3::identity());
-            a.fixed_view_mut::<3, 3>(3, 3).copy_from(&f_ww);
-            a *= 5e-4;
-            let mut s = Mat6::zeros();
-            s.fixed_view_mut::<3, 3>(3, 3)
-                .copy_from(&(Mat3::new(100.0, 3.0, 0.0, 3.0, 90.0, 1.0, 0.0, 1.0, 80.0) * 5e-4));
+            let (a, s) = (scaled_jacobian(&w, &f_ww), scaled_noise(&Mat3::zeros()));
             let t = Transition::new(&a, &s);
             assert_eq!(t.phi22_is_identity, f_ww == Mat3::zeros());
-            let (fast, dense) = (t.apply(&p), propagated_covariance_dense(&a, &p, &s));
-            assert!(
-                (fast - dense).norm() < 1e-14 * dense.norm(),
-                "{}",
-                (fast - dense).norm()
-            );
+            assert_equals_the_dense_products(&t, &a, &s);
         }
     }
 
@@ -338,33 +358,8 @@ mod block_tests {
         let j = Mat3::new(2.2e-9, 1e-11, 0.0, 1e-11, 2.3e-9, 0.0, 0.0, 0.0, 1.6e-9);
         let h = j * w;
         let f_ww = j.try_inverse().unwrap() * (skew(&h) - skew(&w) * j);
-        let mut a = Mat6::zeros();
-        a.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&w)));
-        a.fixed_view_mut::<3, 3>(0, 3).copy_from(&Mat3::identity());
-        a.fixed_view_mut::<3, 3>(3, 3).copy_from(&f_ww);
-        a *= 5e-4;
-        let mut s = Mat6::zeros();
-        s.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(Mat3::identity() * 1e-8));
-        s.fixed_view_mut::<3, 3>(3, 3)
-            .copy_from(&Mat3::new(100.0, 3.0, 0.0, 3.0, 90.0, 1.0, 0.0, 1.0, 80.0));
-        s *= 5e-4;
-        let l = Mat6::from_fn(|r, c| {
-            if c <= r {
-                0.1 + 0.01 * (r + 2 * c) as f64
-            } else {
-                0.0
-            }
-        });
-        let p = l * l.transpose();
-        let (fast, dense) = (
-            Transition::new(&a, &s).apply(&p),
-            propagated_covariance_dense(&a, &p, &s),
-        );
-        assert!(
-            (fast - dense).norm() < 1e-14 * dense.norm(),
-            "{}",
-            (fast - dense).norm()
-        );
+        let a = scaled_jacobian(&w, &f_ww);
+        let s = scaled_noise(&(Mat3::identity() * 1e-8));
+        assert_equals_the_dense_products(&Transition::new(&a, &s), &a, &s);
     }
 }

@@ -138,12 +138,6 @@ impl<V: Vehicle> FlightLoop<V> {
         (self.tick + self.missed) as f64 * self.flight.config().dt_s
     }
 
-    /// Control periods the loop missed while the vehicle's world moved on.
-    #[must_use]
-    pub fn missed_periods(&self) -> u64 {
-        self.missed
-    }
-
     /// The loop could not run for `periods` control periods (it stalled). A vehicle that keeps
     /// wall time flew on through them (its drive holding the last command until its timeout,
     /// then the wings off): the flight clock moves on by as much,

@@ -85,6 +85,33 @@ impl Pacing {
         }
     }
 
+    /// Called when a tick begins, after its deadline: a tick that begins too far behind to
+    /// catch up, in a world that moved on meanwhile (a real vehicle), first takes the missed
+    /// periods onto its flight clock, so that it runs at its true time and the vehicle holds
+    /// the previous tick's command through the gap. The schedule stays on its grid (`base`
+    /// and `k` re-based). Returns the tick's slot on the grid. A world that waits (the
+    /// default simulation) is left alone: the schedule re-bases on the present after the tick.
+    fn catch_up_before_the_tick(
+        &self,
+        core: &mut LoopCore,
+        deadline: Instant,
+        base: &mut Instant,
+        k: &mut u32,
+    ) -> Instant {
+        let period = self.wall_period();
+        let begun = Instant::now();
+        if begun <= deadline + period * MAX_TICKS_BEHIND {
+            return deadline;
+        }
+        let missed = whole_periods(begun - deadline, period);
+        if !core.stalled_for(u64::from(missed)) {
+            return deadline;
+        }
+        *base = deadline + period * missed;
+        *k = 0;
+        *base
+    }
+
     /// Runs `core` until its stop flag is set.
     pub fn run(&self, core: &mut LoopCore) {
         let channels = std::sync::Arc::clone(core.channels());
@@ -140,8 +167,8 @@ impl Pacing {
                 // The tick itself ran too long to catch up: as before it (see
                 // `catch_up_before_the_tick`), or a simulation that waited resumes from now.
                 let missed = whole_periods(end - next, period);
-                base = if core.stalled_for(missed) {
-                    next + period * u32::try_from(missed).unwrap_or(u32::MAX)
+                base = if core.stalled_for(u64::from(missed)) {
+                    next + period * missed
                 } else {
                     end
                 };
@@ -154,39 +181,10 @@ impl Pacing {
     }
 }
 
-impl Pacing {
-    /// Called when a tick begins, after its deadline: a tick that begins too far behind to
-    /// catch up, in a world that moved on meanwhile (a real vehicle), first takes the missed
-    /// periods onto its flight clock, so that it runs at its true time and the vehicle holds
-    /// the previous tick's command through the gap. The schedule stays on its grid (`base`
-    /// and `k` re-based). Returns the tick's slot on the grid. A world that waits (the
-    /// default simulation) is left alone: the schedule re-bases on the present after the tick.
-    fn catch_up_before_the_tick(
-        &self,
-        core: &mut LoopCore,
-        deadline: Instant,
-        base: &mut Instant,
-        k: &mut u32,
-    ) -> Instant {
-        let period = self.wall_period();
-        let begun = Instant::now();
-        if begun <= deadline + period * MAX_TICKS_BEHIND {
-            return deadline;
-        }
-        let missed = whole_periods(begun - deadline, period);
-        if !core.stalled_for(missed) {
-            return deadline;
-        }
-        *base = deadline + period * u32::try_from(missed).unwrap_or(u32::MAX);
-        *k = 0;
-        *base
-    }
-}
-
 /// Whole periods in `late` (at most `u32::MAX`).
-fn whole_periods(late: Duration, period: Duration) -> u64 {
+fn whole_periods(late: Duration, period: Duration) -> u32 {
     let n = late.as_nanos() / period.as_nanos().max(1);
-    u64::try_from(n.min(u128::from(u32::MAX))).unwrap_or(u64::from(u32::MAX))
+    u32::try_from(n).unwrap_or(u32::MAX)
 }
 
 /// How long a tick later than the stall bound keeps the loop from counting as on time.

@@ -279,7 +279,6 @@ pub fn link_lines(
 ) -> [(String, egui::Color32); 2] {
     let m = &links.mocap;
     let age_s = age_s.or(m.newest_age_s);
-    let ms = |s: Option<f64>| s.map_or_else(|| "–".to_owned(), |s| format!("{:.1} ms", s * 1e3));
     let mocap = if m.connected {
         let fresh = age_s.is_some_and(|a| a <= MOCAP_LATE_S);
         let foreign = if m.foreign_datagrams > 0 {
@@ -335,10 +334,15 @@ pub fn link_lines(
     [mocap, drive]
 }
 
+/// A time in milliseconds to a tenth, `–` when there is none.
+fn ms(s: Option<f64>) -> String {
+    s.map_or_else(|| "–".to_owned(), |s| format!("{:.1} ms", s * 1e3))
+}
+
 /// The drive side's newest acknowledgement in words, and its colour: red with a fault, amber
 /// when late while the station sends packets (disarmed it sends none to acknowledge).
 fn drive_ack_words(a: &DriveAckStatus, driving: bool) -> (String, egui::Color32) {
-    let ms = format!("{:.1} ms", a.age_s * 1e3);
+    let ms = ms(Some(a.age_s));
     if !a.faults.is_empty() {
         let names: Vec<&str> = a
             .faults
