@@ -340,6 +340,52 @@ fn controller_switch_in_flight_is_bumpless() {
     assert!(mrac.step().flight.adaptive_force_n.norm() > 20e-6);
 }
 
+/// The norms a sample carries, and the norms of the weights after its tick, bit for bit.
+fn sampled_and_actual_norms(sim: &mut Simulation) -> ([u64; 3], [u64; 3]) {
+    let sampled = sim.step().flight.mrac_weight_norms_n;
+    let flight = sim.flight();
+    let actual = flight
+        .mrac()
+        .weight_norms_over(flight.config().mrac.network.count());
+    let bits = |v: Vec3| [v.x, v.y, v.z].map(f64::to_bits);
+    (bits(sampled), bits(actual))
+}
+
+#[test]
+fn every_sample_carries_the_norms_of_the_weights_through_switches_and_a_network_change() {
+    let mut sim = hovering_in_updraft();
+    let mut adapting = std::collections::HashSet::new();
+    for _ in 0..400 {
+        let (sampled, actual) = sampled_and_actual_norms(&mut sim);
+        assert_eq!(sampled, actual, "while the MRAC adapts");
+        adapting.insert(sampled);
+    }
+    assert!(
+        adapting.len() > 100,
+        "the weights must move: {} values",
+        adapting.len()
+    );
+    sim.flight_mut().set_mode(BENCHMARK_EKF);
+    for _ in 0..400 {
+        let (sampled, actual) = sampled_and_actual_norms(&mut sim);
+        assert_eq!(sampled, actual, "with the benchmark");
+    }
+    // Half the network: the norms sum 20 rows now, and the other 20 rows are not zero.
+    let before = sim.step().flight.mrac_weight_norms_n;
+    drop(
+        sim.flight_mut()
+            .set_config(config_with(&[("mrac.rbf_count", ParamValue::Number(20.0))])),
+    );
+    let (sampled, actual) = sampled_and_actual_norms(&mut sim);
+    assert_eq!(sampled, actual, "after the network changed");
+    assert_ne!(sampled, [before.x, before.y, before.z].map(f64::to_bits));
+    sim.flight_mut().set_mode(Mode::PAPER);
+    for _ in 0..400 {
+        let (sampled, actual) = sampled_and_actual_norms(&mut sim);
+        assert_eq!(sampled, actual, "adapting again");
+    }
+}
+
 #[test]
 fn trajectory_change_in_flight_keeps_the_adaptive_force_flowing() {
     let mut sim = hovering_in_updraft();

@@ -17,6 +17,7 @@ use crate::estimate::{
     BodyRateFilter, DesiredRateFilter, QuaternionRate, UpdateOutcome, VectorDerivative,
 };
 use crate::math::Vec3;
+use crate::math::memo::Memo;
 use crate::mocap::MocapFrame;
 use crate::trajectory::{BlendDuration, Setpoint, Trajectory, TrajectoryPlayer};
 use crate::vehicle::WING_COUNT;
@@ -130,12 +131,22 @@ pub struct FlightController {
     /// Time since the previous tick, s: the control period, or more after the loop stalled
     /// in a world that did not wait for it.
     tick_gap_s: f64,
+    /// The actuator-lag blend `1 − e^{−dt/τ}` of the MEKF's torque input, by `[dt, τ]`.
+    lag_blend: Memo<2, f64>,
+    /// The standing-torque mean's blend, by `[dt, τ]`.
+    standing_blend: Memo<2, f64>,
+    /// Cosines of the configuration's tilt limits, computed with the configuration.
+    tilt_cosines: TiltCosines,
+    /// ‖Ŵ‖ per axis over the network's rows, while the weights have not changed since it was
+    /// computed (`None`: compute it at the next sample).
+    weight_norms_n: Option<Vec3>,
 }
 
 impl FlightController {
     /// A disarmed controller that will fly `mission` after take-off.
     #[must_use]
     pub fn new(config: FlightConfig, mode: Mode, mission: Trajectory) -> Self {
+        let tilt_cosines = TiltCosines::of(&config);
         Self {
             config,
             mode,
@@ -178,6 +189,10 @@ impl FlightController {
             external_checks: PreArm::READY,
             previous_tick_s: None,
             tick_gap_s: 0.0,
+            tilt_cosines,
+            lag_blend: Memo::new(),
+            standing_blend: Memo::new(),
+            weight_norms_n: None,
         }
     }
 
@@ -243,12 +258,12 @@ impl FlightController {
         let running = self.ekf.is_running();
         let frame = self.last_frame.as_ref();
         let level =
-            frame.is_some_and(|f| (f.attitude * Vec3::z()).z >= fs.prearm_tilt_limit_rad.cos());
+            frame.is_some_and(|f| (f.attitude * Vec3::z()).z >= self.tilt_cosines.pre_arm_level);
         // The angle between two attitudes is 2·acos|⟨q₁, q₂⟩|, whichever hemisphere either is in.
         let converged = running
             && frame.is_some_and(|f| {
                 self.ekf.attitude().coords.dot(&f.attitude.coords).abs()
-                    >= (0.5 * PREARM_AGREEMENT_RAD).cos()
+                    >= self.tilt_cosines.pre_arm_agreement
             });
         self.external_checks
             .with(
@@ -305,9 +320,7 @@ impl FlightController {
             // Nothing flies, so there is nothing to keep bumpless: the next flight starts afresh.
             self.pending_gain_rebase = None;
             self.pending_mrac_toggle = None;
-            sample.mrac_weight_norms_n = self
-                .mrac
-                .weight_norms_over(self.config.mrac.network.count());
+            sample.mrac_weight_norms_n = self.weight_norms();
             self.last_torque_nm = Vec3::zeros();
             return sample;
         }
@@ -322,9 +335,7 @@ impl FlightController {
         sample.desired_force_n = desired.force_n;
         sample.adaptive_force_n = force.adaptive_force_n;
         sample.mrac_error = self.mrac.last_error;
-        sample.mrac_weight_norms_n = self
-            .mrac
-            .weight_norms_over(self.config.mrac.network.count());
+        sample.mrac_weight_norms_n = self.weight_norms();
         sample.mrac_engaged = self.mrac.engaged;
         sample.position_integral_m_s = self.position.integral_m_s;
         sample.thrust_n = actuation.thrust_n;
@@ -332,6 +343,15 @@ impl FlightController {
         sample.voltages_v = actuation.voltages_v;
         sample.saturation = actuation.saturation;
         sample
+    }
+
+    /// ‖Ŵ‖ per axis over the network's rows, computed again only after the weights (or the
+    /// network) may have changed: every tick the MRAC adapts, never while the benchmark flies.
+    fn weight_norms(&mut self) -> Vec3 {
+        let rows = self.config.mrac.network.count();
+        *self
+            .weight_norms_n
+            .get_or_insert_with(|| self.mrac.weight_norms_over(rows))
     }
 
     /// The sample of a tick before the laws run: what was measured and estimated, and nothing
@@ -372,6 +392,29 @@ impl FlightController {
             ekf_rejected: est.ekf_rejected,
             ekf_health: *self.ekf.health(),
             pre_arm: self.pre_arm(t),
+        }
+    }
+}
+
+/// Cosines of the tilt limits that the flight step compares `b3·n3` (or `|⟨q₁, q₂⟩|`) with
+/// every tick, computed once per configuration.
+#[derive(Debug, Clone, Copy)]
+struct TiltCosines {
+    /// `cos` of the tilt failsafe's limit.
+    failsafe: f64,
+    /// `cos` of the pre-arm check's level limit.
+    pre_arm_level: f64,
+    /// `cos` of half the pre-arm agreement angle.
+    pre_arm_agreement: f64,
+}
+
+impl TiltCosines {
+    fn of(config: &FlightConfig) -> Self {
+        let fs = &config.failsafe;
+        Self {
+            failsafe: fs.tilt_limit_rad.cos(),
+            pre_arm_level: fs.prearm_tilt_limit_rad.cos(),
+            pre_arm_agreement: (0.5 * PREARM_AGREEMENT_RAD).cos(),
         }
     }
 }

@@ -3,6 +3,7 @@
 //! and a small seeded random-number generator for the simulator.
 
 pub mod lyapunov;
+pub mod memo;
 pub mod quat;
 pub mod riccati;
 pub mod rng;

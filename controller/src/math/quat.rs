@@ -126,8 +126,15 @@ pub fn euler_zyx(q: &Quat) -> Vec3 {
     let (w, x, y, z) = (q.w, q.i, q.j, q.k);
     let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
     let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-    Vec3::new(roll, pitch, yaw)
+    Vec3::new(roll, pitch, yaw_zyx(q))
+}
+
+/// The yaw ψ of [`euler_zyx`] alone, rad in (−π, π] (bit for bit its third angle, without the
+/// roll and pitch that a per-tick yaw check does not need).
+#[must_use]
+pub fn yaw_zyx(q: &Quat) -> f64 {
+    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
 
 /// Quaternion from intrinsic Z-Y-X Euler angles (rad): `q = q_z(ψ) ⊗ q_y(θ) ⊗ q_x(φ)`.
@@ -180,6 +187,22 @@ mod tests {
     fn euler_round_trip() {
         let e = euler_zyx(&from_euler_zyx(0.4, -0.7, 2.0));
         assert!((e - Vec3::new(0.4, -0.7, 2.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn yaw_is_the_heading_of_the_forward_axis_in_every_quadrant() {
+        for yaw in [-3.1, -2.0, -0.5, 0.0, 0.7, 1.9, 3.1] {
+            for (roll, pitch) in [(0.0, 0.0), (0.4, -0.3), (-2.9, 1.2)] {
+                let q = from_euler_zyx(roll, pitch, yaw);
+                let b1_n = q * Vec3::x();
+                let heading = b1_n.y.atan2(b1_n.x);
+                assert!((yaw_zyx(&q) - yaw).abs() < 1e-9, "yaw {yaw} roll {roll}");
+                assert!(
+                    (yaw_zyx(&q) - heading).abs() < 1e-9,
+                    "yaw {yaw} roll {roll}"
+                );
+            }
+        }
     }
 
     #[test]

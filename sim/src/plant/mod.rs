@@ -30,6 +30,7 @@ pub mod wind;
 use serde::{Deserialize, Serialize};
 
 use crate::scenario::Scenario;
+use controller::math::memo::Memo;
 use controller::math::rng::Rng;
 use controller::math::{Quat, Vec3};
 use controller::mocap::MocapFrame;
@@ -123,9 +124,11 @@ pub struct Plant {
     torque_drift: TorqueDriftModel,
     mocap: MocapModel,
     time_s: f64,
-    wrench: PlantWrench,
     legs_in_contact: usize,
     diverged: bool,
+    /// The envelope lag's factors by substep length (the same every tick of a flight).
+    #[serde(skip)]
+    lag_factors: Memo<1, LagFactors>,
 }
 
 impl Plant {
@@ -189,9 +192,9 @@ impl Plant {
             ),
             mocap,
             time_s: 0.0,
-            wrench: PlantWrench::default(),
             legs_in_contact: 0,
             diverged: false,
+            lag_factors: Memo::new(),
         };
         plant.set_state(RigidBodyState {
             position_m: truth.placement_m,
@@ -216,7 +219,6 @@ impl Plant {
         if !self.diverged {
             self.legs_in_contact = self.update_contacts();
         }
-        self.refresh_wrench();
     }
 
     /// Integrates one control tick of `tick_dt_s` (s) with the wing amplitudes `voltages_v` (V;
@@ -233,7 +235,8 @@ impl Plant {
                 .apply_voltages(&mut self.actuators, voltages_v);
             let substeps = self.substeps_for_this_tick();
             let h = tick_dt_s / f64::from(substeps);
-            let lag = self.actuator_params.lag_over(h);
+            let params = &self.actuator_params;
+            let lag = self.lag_factors.get([h], |[h]| params.lag_over(h));
             for k in 0..substeps {
                 let t0 = start_s + f64::from(k) * h;
                 if !self.substep(t0, h, &lag) {
@@ -247,7 +250,6 @@ impl Plant {
             self.torque_drift.advance(tick_dt_s);
         }
         self.time_s = start_s + tick_dt_s;
-        self.refresh_wrench();
     }
 
     /// `physics.substeps_per_tick` near the ground or with D6 vibration, else the free-flight
@@ -267,15 +269,7 @@ impl Plant {
     /// One physics step from `t0` of length `h`; false if the result was not finite.
     fn substep(&mut self, t0: f64, h: f64, lag: &LagFactors) -> bool {
         let lifts = self.actuator_params.advance(&mut self.actuators, t0, lag);
-        let inputs = LoadInputs {
-            truth: &self.truth,
-            scenario: &self.scenario,
-            ground: &self.ground_params,
-            ground_state: &self.ground,
-            wind_m_s: self.wind.velocity_m_s(t0),
-            drift_torque_nm: self.torque_drift.torque_nm(),
-            actuator_wrench: self.actuator_params.wrench(&lifts),
-        };
+        let inputs = self.load_inputs(&lifts, self.wind.velocity_m_s(t0));
         let next = rk4_step(&self.body_params, &self.state, t0, h, |t, x| {
             let rotation = x.rotation();
             evaluate(&inputs, t, x, &rotation).body_loads(&rotation)
@@ -295,6 +289,20 @@ impl Plant {
         true
     }
 
+    /// What the loads depend on besides the pose and time, with the wings' `lifts` and the
+    /// wind `wind_m_s`.
+    fn load_inputs(&self, lifts: &[f64; WING_COUNT], wind_m_s: Vec3) -> LoadInputs<'_> {
+        LoadInputs {
+            truth: &self.truth,
+            scenario: &self.scenario,
+            ground: &self.ground_params,
+            ground_state: &self.ground,
+            wind_m_s,
+            drift_torque_nm: self.torque_drift.torque_nm(),
+            actuator_wrench: self.actuator_params.wrench(lifts),
+        }
+    }
+
     fn update_contacts(&mut self) -> usize {
         let s = &self.state;
         update_anchors(
@@ -305,23 +313,6 @@ impl Plant {
             &s.velocity_m_s,
             &s.body_rate_rad_s,
         )
-    }
-
-    fn refresh_wrench(&mut self) {
-        let lifts = self.actuator_params.delivered_lifts_n(&self.actuators);
-        let wind_m_s = self.wind.velocity_m_s(self.time_s);
-        let inputs = LoadInputs {
-            truth: &self.truth,
-            scenario: &self.scenario,
-            ground: &self.ground_params,
-            ground_state: &self.ground,
-            wind_m_s,
-            drift_torque_nm: self.torque_drift.torque_nm(),
-            actuator_wrench: self.actuator_params.wrench(&lifts),
-        };
-        let rotation = self.state.rotation();
-        let b = evaluate(&inputs, self.time_s, &self.state, &rotation);
-        self.wrench = PlantWrench::from_breakdown(&b, lifts, wind_m_s);
     }
 
     /// True body state at [`Plant::time_s`].
@@ -342,10 +333,16 @@ impl Plant {
         self.mocap.poll(self.time_s)
     }
 
-    /// True loads at the end of the last step (for logging).
+    /// True loads at the end of the last step (for logging), evaluated when asked: a flight
+    /// that does not log them does not pay a fifth load evaluation per tick.
     #[must_use]
     pub fn wrench(&self) -> PlantWrench {
-        self.wrench
+        let lifts = self.actuator_params.delivered_lifts_n(&self.actuators);
+        let wind_m_s = self.wind.velocity_m_s(self.time_s);
+        let inputs = self.load_inputs(&lifts, wind_m_s);
+        let rotation = self.state.rotation();
+        let b = evaluate(&inputs, self.time_s, &self.state, &rotation);
+        PlantWrench::from_breakdown(&b, lifts, wind_m_s)
     }
 
     /// The true vehicle drawn for this flight.

@@ -9,8 +9,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::wind::ou_factors;
 use crate::scenario::TorqueDriftConfig;
 use controller::math::Vec3;
+use controller::math::memo::Memo;
 use controller::math::rng::Rng;
 
 /// The drifting torque of one flight: its configuration, random stream and current value.
@@ -20,6 +22,9 @@ pub struct TorqueDriftModel {
     rng: Rng,
     /// Current torque at hover thrust, body frame, N·m.
     torque_nm: Vec3,
+    /// The OU step's factors, by `[dt, τ_c]` (one tick length per flight).
+    #[serde(skip)]
+    factors: Memo<2, (f64, f64)>,
 }
 
 impl TorqueDriftModel {
@@ -35,6 +40,7 @@ impl TorqueDriftModel {
             config: *config,
             rng,
             torque_nm,
+            factors: Memo::new(),
         }
     }
 
@@ -49,8 +55,9 @@ impl TorqueDriftModel {
         if !self.config.enabled {
             return;
         }
-        let a = (-dt_s / self.config.correlation_time_s).exp();
-        let b = (1.0 - a * a).max(0.0).sqrt();
+        let (a, b) = self
+            .factors
+            .get([dt_s, self.config.correlation_time_s], ou_factors);
         let xi = self.rng.normal3(1.0);
         self.torque_nm = self.torque_nm * a + self.config.std_nm.component_mul(&xi) * b;
     }

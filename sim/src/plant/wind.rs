@@ -10,7 +10,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::scenario::WindConfig;
 use controller::math::Vec3;
+use controller::math::memo::Memo;
 use controller::math::rng::Rng;
+
+/// The exact OU step's factors over `dt_s` for correlation time `tau_s`: `a = exp(−dt/τ)` and
+/// `√(1 − a²)` (the D2 wind's and the D11 drift's).
+pub(crate) fn ou_factors([dt_s, tau_s]: [f64; 2]) -> (f64, f64) {
+    let a = (-dt_s / tau_s).exp();
+    (a, (1.0 - a * a).max(0.0).sqrt())
+}
 
 /// Wind model: configuration plus its own random stream and OU state.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -19,6 +27,9 @@ pub struct WindModel {
     rng: Rng,
     /// Current zero-mean OU component, 𝒩, m/s.
     ou_m_s: Vec3,
+    /// The OU step's factors, by `[dt, τ_c]` (one tick length per flight).
+    #[serde(skip)]
+    factors: Memo<2, (f64, f64)>,
 }
 
 impl WindModel {
@@ -38,6 +49,7 @@ impl WindModel {
             config: *config,
             rng,
             ou_m_s,
+            factors: Memo::new(),
         }
     }
 
@@ -65,8 +77,9 @@ impl WindModel {
         if !self.config.enabled {
             return;
         }
-        let a = (-dt_s / self.config.correlation_time_s).exp();
-        let b = (1.0 - a * a).max(0.0).sqrt();
+        let (a, b) = self
+            .factors
+            .get([dt_s, self.config.correlation_time_s], ou_factors);
         for axis in 0..3 {
             let xi = self.rng.gaussian();
             self.ou_m_s[axis] = a * self.ou_m_s[axis] + self.config.std_m_s[axis] * b * xi;

@@ -61,6 +61,7 @@ impl FlightController {
         self.pending_mrac_toggle = None;
         self.mrac
             .restart(!self.config.reset_weights_between_flights);
+        self.weight_norms_n = None;
         self.airborne = false;
     }
 
@@ -118,6 +119,9 @@ impl FlightController {
             self.resync_reference();
         }
         self.features_ready = false;
+        // The network's size may have changed, and with it the rows the norms sum.
+        self.weight_norms_n = None;
+        self.tilt_cosines = TiltCosines::of(&config);
         std::mem::replace(&mut self.config, config)
     }
 

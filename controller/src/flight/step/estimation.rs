@@ -45,8 +45,10 @@ impl FlightController {
         self.realised_torque_nm = if !self.airborne {
             Vec3::zeros()
         } else if lag > 0.0 {
-            self.realised_torque_nm
-                + (self.last_torque_nm - self.realised_torque_nm) * (1.0 - (-dt / lag).exp())
+            let blend = self
+                .lag_blend
+                .get([dt, lag], |[dt, lag]| 1.0 - (-dt / lag).exp());
+            self.realised_torque_nm + (self.last_torque_nm - self.realised_torque_nm) * blend
         } else {
             self.last_torque_nm
         };
@@ -81,8 +83,10 @@ impl FlightController {
             // commands is the one it holds against a disturbance the model lacks (a bias, a
             // drifting misalignment). Fed to the model, that torque would spin the prediction
             // up at τ/J whenever the measurements stop; frozen during a gap.
-            self.standing_torque_nm +=
-                (torque_input_nm - self.standing_torque_nm) * (1.0 - (-dt / standing_tc).exp());
+            let blend = self
+                .standing_blend
+                .get([dt, standing_tc], |[dt, tc]| 1.0 - (-dt / tc).exp());
+            self.standing_torque_nm += (torque_input_nm - self.standing_torque_nm) * blend;
         }
         // The outcome is in the filter's health, which the sample carries.
         let _ = self

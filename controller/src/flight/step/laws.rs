@@ -123,6 +123,9 @@ impl FlightController {
             allow,
             dt,
         );
+        if allow {
+            self.weight_norms_n = None;
+        }
         ForceCommand {
             desired_force_n: out.desired_force_n,
             adaptive_force_n: f_ad,

@@ -27,7 +27,7 @@ impl FlightController {
                 .any(|i| position[i] < fs.geofence_min_m[i] || position[i] > fs.geofence_max_m[i])
             {
                 Some(FailsafeReason::Geofence)
-            } else if (est.attitude * Vec3::z()).z < fs.tilt_limit_rad.cos() {
+            } else if (est.attitude * Vec3::z()).z < self.tilt_cosines.failsafe {
                 Some(FailsafeReason::Tilt)
             } else if !finite {
                 Some(FailsafeReason::NonFinite)
@@ -75,7 +75,7 @@ impl FlightController {
             self.yaw_error_since_s = None;
             return false;
         }
-        let wrapped = wrap(crate::math::quat::euler_zyx(&est.attitude).z - self.reference_yaw_rad);
+        let wrapped = wrap(crate::math::quat::yaw_zyx(&est.attitude) - self.reference_yaw_rad);
         self.yaw_error_rad += wrap(wrapped - wrap(self.yaw_error_rad));
         if wrapped.abs() <= limit && est.rate_rad_s.z.abs() < 1.0 {
             self.yaw_error_rad = wrapped;
