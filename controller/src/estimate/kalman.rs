@@ -22,6 +22,7 @@ pub(crate) struct Estimate {
     pub covariance: Mat6,
 }
 
+#[cfg(test)]
 fn symmetrised(p: &Mat6) -> Mat6 {
     (p + p.transpose()) * 0.5
 }
@@ -198,15 +199,21 @@ impl Transition {
                 self.phi22 * p22 * self.phi22.transpose() + self.q22,
             )
         };
-        let mut out = Mat6::zeros();
-        out.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&((c11 + c11.transpose()) * 0.5));
-        out.fixed_view_mut::<3, 3>(0, 3).copy_from(&c12);
-        out.fixed_view_mut::<3, 3>(3, 0).copy_from(&c12.transpose());
-        out.fixed_view_mut::<3, 3>(3, 3)
-            .copy_from(&((c22 + c22.transpose()) * 0.5));
-        out
+        symmetric_from_blocks(&c11, &c12, &c22)
     }
+}
+
+/// `[[C₁₁, C₁₂], [C₁₂ᵀ, C₂₂]]` with the diagonal blocks symmetrised: a covariance computed on
+/// blocks, exactly symmetric.
+fn symmetric_from_blocks(c11: &Mat3, c12: &Mat3, c22: &Mat3) -> Mat6 {
+    let mut out = Mat6::zeros();
+    out.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&((c11 + c11.transpose()) * 0.5));
+    out.fixed_view_mut::<3, 3>(0, 3).copy_from(c12);
+    out.fixed_view_mut::<3, 3>(3, 0).copy_from(&c12.transpose());
+    out.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&((c22 + c22.transpose()) * 0.5));
+    out
 }
 
 /// Every entry exactly zero.
@@ -257,22 +264,65 @@ pub(crate) fn corrected(
     let dtheta: Vec3 = dx.fixed_rows::<3>(0).into_owned();
     let mut attitude = prior.attitude * exp_map(&dtheta);
     attitude.renormalize();
-    let mut kh = Mat6::zeros();
-    kh.fixed_columns_mut::<3>(0).copy_from(&k);
-    let i_kh = Mat6::identity() - kh;
-    let joseph = i_kh * p * i_kh.transpose() + k * meas_cov * k.transpose();
-    let mut reset = Mat6::identity();
-    reset
-        .fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(Mat3::identity() - skew(&dtheta) * 0.5));
+    let gain = [gain_rows(&k, 0), gain_rows(&k, 3)];
     Correction::Accepted {
         nis,
         posterior: Estimate {
             attitude,
             rate_rad_s: prior.rate_rad_s + dx.fixed_rows::<3>(3),
-            covariance: symmetrised(&(reset * joseph * reset.transpose())),
+            covariance: joseph_with_reset(p, &gain, meas_cov, &dtheta),
         },
     }
+}
+
+/// The 3×3 block of rows `row..row + 3` of the 6×3 gain.
+fn gain_rows(k: &nalgebra::SMatrix<f64, 6, 3>, row: usize) -> Mat3 {
+    k.fixed_rows::<3>(row).into_owned()
+}
+
+/// The Joseph form `(I − KH) P (I − KH)ᵀ + K R Kᵀ` with `H = [I 0]`, then the multiplicative
+/// reset `G = blkdiag(I − ½[δθ×], I)` as `G P Gᵀ`, exactly symmetric. Computed on 3×3 blocks:
+/// with `K = [K₁; K₂]` the step matrix is `[[I − K₁, 0], [−K₂, I]]`, whose zero and identity
+/// blocks leave 15 block products where the dense 6×6 form takes the equivalent of 38
+/// ([`joseph_with_reset_dense`], which the tests hold it to).
+fn joseph_with_reset(p: &Mat6, [k1, k2]: &[Mat3; 2], r: &Mat3, dtheta: &Vec3) -> Mat6 {
+    let (p11, p12, p21, p22) = (
+        block(p, 0, 0),
+        block(p, 0, 3),
+        block(p, 3, 0),
+        block(p, 3, 3),
+    );
+    let i_k1 = Mat3::identity() - k1;
+    // M = (I − KH) P.
+    let (m11, m12) = (i_k1 * p11, i_k1 * p12);
+    let (m21, m22) = (p21 - k2 * p11, p22 - k2 * p12);
+    let (k1_r, k2_r) = (k1 * r, k2 * r);
+    // J = M (I − KH)ᵀ + K R Kᵀ.
+    let j11 = m11 * i_k1.transpose() + k1_r * k1.transpose();
+    let j12 = m12 - m11 * k2.transpose() + k1_r * k2.transpose();
+    let j22 = m22 - m21 * k2.transpose() + k2_r * k2.transpose();
+    let gamma = Mat3::identity() - skew(dtheta) * 0.5;
+    let c11 = gamma * j11 * gamma.transpose();
+    symmetric_from_blocks(&c11, &(gamma * j12), &j22)
+}
+
+/// The dense 6×6 form of [`joseph_with_reset`] (tests only).
+#[cfg(test)]
+fn joseph_with_reset_dense(
+    p: &Mat6,
+    k: &nalgebra::SMatrix<f64, 6, 3>,
+    r: &Mat3,
+    dtheta: &Vec3,
+) -> Mat6 {
+    let mut kh = Mat6::zeros();
+    kh.fixed_columns_mut::<3>(0).copy_from(k);
+    let i_kh = Mat6::identity() - kh;
+    let joseph = i_kh * p * i_kh.transpose() + k * r * k.transpose();
+    let mut reset = Mat6::identity();
+    reset
+        .fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(Mat3::identity() - skew(dtheta) * 0.5));
+    symmetrised(&(reset * joseph * reset.transpose()))
 }
 
 #[cfg(test)]
@@ -349,6 +399,29 @@ mod block_tests {
             let t = Transition::new(&a, &s);
             assert_eq!(t.phi22_is_identity, f_ww == Mat3::zeros());
             assert_equals_the_dense_products(&t, &a, &s);
+        }
+    }
+
+    #[test]
+    fn block_joseph_update_with_reset_equals_the_dense_products() {
+        let p = covariance();
+        let r = Mat3::new(4e-4, 1e-5, 0.0, 1e-5, 3e-4, 2e-5, 0.0, 2e-5, 5e-4);
+        let s_inv = (p.fixed_view::<3, 3>(0, 0) + r)
+            .try_inverse()
+            .expect("S is positive definite");
+        let k = p.fixed_columns::<3>(0) * s_inv;
+        let gain = [gain_rows(&k, 0), gain_rows(&k, 3)];
+        for dtheta in [Vec3::zeros(), Vec3::new(0.02, -0.05, 0.01)] {
+            let (fast, dense) = (
+                joseph_with_reset(&p, &gain, &r, &dtheta),
+                joseph_with_reset_dense(&p, &k, &r, &dtheta),
+            );
+            assert!(
+                (fast - dense).norm() < 1e-14 * dense.norm(),
+                "{}",
+                (fast - dense).norm()
+            );
+            assert_eq!(fast, fast.transpose());
         }
     }
 
