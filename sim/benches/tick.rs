@@ -19,8 +19,9 @@ use sim::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
 use sim::scenario::Scenario;
 use sim::simulation::Simulation;
 
-/// A controller that is flying a hover, and the tick it is at.
-fn hovering_controller() -> (FlightController, u64, MocapFrame) {
+/// A controller that is flying a hover, the tick it is at, and the motion-capture frames the
+/// flight delivered over the next two seconds (500 Hz, noisy: no two poses alike).
+fn hovering_controller() -> (FlightController, u64, Vec<MocapFrame>) {
     let mut sim = Simulation::new(
         FlightConfig::paper(),
         Mode::PAPER,
@@ -35,31 +36,41 @@ fn hovering_controller() -> (FlightController, u64, MocapFrame) {
         last = sim.step();
     }
     assert_eq!(last.flight.state, FlightState::Flying);
-    let frame = *sim.flight().last_frame().expect("mocap frames");
-    (sim.flight().clone(), last.flight.tick + 1, frame)
+    let flight = sim.flight().clone();
+    let mut frames = Vec::new();
+    while sim.time_s() < 7.0 {
+        if sim.step().flight.new_frame {
+            frames.extend(sim.flight().last_frame().copied());
+        }
+    }
+    (flight, last.flight.tick + 1, frames)
 }
 
-/// Benchmarks `flight.step` hovering, with a synthetic 500-Hz frame stream continuing the
-/// recorded one.
+/// Benchmarks `flight.step` hovering, fed the recorded frames again and again (a frame every
+/// fourth tick, renumbered and re-stamped with the recording's latency), and checks that it
+/// was still flying at the end: a controller that failed safe (a frozen pose, say) would
+/// measure a cheaper tick than the one that flies.
 fn bench_hover(
     c: &mut Criterion,
     name: &str,
     mut flight: FlightController,
     mut tick: u64,
-    template: MocapFrame,
+    frames: &[MocapFrame],
 ) {
     let dt = flight.config().dt_s;
-    let mut sequence = template.sequence;
+    let mut sequence = frames.last().expect("frames").sequence;
+    let mut next = frames.iter().cycle();
     c.bench_function(name, |b| {
         b.iter(|| {
             let time_s = tick as f64 * dt;
             let mocap = tick.is_multiple_of(4).then(|| {
+                let recorded = next.next().expect("a cycle never ends");
                 sequence += 1;
                 MocapFrame {
                     sequence,
-                    capture_time_s: time_s - 4e-3,
+                    capture_time_s: time_s - (recorded.arrival_time_s - recorded.capture_time_s),
                     arrival_time_s: time_s,
-                    ..template
+                    ..*recorded
                 }
             });
             let sample = flight.step(&TickInput {
@@ -71,23 +82,28 @@ fn bench_hover(
             black_box(sample.voltages_v)
         });
     });
+    assert_eq!(
+        flight.state(),
+        FlightState::Flying,
+        "{name} measured a controller that stopped flying"
+    );
 }
 
 fn control_tick(c: &mut Criterion) {
-    let (flight, tick, template) = hovering_controller();
-    bench_hover(c, "control_tick", flight, tick, template);
+    let (flight, tick, frames) = hovering_controller();
+    bench_hover(c, "control_tick", flight, tick, &frames);
 }
 
 /// The same tick without latency replay, to show what the 4-ms replay costs.
 fn control_tick_without_replay(c: &mut Criterion) {
-    let (mut flight, tick, template) = hovering_controller();
+    let (mut flight, tick, frames) = hovering_controller();
     let p = ParamSet::defaults()
         .with("ekf.latency_mode", ParamValue::Text("none".into()))
         .expect("valid");
     let cfg =
         FlightConfig::from_params(&p, &VehicleParams::bee_plus_plus(), 5e-4).expect("certifies");
     drop(flight.set_config(cfg));
-    bench_hover(c, "control_tick_no_replay", flight, tick, template);
+    bench_hover(c, "control_tick_no_replay", flight, tick, &frames);
 }
 
 /// One plant tick hovering open loop at `height_m` (put back when it drifts 5 cm away or below
