@@ -205,8 +205,11 @@ fn the_station_flies_the_arena_binary_over_sockets_and_its_sigkill_leaves_the_dr
         .unwrap_or_else(|| panic!("no silence in {timeout_line:?}"));
     let timeout_ms = protocol::drive::DRIVE_TIMEOUT_S * 1e3;
     let tick_ms = controller::flight::CONTROL_PERIOD_S * 1e3;
+    // The log prints the silence to 0.1 ms: a silence just past the timeout reads as the
+    // timeout itself ("20.0 ms"), so the printed value is at least the timeout, and at most one
+    // tick more.
     assert!(
-        silence_ms > timeout_ms && silence_ms <= timeout_ms + tick_ms + 0.05,
+        silence_ms >= timeout_ms && silence_ms <= timeout_ms + tick_ms + 0.05,
         "outputs zeroed after {silence_ms} ms of silence: {timeout_line}"
     );
     // Without thrust the vehicle falls to the floor.

@@ -1,85 +1,96 @@
 //! Criterion benchmarks of the two hot paths (issue: control tick ≤ 2 µs, plant tick ≤ 3 µs
 //! median on the 2-core CI machine):
 //!
-//! * `control_tick`: one `FlightController::step` while hovering with the MRAC (40 RBFs), both
-//!   rate filters, the attitude law and the mixer; a mocap frame arrives every 4th tick (500 Hz).
+//! * `control_tick`: one `FlightController::step` of a closed-loop hover with the MRAC (40 RBFs)
+//!   adapting, both rate filters, the attitude law and the mixer; a mocap frame arrives every
+//!   4th tick (500 Hz). The simulated vehicle flies on the commands; only the step is timed.
 //! * `plant_tick`: one control period of the simulated Bee++ in free flight in the `paper`
-//!   scenario (5 RK4 substeps, every disturbance of the scenario on, mocap model included).
+//!   scenario (one RK4 step, every disturbance of the scenario on, mocap model included);
+//!   `plant_tick_near_ground`: five substeps.
 
 use std::hint::black_box;
+use std::time::{Duration, Instant};
 
-use controller::flight::{FlightConfig, FlightController, FlightState, Mode, TickInput};
+use controller::flight::{
+    FlightConfig, FlightController, FlightSample, FlightState, Mode, StateCommand, TickInput,
+    Vehicle,
+};
 use controller::math::Vec3;
-use controller::mocap::MocapFrame;
 use controller::params::{ParamSet, ParamValue};
 use controller::trajectory::Trajectory;
 use controller::vehicle::VehicleParams;
 use criterion::{Criterion, criterion_group, criterion_main};
 use sim::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
 use sim::scenario::Scenario;
-use sim::simulation::Simulation;
+use sim::simulation::SimulatedBee;
 
-/// A controller that is flying a hover, the tick it is at, and the motion-capture frames the
-/// flight delivered over the next two seconds (500 Hz, noisy: no two poses alike).
-fn hovering_controller() -> (FlightController, u64, Vec<MocapFrame>) {
-    let mut sim = Simulation::new(
-        FlightConfig::paper(),
-        Mode::PAPER,
-        Trajectory::paper_hover(),
-        &Scenario::nominal(),
-        1,
-    )
-    .expect("nominal scenario");
-    sim.arm_and_take_off().expect("take off");
-    let mut last = sim.step();
-    while sim.time_s() < 5.0 {
-        last = sim.step();
+/// The nominal vehicle (seed 1) and its controller with `config`, hovering 5 s after the
+/// take-off, and the next tick's index.
+fn hovering(config: FlightConfig) -> (FlightController, SimulatedBee, u64) {
+    let mut vehicle =
+        SimulatedBee::new(&config.vehicle, &Scenario::nominal(), 1).expect("nominal scenario");
+    let mut flight = FlightController::new(config, Mode::PAPER, Trajectory::paper_hover());
+    let dt = flight.config().dt_s;
+    let mut tick = 0;
+    while !closed_loop_tick(&mut flight, &mut vehicle, &mut tick)
+        .pre_arm
+        .is_ready()
+    {}
+    let now_s = tick as f64 * dt;
+    flight.command(StateCommand::Arm, now_s).expect("arms");
+    flight
+        .command(StateCommand::Takeoff, now_s)
+        .expect("takes off");
+    while (tick as f64 * dt) < now_s + 5.0 {
+        closed_loop_tick(&mut flight, &mut vehicle, &mut tick);
     }
-    assert_eq!(last.flight.state, FlightState::Flying);
-    let flight = sim.flight().clone();
-    let mut frames = Vec::new();
-    while sim.time_s() < 7.0 {
-        if sim.step().flight.new_frame {
-            frames.extend(sim.flight().last_frame().copied());
-        }
-    }
-    (flight, last.flight.tick + 1, frames)
+    assert_eq!(flight.state(), FlightState::Flying);
+    (flight, vehicle, tick)
 }
 
-/// Benchmarks `flight.step` hovering, fed the recorded frames again and again (a frame every
-/// fourth tick, renumbered and re-stamped with the recording's latency), and checks that it
-/// was still flying at the end: a controller that failed safe (a frozen pose, say) would
-/// measure a cheaper tick than the one that flies.
-fn bench_hover(
-    c: &mut Criterion,
-    name: &str,
-    mut flight: FlightController,
-    mut tick: u64,
-    frames: &[MocapFrame],
-) {
+/// One tick of the closed loop: the vehicle's newest frame, the step, the commands flown.
+fn closed_loop_tick(
+    flight: &mut FlightController,
+    vehicle: &mut SimulatedBee,
+    tick: &mut u64,
+) -> FlightSample {
     let dt = flight.config().dt_s;
-    let mut sequence = frames.last().expect("frames").sequence;
-    let mut next = frames.iter().cycle();
+    let time_s = *tick as f64 * dt;
+    let mocap = vehicle.newest_frame(time_s);
+    let sample = flight.step(&TickInput {
+        tick: *tick,
+        time_s,
+        mocap,
+    });
+    vehicle.actuate(&sample.voltages_v, dt);
+    *tick += 1;
+    sample
+}
+
+/// Benchmarks `FlightController::step` in a closed-loop hover: the simulated vehicle flies on
+/// the commands, and only the step itself is timed (`iter_custom`; the two clock reads around
+/// it are in the figure). The controller must still fly, with the MRAC engaged, at the end.
+fn bench_hover(c: &mut Criterion, name: &str, config: FlightConfig) {
+    let (mut flight, mut vehicle, mut tick) = hovering(config);
+    let dt = flight.config().dt_s;
     c.bench_function(name, |b| {
-        b.iter(|| {
-            let time_s = tick as f64 * dt;
-            let mocap = tick.is_multiple_of(4).then(|| {
-                let recorded = next.next().expect("a cycle never ends");
-                sequence += 1;
-                MocapFrame {
-                    sequence,
-                    capture_time_s: time_s - (recorded.arrival_time_s - recorded.capture_time_s),
-                    arrival_time_s: time_s,
-                    ..*recorded
-                }
-            });
-            let sample = flight.step(&TickInput {
-                tick,
-                time_s,
-                mocap,
-            });
-            tick += 1;
-            black_box(sample.voltages_v)
+        b.iter_custom(|iters| {
+            let mut timed = Duration::ZERO;
+            for _ in 0..iters {
+                let time_s = tick as f64 * dt;
+                let mocap = vehicle.newest_frame(time_s);
+                let input = TickInput {
+                    tick,
+                    time_s,
+                    mocap,
+                };
+                let start = Instant::now();
+                let sample = flight.step(black_box(&input));
+                timed += start.elapsed();
+                vehicle.actuate(&sample.voltages_v, dt);
+                tick += 1;
+            }
+            timed
         });
     });
     assert_eq!(
@@ -87,23 +98,24 @@ fn bench_hover(
         FlightState::Flying,
         "{name} measured a controller that stopped flying"
     );
+    assert!(
+        flight.mrac().engaged,
+        "{name} ended without the MRAC engaged"
+    );
 }
 
 fn control_tick(c: &mut Criterion) {
-    let (flight, tick, frames) = hovering_controller();
-    bench_hover(c, "control_tick", flight, tick, &frames);
+    bench_hover(c, "control_tick", FlightConfig::paper());
 }
 
 /// The same tick without latency replay, to show what the 4-ms replay costs.
 fn control_tick_without_replay(c: &mut Criterion) {
-    let (mut flight, tick, frames) = hovering_controller();
     let p = ParamSet::defaults()
         .with("ekf.latency_mode", ParamValue::Text("none".into()))
         .expect("valid");
     let cfg =
         FlightConfig::from_params(&p, &VehicleParams::bee_plus_plus(), 5e-4).expect("certifies");
-    drop(flight.set_config(cfg));
-    bench_hover(c, "control_tick_no_replay", flight, tick, &frames);
+    bench_hover(c, "control_tick_no_replay", cfg);
 }
 
 /// One plant tick hovering open loop at `height_m` (put back when it drifts 5 cm away or below

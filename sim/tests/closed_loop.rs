@@ -380,10 +380,17 @@ fn every_sample_carries_the_norms_of_the_weights_through_switches_and_a_network_
     assert_eq!(sampled, actual, "after the network changed");
     assert_ne!(sampled, [before.x, before.y, before.z].map(f64::to_bits));
     sim.flight_mut().set_mode(Mode::PAPER);
+    let mut adapting_again = std::collections::HashSet::new();
     for _ in 0..400 {
         let (sampled, actual) = sampled_and_actual_norms(&mut sim);
         assert_eq!(sampled, actual, "adapting again");
+        adapting_again.insert(sampled);
     }
+    assert!(
+        adapting_again.len() > 100,
+        "the weights must move again: {} values",
+        adapting_again.len()
+    );
 }
 
 #[test]
