@@ -11,10 +11,7 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use controller::flight::{
-    FlightConfig, FlightController, FlightSample, FlightState, Mode, StateCommand, TickInput,
-    Vehicle,
-};
+use controller::flight::{FlightConfig, FlightLoop, FlightState, Mode, TickInput, Vehicle};
 use controller::math::Vec3;
 use controller::params::{ParamSet, ParamValue};
 use controller::trajectory::Trajectory;
@@ -22,77 +19,56 @@ use controller::vehicle::VehicleParams;
 use criterion::{Criterion, criterion_group, criterion_main};
 use sim::plant::{Plant, RigidBodyState, nominal_hover_voltage_v};
 use sim::scenario::Scenario;
-use sim::simulation::SimulatedBee;
+use sim::simulation::{SimulatedBee, Simulation};
 
 /// The nominal vehicle (seed 1) and its controller with `config`, hovering 5 s after the
-/// take-off, and the next tick's index.
-fn hovering(config: FlightConfig) -> (FlightController, SimulatedBee, u64) {
-    let mut vehicle =
-        SimulatedBee::new(&config.vehicle, &Scenario::nominal(), 1).expect("nominal scenario");
-    let mut flight = FlightController::new(config, Mode::PAPER, Trajectory::paper_hover());
-    let dt = flight.config().dt_s;
-    let mut tick = 0;
-    while !closed_loop_tick(&mut flight, &mut vehicle, &mut tick)
-        .pre_arm
-        .is_ready()
-    {}
-    let now_s = tick as f64 * dt;
-    flight.command(StateCommand::Arm, now_s).expect("arms");
-    flight
-        .command(StateCommand::Takeoff, now_s)
-        .expect("takes off");
-    while (tick as f64 * dt) < now_s + 5.0 {
-        closed_loop_tick(&mut flight, &mut vehicle, &mut tick);
+/// take-off, as the closed loop's two sides.
+fn hovering(config: FlightConfig) -> FlightLoop<SimulatedBee> {
+    let mut sim = Simulation::new(
+        config,
+        Mode::PAPER,
+        Trajectory::paper_hover(),
+        &Scenario::nominal(),
+        1,
+    )
+    .expect("nominal scenario");
+    sim.arm_and_take_off().expect("take off");
+    let airborne_s = sim.time_s();
+    while sim.time_s() < airborne_s + 5.0 {
+        sim.step();
     }
-    assert_eq!(flight.state(), FlightState::Flying);
-    (flight, vehicle, tick)
-}
-
-/// One tick of the closed loop: the vehicle's newest frame, the step, the commands flown.
-fn closed_loop_tick(
-    flight: &mut FlightController,
-    vehicle: &mut SimulatedBee,
-    tick: &mut u64,
-) -> FlightSample {
-    let dt = flight.config().dt_s;
-    let time_s = *tick as f64 * dt;
-    let mocap = vehicle.newest_frame(time_s);
-    let sample = flight.step(&TickInput {
-        tick: *tick,
-        time_s,
-        mocap,
-    });
-    vehicle.actuate(&sample.voltages_v, dt);
-    *tick += 1;
-    sample
+    assert_eq!(sim.flight().state(), FlightState::Flying);
+    sim.into_loop()
 }
 
 /// Benchmarks `FlightController::step` in a closed-loop hover: the simulated vehicle flies on
 /// the commands, and only the step itself is timed (`iter_custom`; the two clock reads around
 /// it are in the figure). The controller must still fly, with the MRAC engaged, at the end.
 fn bench_hover(c: &mut Criterion, name: &str, config: FlightConfig) {
-    let (mut flight, mut vehicle, mut tick) = hovering(config);
-    let dt = flight.config().dt_s;
+    let mut closed_loop = hovering(config);
+    let mut tick = closed_loop.tick();
+    let dt = closed_loop.flight().config().dt_s;
     c.bench_function(name, |b| {
         b.iter_custom(|iters| {
             let mut timed = Duration::ZERO;
             for _ in 0..iters {
                 let time_s = tick as f64 * dt;
-                let mocap = vehicle.newest_frame(time_s);
+                let mocap = closed_loop.vehicle_mut().newest_frame(time_s);
                 let input = TickInput {
                     tick,
                     time_s,
                     mocap,
                 };
                 let start = Instant::now();
-                let sample = flight.step(black_box(&input));
+                let sample = closed_loop.flight_mut().step(black_box(&input));
                 timed += start.elapsed();
-                vehicle.actuate(&sample.voltages_v, dt);
+                closed_loop.vehicle_mut().actuate(&sample.voltages_v, dt);
                 tick += 1;
             }
             timed
         });
     });
+    let flight = closed_loop.flight();
     assert_eq!(
         flight.state(),
         FlightState::Flying,

@@ -340,56 +340,47 @@ fn controller_switch_in_flight_is_bumpless() {
     assert!(mrac.step().flight.adaptive_force_n.norm() > 20e-6);
 }
 
-/// The norms a sample carries, and the norms of the weights after its tick, bit for bit.
-fn sampled_and_actual_norms(sim: &mut Simulation) -> ([u64; 3], [u64; 3]) {
-    let sampled = sim.step().flight.mrac_weight_norms_n;
-    let flight = sim.flight();
-    let actual = flight
-        .mrac()
-        .weight_norms_over(flight.config().mrac.network.count());
-    let bits = |v: Vec3| [v.x, v.y, v.z].map(f64::to_bits);
-    (bits(sampled), bits(actual))
+fn norm_bits(v: Vec3) -> [u64; 3] {
+    [v.x, v.y, v.z].map(f64::to_bits)
+}
+
+/// Flies `ticks` ticks asserting that each sample carries the norms of the weights after its
+/// tick, bit for bit (`flying`: what is being flown); returns how many distinct norms it saw
+/// and the last.
+fn sampled_norms(sim: &mut Simulation, ticks: usize, flying: &str) -> (usize, [u64; 3]) {
+    let mut seen = std::collections::HashSet::new();
+    let mut last = [0; 3];
+    for _ in 0..ticks {
+        last = norm_bits(sim.step().flight.mrac_weight_norms_n);
+        let flight = sim.flight();
+        let actual = flight
+            .mrac()
+            .weight_norms_over(flight.config().mrac.network.count());
+        assert_eq!(last, norm_bits(actual), "{flying}");
+        seen.insert(last);
+    }
+    (seen.len(), last)
 }
 
 #[test]
 fn every_sample_carries_the_norms_of_the_weights_through_switches_and_a_network_change() {
     let mut sim = hovering_in_updraft();
-    let mut adapting = std::collections::HashSet::new();
-    for _ in 0..400 {
-        let (sampled, actual) = sampled_and_actual_norms(&mut sim);
-        assert_eq!(sampled, actual, "while the MRAC adapts");
-        adapting.insert(sampled);
-    }
-    assert!(
-        adapting.len() > 100,
-        "the weights must move: {} values",
-        adapting.len()
-    );
+    let (adapting, _) = sampled_norms(&mut sim, 400, "while the MRAC adapts");
+    assert!(adapting > 100, "the weights must move: {adapting} values");
     sim.flight_mut().set_mode(BENCHMARK_EKF);
-    for _ in 0..400 {
-        let (sampled, actual) = sampled_and_actual_norms(&mut sim);
-        assert_eq!(sampled, actual, "with the benchmark");
-    }
+    let (_, before) = sampled_norms(&mut sim, 400, "with the benchmark");
     // Half the network: the norms sum 20 rows now, and the other 20 rows are not zero.
-    let before = sim.step().flight.mrac_weight_norms_n;
     drop(
         sim.flight_mut()
             .set_config(config_with(&[("mrac.rbf_count", ParamValue::Number(20.0))])),
     );
-    let (sampled, actual) = sampled_and_actual_norms(&mut sim);
-    assert_eq!(sampled, actual, "after the network changed");
-    assert_ne!(sampled, [before.x, before.y, before.z].map(f64::to_bits));
+    let (_, after) = sampled_norms(&mut sim, 1, "after the network changed");
+    assert_ne!(after, before);
     sim.flight_mut().set_mode(Mode::PAPER);
-    let mut adapting_again = std::collections::HashSet::new();
-    for _ in 0..400 {
-        let (sampled, actual) = sampled_and_actual_norms(&mut sim);
-        assert_eq!(sampled, actual, "adapting again");
-        adapting_again.insert(sampled);
-    }
+    let (adapting_again, _) = sampled_norms(&mut sim, 400, "adapting again");
     assert!(
-        adapting_again.len() > 100,
-        "the weights must move again: {} values",
-        adapting_again.len()
+        adapting_again > 100,
+        "the weights must move again: {adapting_again} values"
     );
 }
 
