@@ -130,21 +130,20 @@ pub struct MocapReport {
 #[must_use]
 pub fn mocap_definition() -> String {
     with_nested(
-        "# One motion-capture report as the station received it, before the flight loop.
-         # Station wall clock at receipt
-builtin_interfaces/Time received
-         # The tracker's own time stamp
-builtin_interfaces/Time sent
-         string tracker
-         # As reported: the tracker's units and axes, quaternion x y z w
-         float64[3] reported_position
-float64[4] reported_quaternion_xyzw
-         # Mapped into the world frame by the configured convention: m, and q_NB w x y z
-         geometry_msgs/Point position
-float64[4] attitude_wxyz
-         # accepted, or the plausibility gate's reason for refusing it
-string verdict
-",
+        "# One motion-capture report as the station received it, before the flight loop.\n\
+         # Station wall clock at receipt\n\
+         builtin_interfaces/Time received\n\
+         # The tracker's own time stamp\n\
+         builtin_interfaces/Time sent\n\
+         string tracker\n\
+         # As reported: the tracker's units and axes, quaternion x y z w\n\
+         float64[3] reported_position\n\
+         float64[4] reported_quaternion_xyzw\n\
+         # Mapped into the world frame by the configured convention: m, and q_NB w x y z\n\
+         geometry_msgs/Point position\n\
+         float64[4] attitude_wxyz\n\
+         # accepted, or the plausibility gate's reason for refusing it\n\
+         string verdict\n",
         &[TIME, POINT],
     )
 }
@@ -211,22 +210,25 @@ pub fn record_message(s: &TelemetrySample) -> Vec<u8> {
     ros2::cdr_from_record(TelemetrySample::FIELDS, &bytes)
 }
 
-/// The measured pose of `s` (position of the newest frame, attitude estimate).
+/// The measured pose of `s` (position of the newest frame, attitude estimate), stamped
+/// `stamp_unix_ns`: its log time (a headless flight, without a wall clock, stamps its flight
+/// time, as it logs it).
 #[must_use]
-pub fn pose_message(s: &TelemetrySample) -> Vec<u8> {
+pub fn pose_message(s: &TelemetrySample, stamp_unix_ns: u64) -> Vec<u8> {
     let mut w = CdrWriter::new();
-    time(&mut w, s.unix_time_ns);
+    time(&mut w, stamp_unix_ns);
     w.string(WORLD_FRAME);
     xyz(&mut w, s.position_m.map(f64::from));
     quaternion_xyzw(&mut w, s.attitude_wxyz);
     w.finish()
 }
 
-/// The reference pose of `s`: the reference position, level, at the reference yaw.
+/// The reference pose of `s`: the reference position, level, at the reference yaw; stamped
+/// `stamp_unix_ns` as [`pose_message`].
 #[must_use]
-pub fn reference_message(s: &TelemetrySample) -> Vec<u8> {
+pub fn reference_message(s: &TelemetrySample, stamp_unix_ns: u64) -> Vec<u8> {
     let mut w = CdrWriter::new();
-    time(&mut w, s.unix_time_ns);
+    time(&mut w, stamp_unix_ns);
     w.string(WORLD_FRAME);
     xyz(&mut w, s.reference_m.map(f64::from));
     let half = f64::from(s.reference_yaw_rad) / 2.0;
@@ -236,11 +238,12 @@ pub fn reference_message(s: &TelemetrySample) -> Vec<u8> {
     w.finish()
 }
 
-/// The `world` → `body` transform of `s`.
+/// The `world` → `body` transform of `s`, stamped `stamp_unix_ns` as [`pose_message`] (viewers
+/// look transforms up by this stamp).
 #[must_use]
-pub fn tf_message(s: &TelemetrySample) -> Vec<u8> {
+pub fn tf_message(s: &TelemetrySample, stamp_unix_ns: u64) -> Vec<u8> {
     let mut w = CdrWriter::new();
-    time(&mut w, s.unix_time_ns);
+    time(&mut w, stamp_unix_ns);
     w.string(WORLD_FRAME);
     w.string(BODY_FRAME);
     xyz(&mut w, s.position_m.map(f64::from));
@@ -299,4 +302,34 @@ pub fn log_from_cdr(data: &[u8]) -> Option<(u8, String, String)> {
     let message = string()?;
     let name = string()?;
     Some((level, message, name))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{
+        log_definition, mocap_definition, pose_definition, record_definition, tf_definition,
+    };
+    use crate::scene::scene_definition;
+
+    /// A `.msg` line starts with its type, a comment or a section's `MSG:` header: rosidl's
+    /// parser (behind the official Python decoder) splits it at the first space, so an indented
+    /// line has an empty type and the whole schema fails to parse.
+    #[test]
+    fn every_schema_line_starts_at_the_first_column() {
+        for (name, text) in [
+            ("pose", pose_definition()),
+            ("tf", tf_definition()),
+            ("log", log_definition()),
+            ("mocap", mocap_definition()),
+            ("record", record_definition()),
+            ("scene", scene_definition()),
+        ] {
+            for line in text.lines().filter(|l| !l.is_empty()) {
+                assert!(
+                    !line.starts_with(char::is_whitespace),
+                    "{name}: an indented line: {line:?}"
+                );
+            }
+        }
+    }
 }

@@ -164,10 +164,16 @@ impl Scene {
         }
     }
 
-    /// The scene message of sample `s` for the reader at `cursor`: the vehicle, and the world
-    /// part when this reader lacks it or got it [`WORLD_EVERY_TICKS`] ago.
+    /// The scene message of sample `s` for the reader at `cursor`, its entities stamped
+    /// `stamp_unix_ns` (as [`crate::channels::pose_message`]): the vehicle, and the world part
+    /// when this reader lacks it or got it [`WORLD_EVERY_TICKS`] ago.
     #[must_use]
-    pub fn message(&self, s: &TelemetrySample, cursor: &mut SceneCursor) -> Vec<u8> {
+    pub fn message(
+        &self,
+        s: &TelemetrySample,
+        stamp_unix_ns: u64,
+        cursor: &mut SceneCursor,
+    ) -> Vec<u8> {
         let world = self.world.as_ref().filter(|_| match cursor.sent {
             None => true,
             Some((version, tick)) => {
@@ -180,16 +186,16 @@ impl Scene {
         let mut w = CdrWriter::new();
         w.u32(0); // deletions
         w.u32(if world.is_some() { 3 } else { 1 });
-        self.vehicle(&mut w, s);
+        self.vehicle(&mut w, s, stamp_unix_ns);
         if let Some(world) = world {
-            geofence(&mut w, s.unix_time_ns, world.geofence_m);
-            path(&mut w, s.unix_time_ns, &world.path_m);
+            geofence(&mut w, stamp_unix_ns, world.geofence_m);
+            path(&mut w, stamp_unix_ns, &world.path_m);
         }
         w.finish()
     }
 
-    fn vehicle(&self, w: &mut CdrWriter, s: &TelemetrySample) {
-        entity_header(w, s.unix_time_ns, BODY_FRAME, "vehicle");
+    fn vehicle(&self, w: &mut CdrWriter, s: &TelemetrySample, stamp_unix_ns: u64) {
+        entity_header(w, stamp_unix_ns, BODY_FRAME, "vehicle");
         let metadata: Vec<(String, String)> = ["FL", "BL", "BR", "FR"]
             .iter()
             .zip(s.voltages_v)
@@ -353,26 +359,32 @@ mod tests {
         let mut scene = Scene::new(Some(world()), 250.0);
         let mut cursor = SceneCursor::default();
         let len = |m: Vec<u8>| m.len();
-        let first = len(scene.message(&sample(0), &mut cursor));
-        let vehicle_only = len(scene.message(&sample(200), &mut cursor));
+        let first = len(scene.message(&sample(0), 0, &mut cursor));
+        let vehicle_only = len(scene.message(&sample(200), 0, &mut cursor));
         assert!(first > vehicle_only + 160 * 24, "{first} vs {vehicle_only}");
-        assert_eq!(len(scene.message(&sample(1800), &mut cursor)), vehicle_only);
-        assert_eq!(len(scene.message(&sample(2000), &mut cursor)), first);
+        assert_eq!(
+            len(scene.message(&sample(1800), 0, &mut cursor)),
+            vehicle_only
+        );
+        assert_eq!(len(scene.message(&sample(2000), 0, &mut cursor)), first);
         let mut moved = world();
         moved.geofence_m.1[2] = 0.8;
         scene.set_world(moved);
-        assert_eq!(len(scene.message(&sample(2200), &mut cursor)), first);
+        assert_eq!(len(scene.message(&sample(2200), 0, &mut cursor)), first);
         // Another reader has its own cursor.
         let mut late = SceneCursor::default();
-        assert_eq!(len(scene.message(&sample(2400), &mut late)), first);
-        assert_eq!(len(scene.message(&sample(2400), &mut cursor)), vehicle_only);
+        assert_eq!(len(scene.message(&sample(2400), 0, &mut late)), first);
+        assert_eq!(
+            len(scene.message(&sample(2400), 0, &mut cursor)),
+            vehicle_only
+        );
     }
 
     #[test]
     fn a_scene_without_a_world_draws_the_vehicle_alone() {
         let scene = Scene::default();
         let mut cursor = SceneCursor::default();
-        let m = scene.message(&sample(0), &mut cursor);
+        let m = scene.message(&sample(0), 0, &mut cursor);
         // Header, no deletions, one entity.
         assert_eq!(&m[4..12], &[0, 0, 0, 0, 1, 0, 0, 0]);
     }

@@ -282,12 +282,12 @@ impl<S: Storage> Recording<S> {
         let t = log_time_ns;
         self.put(self.ids.record, t, &channels::record_message(s))?;
         if s.tick.is_multiple_of(channels::VIEWER_EVERY_TICKS) {
-            self.put(self.ids.pose, t, &channels::pose_message(s))?;
-            self.put(self.ids.reference, t, &channels::reference_message(s))?;
-            self.put(self.ids.tf, t, &channels::tf_message(s))?;
+            self.put(self.ids.pose, t, &channels::pose_message(s, t))?;
+            self.put(self.ids.reference, t, &channels::reference_message(s, t))?;
+            self.put(self.ids.tf, t, &channels::tf_message(s, t))?;
         }
         if s.tick.is_multiple_of(scene::SCENE_EVERY_TICKS) {
-            let message = self.scene.message(s, &mut self.scene_cursor);
+            let message = self.scene.message(s, t, &mut self.scene_cursor);
             self.put(self.ids.scene, t, &message)?;
         }
         Ok(())
@@ -340,7 +340,8 @@ impl<S: Storage> Recording<S> {
         Ok(())
     }
 
-    /// Bytes handed to the storage so far (the open chunk is in memory until it closes).
+    /// Bytes handed to the storage so far. The open chunk goes to the storage as the compressor
+    /// emits it, under a placeholder header that is filled in when the chunk closes.
     #[must_use]
     pub fn bytes_written(&self) -> u64 {
         lock(&self.shared)

@@ -15,7 +15,7 @@ use controller::flight::FlightState;
 use controller::trajectory::Trajectory;
 use protocol::{Event, EventKind, TelemetrySample};
 use recorder::scene::{Scene, SceneWorld};
-use recorder::{FlightInfo, Recording, SyncFile};
+use recorder::{FlightInfo, MocapReport, Recording, SyncFile};
 
 fn python() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("BEELINE_MCAP_PYTHON") {
@@ -71,6 +71,19 @@ fn event() -> Event {
     }
 }
 
+fn mocap_report() -> MocapReport {
+    MocapReport {
+        received_unix_ns: 1_700_000_000_004_000_000,
+        sender_unix_ns: 1_700_000_000_000_000_000,
+        tracker: "Bee".to_owned(),
+        reported_position: [100.0, 300.0, -200.0],
+        reported_quaternion_xyzw: [0.0, 0.0, 0.0, 1.0],
+        position_m: [0.1, -0.2, 0.3],
+        attitude_wxyz: [1.0, 0.0, 0.0, 0.0],
+        verdict: "accepted".to_owned(),
+    }
+}
+
 #[test]
 fn the_official_python_readers_decode_every_channel_of_a_finished_and_of_a_cut_recording() {
     let Some(python) = python() else { return };
@@ -84,6 +97,7 @@ fn the_official_python_readers_decode_every_channel_of_a_finished_and_of_a_cut_r
     };
     let mut r = Recording::start(SyncFile::create(&path).expect("creates"), &info).expect("starts");
     r.event(&event()).expect("records");
+    r.mocap(&mocap_report()).expect("records");
     for tick in 0..2000 {
         r.sample(&sample(tick)).expect("records");
     }
@@ -94,6 +108,15 @@ fn the_official_python_readers_decode_every_channel_of_a_finished_and_of_a_cut_r
     assert_eq!(v["topics"]["/beeline/pose"], 200, "{v}");
     assert_eq!(v["topics"]["/tf"], 200, "{v}");
     assert_eq!(v["topics"]["/beeline/events"], 1, "{v}");
+    assert_eq!(v["topics"]["/beeline/mocap"], 1, "{v}");
+    assert_eq!(
+        v["mocap"],
+        serde_json::json!({
+            "tracker": "Bee", "sent_sec": 1_700_000_000, "position": [0.1, -0.2, 0.3],
+            "reported_x": 100.0, "verdict": "accepted",
+        }),
+        "{v}"
+    );
     assert_eq!(v["topics"]["/beeline/scene"], 10, "{v}");
     assert_eq!(
         v["schemas"]["/beeline/scene"],

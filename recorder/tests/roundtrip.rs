@@ -176,3 +176,45 @@ fn a_storage_that_fills_up_fails_the_recording_with_its_error() {
     let e = failed.expect("the storage fills up");
     assert!(e.to_string().contains("no space left"), "{e}");
 }
+
+/// The first `builtin_interfaces/Time` of a CDR message, ns: the message's own after the 4-byte
+/// encapsulation header, or a scene update's first entity's (after the deletions' and the
+/// entities' counts).
+fn stamp_ns(cdr: &[u8], topic: &str) -> u64 {
+    let at = if topic == "/beeline/scene" { 12 } else { 4 };
+    let word = |at: usize| u32::from_le_bytes(cdr[at..at + 4].try_into().expect("4 bytes"));
+    u64::from(word(at)) * 1_000_000_000 + u64::from(word(at + 4))
+}
+
+#[test]
+fn a_headless_flight_stamps_its_viewer_messages_with_their_log_time() {
+    let memory = Memory::default();
+    let mut r = Recording::start(memory.clone(), &info()).expect("starts");
+    for tick in 0..400 {
+        // A headless flight: no wall clock in the record, logged at its flight time.
+        let mut s = sample(tick);
+        s.unix_time_ns = 0;
+        r.sample_at(&s, tick * 500_000).expect("records");
+    }
+    r.finish(&BTreeMap::new()).expect("finishes");
+    let file = memory.contents();
+    let mut stamped = BTreeMap::<String, usize>::new();
+    for m in mcap::MessageStream::new(&file).expect("a file") {
+        let m = m.expect("a message");
+        let topic = m.channel.topic.clone();
+        if topic == "/beeline/record" {
+            continue;
+        }
+        assert_eq!(stamp_ns(&m.data, &topic), m.log_time, "{topic}");
+        *stamped.entry(topic).or_default() += 1;
+    }
+    assert_eq!(
+        stamped,
+        BTreeMap::from([
+            ("/beeline/pose".to_owned(), 40),
+            ("/beeline/reference".to_owned(), 40),
+            ("/beeline/scene".to_owned(), 2),
+            ("/tf".to_owned(), 40),
+        ])
+    );
+}

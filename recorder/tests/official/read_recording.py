@@ -70,6 +70,12 @@ def read_all(reader, out) -> None:
                  "metadata": {kv.key: kv.value for kv in e.metadata}}
                 for e in decoded.entities
             ]
+        elif channel.topic == "/beeline/mocap" and "mocap" not in out:
+            out["mocap"] = {"tracker": decoded.tracker, "sent_sec": decoded.sent.sec,
+                            "position": [decoded.position.x, decoded.position.y,
+                                         decoded.position.z],
+                            "reported_x": decoded.reported_position[0],
+                            "verdict": decoded.verdict}
         elif channel.topic == "/beeline/events" and out["log"] is None:
             out["log"] = {"level": decoded.level, "name": decoded.name,
                           "message": decoded.message}
