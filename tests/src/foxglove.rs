@@ -127,6 +127,20 @@ impl FoxgloveClient {
             .expect("sends");
     }
 
+    /// Sends JSON ops in one write, so that the server reads them back to back.
+    ///
+    /// # Panics
+    /// When the socket is closed.
+    pub async fn send_together(&mut self, ops: &[Value]) {
+        for op in ops {
+            self.socket
+                .feed(Message::Text(op.to_string().into()))
+                .await
+                .expect("queues");
+        }
+        self.socket.flush().await.expect("sends");
+    }
+
     /// Sends raw text or bytes.
     ///
     /// # Panics

@@ -23,12 +23,14 @@ use tokio_tungstenite::tungstenite::Message;
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn either_subprotocol_gets_the_recorders_channels_decoded_from_their_schemas_at_their_rate() {
     let station = start(&test_config(4.0)).await;
+    let mut sessions = std::collections::BTreeSet::new();
     for subprotocol in SUBPROTOCOLS {
         // A client offering several picks the one the server knows.
         let mut c = connect(station.addr, "", &["x-unknown", subprotocol])
             .await
             .expect("connects");
         assert_eq!(c.subprotocol, subprotocol);
+        sessions.insert(c.server_info["sessionId"].to_string());
         let name = c.server_info["name"].as_str().expect("a name");
         assert!(name.starts_with("beeline "), "{name}");
         assert!(c.server_info["capabilities"].is_array());
@@ -111,6 +113,12 @@ async fn either_subprotocol_gets_the_recorders_channels_decoded_from_their_schem
             records.len()
         );
     }
+    // One station run, one session: a viewer that reconnects knows it found the same server.
+    assert_eq!(sessions.len(), 1, "{sessions:?}");
+    assert!(
+        sessions.iter().all(|s| s.starts_with('"') && s.len() > 2),
+        "{sessions:?}"
+    );
     station.stop().await;
 }
 
@@ -408,6 +416,11 @@ async fn parameters_are_the_registry_and_only_the_operator_token_sets_them_throu
         value_of(&update, "failsafe.geofence_z_max_m"),
         Some(&json!(0.8))
     );
+    both_sets_are_answered(
+        &mut operator,
+        [set(json!(0.7), "first"), set(json!(0.75), "second")],
+    )
+    .await;
     // Booleans and choices are set by value, without a type.
     operator
         .send(&json!({"op": "setParameters", "id": "b", "parameters": [
@@ -425,6 +438,32 @@ async fn parameters_are_the_registry_and_only_the_operator_token_sets_them_throu
     );
     control_is_given_up_when_the_client_leaves(&station, operator).await;
     station.stop().await;
+}
+
+/// Every set with an id is answered with the values in force under that id, even the second of
+/// `sets` (ids `first` and `second`), sent while the first is still being applied (refused then,
+/// with those values).
+async fn both_sets_are_answered(operator: &mut FoxgloveClient, sets: [Value; 2]) {
+    operator.send_together(&sets).await;
+    let seen = operator.statuses.len();
+    let answered: std::collections::BTreeSet<String> = [
+        operator.next_op("parameterValues").await,
+        operator.next_op("parameterValues").await,
+    ]
+    .into_iter()
+    .map(|v| v.expect("an answer")["id"].to_string())
+    .collect();
+    assert_eq!(
+        answered,
+        ["\"first\"".to_owned(), "\"second\"".to_owned()].into()
+    );
+    assert!(
+        operator.statuses[seen..].iter().all(|s| s["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("still being applied"))),
+        "{:?}",
+        &operator.statuses[seen..]
+    );
 }
 
 /// Setting parameters took control (one operator in control); the client's going away gives
@@ -583,6 +622,17 @@ async fn a_foxglove_client_that_stops_reading_skips_and_slows_neither_the_loop_n
             && s["message"]
                 .as_str()
                 .is_some_and(|m| m.contains("too slowly"))),
+        "{:?}",
+        slow.statuses
+    );
+    // Each warning replaces the one before in a viewer: one id, one text.
+    let warnings: std::collections::BTreeSet<String> =
+        slow.statuses.iter().map(ToString::to_string).collect();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        slow.statuses
+            .iter()
+            .all(|s| s["id"] == "beeline.slow_client"),
         "{:?}",
         slow.statuses
     );

@@ -128,6 +128,9 @@ pub struct Hub {
     history: Mutex<std::collections::VecDeque<protocol::TelemetrySample>>,
     /// The newest events, for the hello of a client that joins late.
     recent_events: Mutex<std::collections::VecDeque<Arc<Event>>>,
+    /// This station's run, for clients that reconnect (Foxglove's `sessionId`): the wall clock
+    /// when the hub was made, ns.
+    session_id: String,
 }
 
 /// Replay connections a station serves at once (each holds a decoded chunk of its file, a few
@@ -198,7 +201,14 @@ impl Hub {
             replays: AtomicUsize::new(0),
             history: Mutex::new(std::collections::VecDeque::with_capacity(HISTORY_LEN)),
             recent_events: Mutex::new(std::collections::VecDeque::new()),
+            session_id: crate::wall_clock::unix_ns().to_string(),
         }
+    }
+
+    /// This station's run: the same for every connection to it, new when the station restarts.
+    #[must_use]
+    pub fn session_id(&self) -> &str {
+        &self.session_id
     }
 
     /// Keeps the history's samples of a new telemetry batch (the pump calls it).

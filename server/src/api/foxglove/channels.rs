@@ -124,9 +124,9 @@ impl Source {
     pub fn sample_message(self, s: &TelemetrySample) -> Option<Vec<u8>> {
         match self {
             Self::Record => Some(rec::record_message(s)),
-            Self::Pose => Some(rec::pose_message(s)),
-            Self::Reference => Some(rec::reference_message(s)),
-            Self::Transform => Some(rec::tf_message(s)),
+            Self::Pose => Some(rec::pose_message(s, s.unix_time_ns)),
+            Self::Reference => Some(rec::reference_message(s, s.unix_time_ns)),
+            Self::Transform => Some(rec::tf_message(s, s.unix_time_ns)),
             Self::Events | Self::Scene => None,
         }
     }

@@ -56,6 +56,8 @@ const CONTROL_QUEUE: usize = 64;
 const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
 /// Skipped telemetry is reported at most this often.
 const SKIP_REPORT_EVERY: Duration = Duration::from_secs(1);
+/// The `id` of the slow-client warning, so that each one replaces the one before.
+const SLOW_CLIENT_STATUS_ID: &str = "beeline.slow_client";
 
 /// Optional query of `GET /foxglove`.
 #[derive(Debug, Clone, Default, Deserialize, utoipa::IntoParams)]
@@ -276,11 +278,9 @@ async fn run_connection(hub: Arc<Hub>, peer: Peer, access: Access, socket: WebSo
                 Message::Text(text) => match read_op(&hub, text.as_str(), access) {
                     Read::Now(c) => Some(c),
                     // One at a time per connection.
-                    Read::Set(_) if setting.swap(true, Ordering::AcqRel) => Some(status(
-                        ERROR,
-                        "the previous setParameters is still being applied; nothing was changed"
-                            .to_owned(),
-                    )),
+                    Read::Set(op) if setting.swap(true, Ordering::AcqRel) => {
+                        Some(params::refused_while_busy(&hub, &op))
+                    }
                     Read::Set(op) => {
                         // Set off the reader: the loop's answer can take a while, and the
                         // client's other requests go on meanwhile.

@@ -162,6 +162,35 @@ fn value_of(p: &Parameter) -> Result<ParamValue, String> {
     }
 }
 
+/// The values in force of the parameters `q` names, as the answer to its `id`.
+fn in_force(hub: &Hub, q: &Set) -> Control {
+    let names: Vec<String> = q.parameters.iter().map(|p| p.name.clone()).collect();
+    Control::ParameterValues {
+        id: q.id.clone(),
+        values: values_of(hub, &names).0,
+    }
+}
+
+/// The refusal of `q`: the error, and the values in force when it had an `id` (the client may
+/// have shown its values already, and learns that they did not take).
+fn refusal(hub: &Hub, q: &Set, message: String) -> Control {
+    let mut out = vec![status(ERROR, message)];
+    if q.id.is_some() {
+        out.push(in_force(hub, q));
+    }
+    super::batch(out)
+}
+
+/// The refusal of a `setParameters` that came while the connection's previous one was still
+/// being applied.
+pub(super) fn refused_while_busy(hub: &Hub, op: &Value) -> Control {
+    const BUSY: &str = "the previous setParameters is still being applied; nothing was changed";
+    match Set::deserialize(op) {
+        Ok(q) => refusal(hub, &q, BUSY.to_owned()),
+        Err(_) => status(ERROR, BUSY.to_owned()),
+    }
+}
+
 /// `setParameters` from `who`: through [`Hub::patch_params`] when the connection is the
 /// operator's; the answer (the values in force when the request had an `id`), or the refusal.
 pub(super) async fn set(hub: &Hub, op: &Value, operator: bool, who: &str) -> Control {
@@ -174,18 +203,7 @@ pub(super) async fn set(hub: &Hub, op: &Value, operator: bool, who: &str) -> Con
             );
         }
     };
-    let names: Vec<String> = q.parameters.iter().map(|p| p.name.clone()).collect();
-    let in_force = |hub: &Hub| Control::ParameterValues {
-        id: q.id.clone(),
-        values: values_of(hub, &names).0,
-    };
-    let refuse = |hub: &Hub, message: String| {
-        let mut out = vec![status(ERROR, message)];
-        if q.id.is_some() {
-            out.push(in_force(hub));
-        }
-        super::batch(out)
-    };
+    let refuse = |hub: &Hub, message: String| refusal(hub, &q, message);
     if !operator {
         return refuse(
             hub,
@@ -220,7 +238,7 @@ pub(super) async fn set(hub: &Hub, op: &Value, operator: bool, who: &str) -> Con
         );
     }
     match hub.patch_params(changes, who).await {
-        Ok(_) if q.id.is_some() => in_force(hub),
+        Ok(_) if q.id.is_some() => in_force(hub, &q),
         Ok(_) => Control::Batch(Vec::new()),
         Err(e) => {
             let details: Vec<String> = e.details.iter().map(ToString::to_string).collect();

@@ -14,8 +14,8 @@ use tokio::sync::mpsc;
 
 use super::channels::Source;
 use super::{
-    Control, ERROR, MAX_SUBSCRIPTIONS, SKIP_REPORT_EVERY, TICKS_PER_S, WARNING, WRITE_TIMEOUT,
-    params, status,
+    Control, ERROR, MAX_SUBSCRIPTIONS, SKIP_REPORT_EVERY, SLOW_CLIENT_STATUS_ID, TICKS_PER_S,
+    WARNING, WRITE_TIMEOUT, params, status,
 };
 use crate::hub::Hub;
 
@@ -98,7 +98,7 @@ impl Writer {
                 "vehicle": self.hub.status().vehicle,
                 "git_commit": env!("BEELINE_GIT_COMMIT"),
             },
-            "sessionId": crate::wall_clock::unix_ns().to_string(),
+            "sessionId": self.hub.session_id(),
         });
         let channels: Vec<_> = Source::ALL.iter().map(|s| s.advertised()).collect();
         let advertise = serde_json::json!({"op": "advertise", "channels": channels});
@@ -263,7 +263,7 @@ impl Writer {
                 }
                 sub.next_tick = s.tick + period;
                 let payload = match sub.source {
-                    Source::Scene => Some(self.scene.message(s, &mut sub.scene)),
+                    Source::Scene => Some(self.scene.message(s, s.unix_time_ns, &mut sub.scene)),
                     other => other.sample_message(s),
                 };
                 if let Some(payload) = payload {
@@ -285,14 +285,19 @@ impl Writer {
             return Ok(());
         }
         self.last_skip_report = Some(Instant::now());
-        let message = format!(
-            "this client reads too slowly: {} telemetry batches skipped so far (about a \
-             millisecond each)",
-            self.skipped
-        );
+        tracing::debug!(skipped = self.skipped, "a Foxglove client reads too slowly");
+        // One text and one id each time, so that a viewer shows one alert that stays, not a
+        // new one every second (the spec: newer statuses with the same id replace older ones;
+        // some viewers key their alerts by the text).
         send_json(
             sink,
-            &serde_json::json!({"op": "status", "level": WARNING, "message": message}),
+            &serde_json::json!({
+                "op": "status",
+                "level": WARNING,
+                "id": SLOW_CLIENT_STATUS_ID,
+                "message": "this client reads too slowly: telemetry is being skipped to keep up \
+                            (each skipped batch is about a millisecond of flight)",
+            }),
         )
         .await
     }
