@@ -44,6 +44,11 @@ struct Client {
 }
 
 fn start_client(address: &str) -> Client {
+    start_client_on(address, 0)
+}
+
+/// A client flying sensor `sensor` of the tracker at `address`.
+fn start_client_on(address: &str, sensor: i32) -> Client {
     let poses = Arc::new(ArrayQueue::new(1024));
     let health = Arc::new(Mutex::new(LinkHealth::default()));
     let (stop, stopped) = watch::channel(false);
@@ -51,6 +56,7 @@ fn start_client(address: &str) -> Client {
         address: address.parse().expect("an address"),
         convention: FrameConvention::default(),
         gate: GateLimits::default(),
+        sensor,
         backoff_min: Duration::from_millis(20),
         backoff_max: Duration::from_millis(200),
     };
@@ -135,6 +141,49 @@ async fn over_tcp_poses_arrive_and_a_nan_a_flip_and_a_jump_are_refused_and_count
     }
     assert_eq!(n, 120);
     client.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn of_a_tracker_with_several_sensors_only_the_configured_sensor_is_the_vehicle() {
+    // A skeleton-like tracker: sensor 0 hovers, sensor 1 (another segment) is 50 cm away.
+    let elsewhere = |sensor: i32| PosQuat {
+        sensor,
+        ..at([0.5, 0.0, 0.1], LEVEL)
+    };
+    let mut reports = Vec::new();
+    for _ in 0..40 {
+        reports.push(at(HOVER_M, LEVEL));
+        reports.push(elsewhere(1));
+    }
+    for (sensor, position_m) in [(0, [0.0, 0.0, 0.1]), (1, [0.5, 0.0, 0.1])] {
+        let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+        let port = listener.local_addr().expect("address").port();
+        let client = start_client_on(&format!("Bee@tcp://127.0.0.1:{port}"), sensor);
+        let _socket = publish(&listener, &reports, 0).await;
+        client
+            .wait_for("40 of each", |h| {
+                h.gate.accepted == 40 && h.other_sensor_reports == 40
+            })
+            .await;
+        let h = client.health();
+        // The other segment's poses neither reach the loop nor trip the gate as jumps.
+        assert_eq!(
+            (h.gate.position_jump, h.gate.attitude_jump),
+            (0, 0),
+            "{h:?}"
+        );
+        let mut n = 0;
+        while let Some(pose) = client.poses.pop() {
+            let expected = controller::math::Vec3::from(position_m);
+            assert!(
+                (pose.position_m - expected).norm() < 1e-12,
+                "sensor {sensor}"
+            );
+            n += 1;
+        }
+        assert_eq!(n, 40);
+        client.stop().await;
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -67,11 +67,11 @@ impl Stream {
             match header.type_id {
                 system::SENDER_DESCRIPTION => {
                     let name = system::description_name(self.framer.body(&body))?;
-                    self.names.describe_sender(header.sender, name)?;
+                    self.names.describe_sender(header.sender, &name)?;
                 }
                 system::TYPE_DESCRIPTION => {
                     let name = system::description_name(self.framer.body(&body))?;
-                    self.names.describe_type(header.sender, name)?;
+                    self.names.describe_type(header.sender, &name)?;
                 }
                 system::UDP_DESCRIPTION => {
                     let udp = system::udp_description(header.sender, self.framer.body(&body))?;

@@ -8,6 +8,8 @@
 //! * A UDP description announces the port on which a side takes UDP: the header's sender field
 //!   carries the port, the body the side's IPv4 address as text and a NUL.
 
+use std::borrow::Cow;
+
 /// Type id of a sender description.
 pub const SENDER_DESCRIPTION: i32 = -1;
 /// Type id of a type description.
@@ -31,8 +33,14 @@ pub enum DescriptionError {
         /// Bytes the length field asks for.
         needed: usize,
     },
-    /// The name is empty, longer than [`MAX_NAME_LEN`], not NUL-terminated or not UTF-8.
-    #[error("description name is not 1-{MAX_NAME_LEN} bytes of UTF-8 ended by a NUL")]
+    /// The body is longer than VRPN's name buffer.
+    #[error("description body of {body} bytes is longer than VRPN reads ({MAX_DESCRIPTION_BODY})")]
+    TooLong {
+        /// Bytes in the body.
+        body: usize,
+    },
+    /// A UDP description's host is not text ended by a NUL.
+    #[error("UDP description's host is not text ended by a NUL")]
     BadName,
     /// A UDP description's port is not 1–65535.
     #[error("UDP description announces port {0}")]
@@ -57,31 +65,38 @@ pub fn description_body(name: &str) -> Vec<u8> {
     body
 }
 
-/// The name in a sender or type description's body.
+/// The longest description body VRPN reads, bytes: its `cName` buffer, length field included
+/// (`vrpn_Endpoint::handle_type_message` refuses a longer one and drops the connection).
+pub const MAX_DESCRIPTION_BODY: usize = 100;
+
+/// The name in a sender or type description's body, read as VRPN reads it: the bytes after the
+/// length field, up to the length it gives or the first NUL, whichever comes first. A name that
+/// is empty, leaves its NUL out of the length, or is not UTF-8 (a Windows server's code page)
+/// describes a sender or type all the same, as it does for VRPN; bytes that are not UTF-8 read
+/// as U+FFFD, so such a name never equals a configured one.
 ///
 /// # Errors
-/// A body shorter than its length, or a name that is not 1–95 bytes of UTF-8 ended by a NUL.
-pub fn description_name(body: &[u8]) -> Result<&str, DescriptionError> {
+/// A body shorter than its length field says, or longer than [`MAX_DESCRIPTION_BODY`].
+pub fn description_name(body: &[u8]) -> Result<Cow<'_, str>, DescriptionError> {
     let Some(length) = body.get(..4) else {
         return Err(DescriptionError::Short {
             body: body.len(),
             needed: 4,
         });
     };
-    let with_nul = u32::from_be_bytes([length[0], length[1], length[2], length[3]]) as usize;
-    let needed = 4usize.saturating_add(with_nul);
+    if body.len() > MAX_DESCRIPTION_BODY {
+        return Err(DescriptionError::TooLong { body: body.len() });
+    }
+    let declared = u32::from_be_bytes([length[0], length[1], length[2], length[3]]) as usize;
+    let needed = 4usize.saturating_add(declared);
     let Some(name) = body.get(4..needed) else {
         return Err(DescriptionError::Short {
             body: body.len(),
             needed,
         });
     };
-    match name.split_last() {
-        Some((0, text)) if !text.is_empty() && text.len() <= MAX_NAME_LEN && !text.contains(&0) => {
-            std::str::from_utf8(text).map_err(|_| DescriptionError::BadName)
-        }
-        _ => Err(DescriptionError::BadName),
-    }
+    let end = name.iter().position(|b| *b == 0).unwrap_or(name.len());
+    Ok(String::from_utf8_lossy(&name[..end]))
 }
 
 /// A peer's UDP description: where it takes UDP.

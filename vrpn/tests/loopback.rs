@@ -211,7 +211,7 @@ fn a_ping_is_answered_with_a_pong() {
     let mut pong_type = None;
     while let Some(m) = framer.next_message().expect("well-formed") {
         if m.header.type_id == system::TYPE_DESCRIPTION
-            && system::description_name(m.body) == Ok(PONG)
+            && system::description_name(m.body) == Ok(PONG.into())
         {
             pong_type = Some(m.header.sender);
         }

@@ -200,35 +200,41 @@ fn a_datagram_holds_whole_messages_and_one_cut_short_is_refused() {
 }
 
 #[test]
-fn description_names_must_fit_their_length_and_end_in_a_nul() {
-    assert_eq!(
-        system::description_name(&system::description_body("Bee")),
-        Ok("Bee")
-    );
+fn description_names_are_read_as_vrpn_reads_them_and_only_a_body_that_lies_is_refused() {
+    let name = |body: &[u8]| system::description_name(body).map(std::borrow::Cow::into_owned);
+    assert_eq!(name(&system::description_body("Bee")), Ok("Bee".to_owned()));
     // The length says 10 bytes, the body has 4.
     let short = [0, 0, 0, 10, b'B', b'e', b'e', 0];
     assert_eq!(
-        system::description_name(&short),
+        name(&short),
         Err(DescriptionError::Short {
             body: 8,
             needed: 14
         })
     );
-    let no_nul = [0, 0, 0, 3, b'B', b'e', b'e'];
-    assert_eq!(
-        system::description_name(&no_nul),
-        Err(DescriptionError::BadName)
-    );
-    let empty = [0, 0, 0, 1, 0];
-    assert_eq!(
-        system::description_name(&empty),
-        Err(DescriptionError::BadName)
-    );
     let huge_length = [0xff, 0xff, 0xff, 0xff, b'B', 0];
     assert!(matches!(
-        system::description_name(&huge_length),
+        name(&huge_length),
         Err(DescriptionError::Short { .. })
     ));
+    // VRPN's name buffer is 100 bytes, length field included.
+    let mut long = 96u32.to_be_bytes().to_vec();
+    long.extend([b'x'; 96]);
+    assert_eq!(name(&long), Ok("x".repeat(96)));
+    long.push(0);
+    assert_eq!(name(&long), Err(DescriptionError::TooLong { body: 101 }));
+    // What VRPN takes as it comes: a length without the NUL, an empty name, a Windows-1252
+    // name (not UTF-8), bytes past a NUL inside the length.
+    assert_eq!(name(&[0, 0, 0, 3, b'B', b'e', b'e']), Ok("Bee".to_owned()));
+    assert_eq!(name(&[0, 0, 0, 1, 0]), Ok(String::new()));
+    assert_eq!(
+        name(&[0, 0, 0, 6, b'D', b'r', b'o', 0xfc, b'x', 0]),
+        Ok("Dro\u{fffd}x".to_owned())
+    );
+    assert_eq!(
+        name(&[0, 0, 0, 5, b'B', b'e', 0, b'e', 0]),
+        Ok("Be".to_owned())
+    );
 }
 
 /// A server's stream: cookie, its descriptions (with ids other than the client's), a report.
@@ -339,7 +345,7 @@ fn the_clients_greeting_is_its_cookie_and_its_own_descriptions() {
         .expect("a sender description");
     assert_eq!(
         (first.header.type_id, system::description_name(first.body)),
-        (-1, Ok("Bee"))
+        (-1, Ok("Bee".into()))
     );
     let second = framer
         .next_message()
@@ -347,7 +353,7 @@ fn the_clients_greeting_is_its_cookie_and_its_own_descriptions() {
         .expect("a type description");
     assert_eq!(
         (second.header.type_id, system::description_name(second.body)),
-        (-2, Ok(POS_QUAT))
+        (-2, Ok(POS_QUAT.into()))
     );
     assert_eq!(framer.next_message(), Ok(None));
 }

@@ -3,6 +3,7 @@
 //! ```toml
 //! [arena]
 //! mocap = "Bee@192.168.1.10:3883"     # VRPN's name@host:port; "Bee@tcp://…" for TCP only
+//! mocap_sensor = 0                    # the tracker's sensor that is the vehicle
 //! drive = "udp://192.168.1.20:9000"   # where the drive packets go
 //! axes = ["x", "y", "z"]              # the mocap axes giving n1, n2, n3 (y-up: ["x", "-z", "y"])
 //! metres_per_unit = 1.0               # 0.001 for a system that reports mm
@@ -26,6 +27,9 @@ use crate::config::ConfigError;
 pub struct ArenaSection {
     /// The tracker's VRPN address.
     pub mocap: String,
+    /// The tracker's sensor that is the vehicle (0 for a single rigid body; a tracker with
+    /// several, e.g. a skeleton's segments, reports each under its own index).
+    pub mocap_sensor: u32,
     /// The drive link, `udp://HOST:PORT`.
     pub drive: String,
     /// The mocap axes that give n1, n2, n3.
@@ -59,6 +63,7 @@ impl Default for ArenaSection {
         let gate = GateLimits::default();
         Self {
             mocap: "Bee@127.0.0.1:3883".to_owned(),
+            mocap_sensor: 0,
             drive: "udp://127.0.0.1:9000".to_owned(),
             axes: ["x".to_owned(), "y".to_owned(), "z".to_owned()],
             metres_per_unit: 1.0,
@@ -75,6 +80,8 @@ impl Default for ArenaSection {
 pub struct ArenaSettings {
     /// The tracker and its server.
     pub mocap: vrpn::Address,
+    /// The tracker's sensor that is the vehicle.
+    pub mocap_sensor: i32,
     /// Where the drive packets go.
     pub drive: SocketAddr,
     /// The mocap frame convention.
@@ -122,6 +129,13 @@ impl ArenaSection {
                 .map_err(|e: vrpn::address::AddressError| {
                     invalid("arena.mocap", &self.mocap, e.to_string())
                 })?;
+        let mocap_sensor = i32::try_from(self.mocap_sensor).map_err(|_| {
+            invalid(
+                "arena.mocap_sensor",
+                self.mocap_sensor,
+                format!("VRPN's sensor indices are 0–{}", i32::MAX),
+            )
+        })?;
         let drive = parse_drive(&self.drive)
             .map_err(|reason| invalid("arena.drive", &self.drive, reason))?;
         let mut axes = [SignedAxis { axis: 0, sign: 1 }; 3];
@@ -159,6 +173,7 @@ impl ArenaSection {
             .map_err(|e| invalid("arena.gate", &e, "must be finite and positive"))?;
         Ok(ArenaSettings {
             mocap,
+            mocap_sensor,
             drive,
             convention,
             gate,

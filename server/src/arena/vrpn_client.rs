@@ -61,6 +61,8 @@ pub struct LinkHealth {
     pub queue_drops: u64,
     /// Datagrams from another host than the server's, dropped unread.
     pub foreign_datagrams: u64,
+    /// Reports of the tracker's other sensors, ignored.
+    pub other_sensor_reports: u64,
     /// Accepted poses per second.
     pub rate: super::links::RateMeter,
 }
@@ -70,6 +72,8 @@ pub struct LinkHealth {
 pub struct VrpnClientConfig {
     /// The tracker and its server.
     pub address: Address,
+    /// The tracker's sensor that is the vehicle: reports of its other sensors are ignored.
+    pub sensor: i32,
     /// The mocap system's frame convention.
     pub convention: FrameConvention,
     /// The plausibility gate's limits.
@@ -214,12 +218,29 @@ impl Link<'_> {
                 match event {
                     SessionEvent::Connected(_) => lock(self.health).connected = true,
                     SessionEvent::ServerUdp(_) => {}
+                    SessionEvent::Report { pose, .. } if pose.sensor != self.config.sensor => {
+                        self.other_sensor(pose.sensor);
+                    }
                     SessionEvent::Report { time, pose } => {
                         self.delivered |= self.take(time, &pose);
                     }
                 }
             }
         }
+    }
+
+    /// A report of another sensor of the tracker than the vehicle's: counted, and said once.
+    fn other_sensor(&mut self, sensor: i32) {
+        let mut health = lock(self.health);
+        if health.other_sensor_reports == 0 {
+            tracing::info!(
+                "tracker {} also reports sensor {sensor}: only sensor {} is the vehicle \
+                 (arena.mocap_sensor); the others are ignored",
+                self.config.address.tracker,
+                self.config.sensor
+            );
+        }
+        health.other_sensor_reports += 1;
     }
 
     /// Maps, gates and queues one report; true when it was accepted.

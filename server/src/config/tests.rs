@@ -140,6 +140,7 @@ fn the_shipped_arena_configuration_resolves_and_a_bad_key_is_named() {
     let arena = r.arena.expect("an arena vehicle");
     assert_eq!(arena.mocap.to_string(), "Bee@127.0.0.1:3883");
     assert_eq!(arena.drive.port(), 9000);
+    assert_eq!(arena.mocap_sensor, 0);
     assert!(
         r.trim.is_none(),
         "a real vehicle is not trimmed in simulation"
@@ -151,6 +152,7 @@ fn the_shipped_arena_configuration_resolves_and_a_bad_key_is_named() {
         ("axes = [\"x\", \"z\", \"y\"]", "arena.axes"),
         ("axes = [\"x\", \"w\", \"z\"]", "arena.axes"),
         ("gate_max_speed_m_s = -1.0", "arena.gate"),
+        ("mocap_sensor = 2147483648", "arena.mocap_sensor"),
     ] {
         let e = ServerConfig::parse(
             "x.toml",
@@ -162,6 +164,7 @@ fn the_shipped_arena_configuration_resolves_and_a_bad_key_is_named() {
         assert!(e.to_string().starts_with(key), "{bad}: {e}");
     }
     assert!(ServerConfig::parse("x.toml", "[arena]\nmocapp = \"x\"\n").is_err());
+    assert!(ServerConfig::parse("x.toml", "[arena]\nmocap_sensor = -1\n").is_err());
 }
 
 #[test]

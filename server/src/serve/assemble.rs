@@ -71,6 +71,7 @@ pub fn assemble(resolved: &Resolved) -> anyhow::Result<Assembled> {
                 ack_socket,
                 config: VrpnClientConfig {
                     address: arena.mocap.clone(),
+                    sensor: arena.mocap_sensor,
                     convention: arena.convention,
                     gate: arena.gate,
                     backoff_min: Duration::from_millis(100),
