@@ -28,6 +28,8 @@ pub enum ErrorCode {
     PayloadTooLarge,
     /// The content type is not `application/json` (415).
     UnsupportedMediaType,
+    /// The request did not arrive within `server.request_timeout_s` (408); the connection closes.
+    RequestTimeout,
     /// Too many wrong tokens from this address: wait `retry_after_s` (429).
     TooManyAttempts,
     /// Well-formed, but a value is out of bounds, not finite or not certifiable (422).
@@ -91,6 +93,7 @@ impl ErrorBody {
             | ErrorCode::NotInControl => 409,
             ErrorCode::PayloadTooLarge => 413,
             ErrorCode::UnsupportedMediaType => 415,
+            ErrorCode::RequestTimeout => 408,
             ErrorCode::Invalid => 422,
             ErrorCode::TooManyAttempts => 429,
             ErrorCode::Internal => 500,

@@ -162,6 +162,8 @@ pub struct Answer {
     pub json: serde_json::Value,
     /// The body as text.
     pub text: String,
+    /// Every header.
+    pub headers: axum::http::HeaderMap,
 }
 
 /// Sends one request through the station's router (in-process, no socket).
@@ -194,6 +196,7 @@ pub async fn request(
     .expect("valid request");
     let response = app.oneshot(request).await.expect("the router answers");
     let status = response.status();
+    let headers = response.headers().clone();
     let content_type = response
         .headers()
         .get("content-type")
@@ -210,6 +213,7 @@ pub async fn request(
         content_type,
         json,
         text,
+        headers,
     }
 }
 

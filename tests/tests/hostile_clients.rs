@@ -237,6 +237,12 @@ async fn a_client_that_trickles_its_headers_or_its_body_is_dropped_before_it_is_
     );
     let (answer, early) = trickle(addr, &body_head, &[b' '; 100]).await;
     assert!(answer.starts_with("HTTP/1.1 408"), "{answer}");
+    let lower = answer.to_ascii_lowercase();
+    assert!(
+        lower.contains("connection: close") && lower.contains("content-type: application/json"),
+        "{answer}"
+    );
+    assert!(answer.contains(r#""code":"request_timeout""#), "{answer}");
     assert!(early, "answered only once the body was done");
     // The station answers everyone else meanwhile and after.
     let status = tests::http1::http(addr, TOKEN, "GET", "/api/status", None);

@@ -472,6 +472,73 @@ async fn unknown_routes_methods_and_the_missing_dashboard_answer_clearly() {
     station.stop().await;
 }
 
+/// `method path` through the router with `authorization` as given.
+async fn with_authorization(
+    station: &server::serve::Station,
+    (method, path): (&str, &str),
+    authorization: &str,
+) -> axum::http::StatusCode {
+    let app = server::api::app(
+        station.hub.clone(),
+        server::api::DashboardSource::Embedded,
+        server::api::limits::ConnectionLimits::default(),
+        server::api::origins::AllowedOrigins::default(),
+    );
+    let request = axum::http::Request::builder()
+        .method(method)
+        .uri(path)
+        .header("authorization", authorization)
+        .body(axum::body::Body::empty())
+        .expect("a request");
+    tower::ServiceExt::oneshot(app, request)
+        .await
+        .expect("the router answers")
+        .status()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn answers_carry_the_headers_http_clients_rely_on() {
+    let station = start(&test_config(4.0)).await;
+    let header = |a: &tests::Answer, name: &str| {
+        a.headers
+            .get(name)
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or_default()
+            .to_owned()
+    };
+    // Live data: no cache keeps it.
+    let a = request(&station, "GET", "/api/status", None, None).await;
+    assert_eq!(header(&a, "cache-control"), "no-store");
+    // A 401 says which credential it wants (RFC 9110 §11.6.1) ...
+    let a = request(&station, "POST", "/api/control", None, None).await;
+    assert_error_shape(&a, 401, "unauthorized");
+    assert!(
+        header(&a, "www-authenticate").starts_with("Bearer"),
+        "{:?}",
+        a.headers
+    );
+    // ... and the scheme's name is read whatever its case (RFC 9110 §11.1).
+    for authorization in [format!("bearer {TOKEN}"), format!("BEARER {TOKEN}")] {
+        let status = with_authorization(&station, ("POST", "/api/control"), &authorization).await;
+        assert_eq!(status, 200, "{authorization}");
+    }
+    let basic = format!("Basic {TOKEN}");
+    let status = with_authorization(&station, ("POST", "/api/control"), &basic).await;
+    assert_eq!(status, 401);
+    // The dashboard is read, not written: a 405 in the error shape, with the methods it takes.
+    let a = request(&station, "POST", "/", Some(TOKEN), None).await;
+    assert_error_shape(&a, 405, "method_not_allowed");
+    assert!(header(&a, "allow").contains("GET"), "{:?}", a.headers);
+    let a = request(&station, "DELETE", "/no-such-file.js", Some(TOKEN), None).await;
+    assert_error_shape(&a, 404, "not_found");
+    if tests::dashboard_embedded("answers_carry_the_headers_http_clients_rely_on") {
+        let a = request(&station, "DELETE", "/ui.js", Some(TOKEN), None).await;
+        assert_error_shape(&a, 405, "method_not_allowed");
+        assert_eq!(header(&a, "allow"), "GET, HEAD");
+    }
+    station.stop().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_embedded_dashboard_is_served_compressed() {
     if !tests::dashboard_embedded("the_embedded_dashboard_is_served_compressed") {

@@ -49,6 +49,15 @@ impl FromRequestParts<Arc<AppState>> for Peer {
     }
 }
 
+/// The token of an `Authorization: Bearer <token>` value: the scheme is case-insensitive and
+/// may be followed by several spaces (RFC 9110 §11.1, §11.4; RFC 6750 §2.1).
+fn bearer_token(value: &str) -> Option<&str> {
+    let (scheme, token) = value.split_once(' ')?;
+    scheme
+        .eq_ignore_ascii_case("bearer")
+        .then(|| token.trim_start_matches(' '))
+}
+
 /// A request that carried the operator token; holds who sent it (`rest 127.0.0.1:51234`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Operator(pub String);
@@ -64,7 +73,7 @@ impl FromRequestParts<Arc<AppState>> for Operator {
             .headers
             .get(AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "));
+            .and_then(bearer_token);
         let peer = Peer::of(parts);
         let ip = peer.0.map(|a| a.ip());
         let now = std::time::Instant::now();
@@ -119,6 +128,21 @@ impl FromRequestParts<Arc<AppState>> for Operator {
                 ErrorCode::Unauthorized,
                 "writes need the operator token as `Authorization: Bearer <token>`; nothing was changed",
             )),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bearer_token;
+
+    #[test]
+    fn the_bearer_scheme_is_read_whatever_its_case_and_other_schemes_carry_no_token() {
+        for value in ["Bearer abc", "bearer abc", "BEARER  abc"] {
+            assert_eq!(bearer_token(value), Some("abc"), "{value}");
+        }
+        for value in ["Basic abc", "Bearerabc", "Bearer", ""] {
+            assert_eq!(bearer_token(value), None, "{value}");
         }
     }
 }

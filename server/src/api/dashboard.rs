@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use axum::Router;
 use axum::extract::{Request, State};
-use axum::http::{HeaderMap, HeaderValue, StatusCode, Uri, header};
+use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, Uri, header};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use protocol::api::ErrorCode;
@@ -133,6 +133,16 @@ async fn index(State(app): State<Arc<AppState>>, req: Request) -> Response {
     serve(&app, req).await.unwrap_or_else(|| not_built(&app))
 }
 
+/// Whether the dashboard serves a file at `path`.
+fn has_file(app: &AppState, path: &str) -> bool {
+    let path = if path == "/" { "/index.html" } else { path };
+    if let Some(dir) = dir_with_index(app) {
+        let relative = path.trim_start_matches('/');
+        return !relative.split('/').any(|part| part == "..") && dir.join(relative).is_file();
+    }
+    app.dashboard == DashboardSource::Embedded && ASSETS.iter().any(|a| a.0 == path)
+}
+
 async fn serve(app: &AppState, req: Request) -> Option<Response> {
     if let Some(dir) = dir_with_index(app) {
         return Some(from_dir(dir, req).await);
@@ -149,6 +159,25 @@ pub async fn fallback(State(app): State<Arc<AppState>>, uri: Uri, req: Request) 
         || ApiError::new(ErrorCode::NotFound, format!("no route {}", uri.path())).into_response();
     if uri.path() == "/api" || uri.path().starts_with("/api/") {
         return not_found();
+    }
+    let method = req.method().clone();
+    if method != Method::GET && method != Method::HEAD {
+        // The dashboard's files are read, never written: 405 where a file is, 404 elsewhere.
+        if !has_file(&app, uri.path()) {
+            return not_found();
+        }
+        let mut refused = ApiError::new(
+            ErrorCode::MethodNotAllowed,
+            format!(
+                "{} does not accept {method}: the dashboard's files are read with GET",
+                uri.path()
+            ),
+        )
+        .into_response();
+        refused
+            .headers_mut()
+            .insert(header::ALLOW, HeaderValue::from_static("GET, HEAD"));
+        return refused;
     }
     serve(&app, req).await.unwrap_or_else(not_found)
 }

@@ -40,6 +40,27 @@ impl Default for HttpTimeouts {
     }
 }
 
+/// The time-out layer's bare 408 as the API's error shape, closing the connection (RFC 9110
+/// §15.5.9: the server "SHOULD send the close connection option").
+async fn timed_out_as_error_body(response: axum::response::Response) -> axum::response::Response {
+    use axum::http::{HeaderValue, StatusCode, header};
+    use axum::response::IntoResponse as _;
+    if response.status() != StatusCode::REQUEST_TIMEOUT
+        || response.headers().contains_key(header::CONTENT_TYPE)
+    {
+        return response;
+    }
+    let mut answer = super::error::ApiError::new(
+        protocol::api::ErrorCode::RequestTimeout,
+        "the request did not arrive within server.request_timeout_s; the connection closes",
+    )
+    .into_response();
+    answer
+        .headers_mut()
+        .insert(header::CONNECTION, HeaderValue::from_static("close"));
+    answer
+}
+
 /// Serves `router` on `listener` (over TLS with `tls`) until `shutdown` fires, then asks every
 /// connection to close.
 pub async fn serve(
@@ -48,10 +69,12 @@ pub async fn serve(
     (timeouts, tls): (HttpTimeouts, Option<tokio_rustls::TlsAcceptor>),
     mut shutdown: oneshot::Receiver<()>,
 ) {
-    let router = router.layer(tower_http::timeout::TimeoutLayer::with_status_code(
-        axum::http::StatusCode::REQUEST_TIMEOUT,
-        timeouts.request,
-    ));
+    let router = router
+        .layer(tower_http::timeout::TimeoutLayer::with_status_code(
+            axum::http::StatusCode::REQUEST_TIMEOUT,
+            timeouts.request,
+        ))
+        .layer(axum::middleware::map_response(timed_out_as_error_body));
     let (closing, closed) = watch::channel(false);
     loop {
         let (tcp, peer) = tokio::select! {

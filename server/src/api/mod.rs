@@ -85,8 +85,11 @@ pub fn app(
     // The routes and their documentation come from one list: a route is served only if it is
     // documented.
     let (api, _document) = openapi::routes().split_for_parts();
-    let api = api.method_not_allowed_fallback(method_not_allowed);
+    // Live answers: no cache may keep them (RFC 9111 §4.2.2 lets caches guess a freshness
+    // for responses that say nothing).
+    let api = api.layer(axum::middleware::map_response(no_store));
     api.merge(dashboard::routes())
+        .method_not_allowed_fallback(method_not_allowed)
         .fallback(dashboard::fallback)
         .layer(DefaultBodyLimit::max(body_limit))
         .layer(axum::middleware::from_fn_with_state(
@@ -95,6 +98,14 @@ pub fn app(
         ))
         .layer(CatchPanicLayer::custom(panic_response))
         .with_state(state)
+}
+
+async fn no_store(mut response: axum::response::Response) -> axum::response::Response {
+    response
+        .headers_mut()
+        .entry(axum::http::header::CACHE_CONTROL)
+        .or_insert(axum::http::HeaderValue::from_static("no-store"));
+    response
 }
 
 async fn method_not_allowed(method: Method, uri: Uri) -> ApiError {

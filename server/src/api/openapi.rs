@@ -132,6 +132,45 @@ impl Modify for ClosedParamsPatch {
     }
 }
 
+/// The answers any route may give before its handler runs, added to every operation that does
+/// not document them itself: the Host check (every route) and the request time-out.
+struct AnyRouteErrors;
+
+impl Modify for AnyRouteErrors {
+    fn modify(&self, openapi: &mut Document) {
+        const ANY: [(&str, &str); 2] = [
+            (
+                "403",
+                "The request's Host is not a name this station serves (IP addresses and \
+                 localhost, and server.allowed_hosts)",
+            ),
+            (
+                "408",
+                "The request did not arrive within server.request_timeout_s; the connection \
+                 closes",
+            ),
+        ];
+        for item in openapi.paths.paths.values_mut() {
+            let operations = [
+                &mut item.get,
+                &mut item.put,
+                &mut item.post,
+                &mut item.delete,
+                &mut item.patch,
+            ];
+            for operation in operations.into_iter().flatten() {
+                for (status, description) in ANY {
+                    operation
+                        .responses
+                        .responses
+                        .entry(status.to_owned())
+                        .or_insert_with(|| error_response(description));
+                }
+            }
+        }
+    }
+}
+
 /// The answers every write route may give before its content is looked at, each with the
 /// [`protocol::ErrorBody`] shape.
 pub struct WriteErrors;
@@ -199,6 +238,7 @@ pub fn document() -> &'static Document {
         let mut document = routes().split_for_parts().1;
         ClosedTrajectoryKinds.modify(&mut document);
         ClosedParamsPatch.modify(&mut document);
+        AnyRouteErrors.modify(&mut document);
         document
     })
 }
@@ -270,6 +310,26 @@ mod tests {
         // PATCH params, PUT trajectory, mode and sim/mocap, POST flight, DELETE a recording,
         // POST and DELETE control.
         assert_eq!(writes, 8);
+    }
+
+    #[test]
+    fn every_operation_documents_the_host_check_and_the_request_time_out() {
+        let doc = json();
+        let mut operations = 0;
+        for (path, item) in doc["paths"].as_object().expect("the document has paths") {
+            for (method, operation) in item.as_object().expect("operations") {
+                operations += 1;
+                for status in ["403", "408"] {
+                    assert_eq!(
+                        operation["responses"][status]["content"]["application/json"]["schema"]
+                            ["$ref"],
+                        "#/components/schemas/ErrorBody",
+                        "{method} {path} does not document {status}"
+                    );
+                }
+            }
+        }
+        assert!(operations >= 19, "{operations}");
     }
 
     #[test]

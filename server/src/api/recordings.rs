@@ -137,6 +137,7 @@ pub(crate) async fn download(
         (status = 200, description = "Deleted: the name, as a JSON string", body = String, content_type = "application/json"),
         (status = 404, description = "No such recording", body = ErrorBody),
         (status = 409, description = "It is being recorded", body = ErrorBody),
+        (status = 500, description = "The file cannot be deleted", body = ErrorBody),
         WriteErrors,
     ))]
 pub(crate) async fn delete(

@@ -141,6 +141,27 @@ fn now_stamp() -> Timestamp {
     Timestamp::from_unix_ns(unix_ns())
 }
 
+/// Silence after which the kernel probes a VRPN connection, and between probes.
+const KEEPALIVE_IDLE: Duration = Duration::from_secs(1);
+/// Unanswered probes after which the connection is dead.
+const KEEPALIVE_PROBES: u32 = 3;
+
+/// Turns TCP keep-alive on: a server that loses power or its network never closes the
+/// connection, and a quiet tracker (no body in view) sends nothing, so only probes tell a
+/// dead server from a quiet one. The client then reconnects about four seconds after the
+/// server went away, instead of waiting on a dead connection for ever (VRPN itself pings only
+/// until the first pong).
+///
+/// # Errors
+/// When the socket refuses the options.
+fn keep_alive(tcp: &TcpStream) -> std::io::Result<()> {
+    let probes = socket2::TcpKeepalive::new()
+        .with_time(KEEPALIVE_IDLE)
+        .with_interval(KEEPALIVE_IDLE)
+        .with_retries(KEEPALIVE_PROBES);
+    socket2::SockRef::from(tcp).set_tcp_keepalive(&probes)
+}
+
 /// One connection's work.
 struct Link<'a> {
     config: &'a VrpnClientConfig,
@@ -171,6 +192,9 @@ impl Link<'_> {
             }
         };
         let _ = tcp.set_nodelay(true);
+        if let Err(e) = keep_alive(&tcp) {
+            tracing::warn!("VRPN connection without keep-alive: {e}");
+        }
         let mut hello = session.greeting(now_stamp());
         if let Some(udp) = &udp {
             let local = udp.local_addr().map_err(|e| e.to_string())?;
@@ -357,5 +381,25 @@ async fn lob(a: &Address) -> Result<(TcpStream, UdpSocket), String> {
             let (tcp, _) = accepted.map_err(|e| format!("accepting: {e}"))?;
             return Ok((tcp, reports));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{KEEPALIVE_IDLE, KEEPALIVE_PROBES, TcpListener, TcpStream, keep_alive};
+
+    #[tokio::test]
+    async fn a_vrpn_connection_is_probed_after_a_second_of_silence_and_dead_after_three_misses() {
+        let listener = TcpListener::bind("127.0.0.1:0").await.expect("binds");
+        let tcp = TcpStream::connect(listener.local_addr().expect("an address"))
+            .await
+            .expect("connects");
+        let s = socket2::SockRef::from(&tcp);
+        assert!(!s.keepalive().expect("reads"), "off until asked");
+        keep_alive(&tcp).expect("sets");
+        assert!(s.keepalive().expect("reads"));
+        assert_eq!(s.tcp_keepalive_time().expect("reads"), KEEPALIVE_IDLE);
+        assert_eq!(s.tcp_keepalive_interval().expect("reads"), KEEPALIVE_IDLE);
+        assert_eq!(s.tcp_keepalive_retries().expect("reads"), KEEPALIVE_PROBES);
     }
 }
