@@ -204,7 +204,8 @@ pub enum ServerMessage {
         vehicle: VehicleParams,
         /// Telemetry settings in force.
         telemetry: TelemetrySubscription,
-        /// Whether this connection may write (token given in the URL or not required).
+        /// Whether this connection may write: `false` in every hello. A connection becomes the
+        /// operator's with `{"type": "auth", "token": …}` (the token is never in the URL).
         operator: bool,
         /// The station's most recent events, oldest first (at most
         /// [`RECENT_EVENTS`]): a client that joins mid-flight sees what happened before it

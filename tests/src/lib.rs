@@ -253,6 +253,8 @@ pub struct WsClient {
     pub replay_states: Vec<(protocol::replay::ReplayState, usize)>,
     /// A real vehicle's links, as pushed once a second.
     pub links: Vec<protocol::links::Links>,
+    /// The largest message received, bytes.
+    pub largest_message_bytes: usize,
 }
 
 impl WsClient {
@@ -284,6 +286,7 @@ impl WsClient {
             replay: None,
             replay_states: Vec::new(),
             links: Vec::new(),
+            largest_message_bytes: 0,
         };
         match c.next_message().await {
             Some(m @ ServerMessage::Hello { .. }) => c.hello = Some(m),
@@ -318,6 +321,7 @@ impl WsClient {
     /// returned (`Some(Some(m))`); `None` when the connection closed or 20 s passed silently.
     async fn receive(&mut self) -> Option<Option<ServerMessage>> {
         let m = next_message(&mut self.socket).await?;
+        self.largest_message_bytes = self.largest_message_bytes.max(m.len());
         match m {
             Message::Text(t) => {
                 let m: ServerMessage = serde_json::from_str(t.as_str()).expect("valid server JSON");

@@ -297,6 +297,21 @@ async fn a_client_that_joins_mid_flight_gets_the_last_minute_first_then_the_live
     let tail = &late.samples[late.samples.len() - 100..];
     assert!(tail.windows(2).all(|w| w[1].tick == w[0].tick + 1), "live");
     assert_eq!(late.skipped, 0, "what came before joining is not skipped");
+    // Every message within Python websockets' default limit, in either format.
+    let mut late_json = WsClient::connect(&station, "?rate_hz=2000&format=json").await;
+    late_json.pump_for(Duration::from_millis(300)).await;
+    assert!(
+        late_json.samples.len() >= 5990,
+        "{}",
+        late_json.samples.len()
+    );
+    for (format, client) in [("binary", &late), ("json", &late_json)] {
+        assert!(
+            client.largest_message_bytes <= server::api::ws::MAX_SERVER_MESSAGE_BYTES,
+            "{format}: {} bytes",
+            client.largest_message_bytes
+        );
+    }
 
     // A client that asks for none starts with the live stream.
     let mut live = WsClient::connect(&station, "?rate_hz=2000&history=false").await;

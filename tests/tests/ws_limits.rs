@@ -31,6 +31,51 @@ async fn close_of(
     None
 }
 
+/// `socket` closes with "bye"; the server's answer.
+async fn answer_to_close(
+    mut socket: tokio_tungstenite::WebSocketStream<
+        tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>,
+    >,
+) -> Option<(CloseCode, String)> {
+    let bye = tokio_tungstenite::tungstenite::protocol::CloseFrame {
+        code: CloseCode::Normal,
+        reason: "bye".into(),
+    };
+    socket.close(Some(bye)).await.expect("sends the close");
+    close_of(&mut socket).await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_closes_gets_the_close_answered_on_both_websockets() {
+    let station = start(&test_config(4.0)).await;
+    // Telemetry flowing at full rate while the client closes.
+    let url = format!("ws://{}/api/ws?rate_hz=2000", station.addr);
+    let (native, _) = tokio_tungstenite::connect_async(&url)
+        .await
+        .expect("connects");
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let answer = answer_to_close(native).await;
+    assert_eq!(answer, Some((CloseCode::Normal, "bye".to_owned())));
+
+    let mut request =
+        tokio_tungstenite::tungstenite::client::IntoClientRequest::into_client_request(format!(
+            "ws://{}/foxglove",
+            station.addr
+        ))
+        .expect("a request");
+    request.headers_mut().insert(
+        "sec-websocket-protocol",
+        "foxglove.websocket.v1".parse().expect("a header"),
+    );
+    let (foxglove, _) = tokio_tungstenite::connect_async(request)
+        .await
+        .expect("connects");
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let answer = answer_to_close(foxglove).await;
+    assert_eq!(answer, Some((CloseCode::Normal, "bye".to_owned())));
+    station.stop().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn one_websocket_more_than_the_limit_is_refused_with_503() {
     let mut config = test_config(4.0);

@@ -321,8 +321,7 @@ mod tests {
                 operations += 1;
                 for status in ["403", "408"] {
                     assert_eq!(
-                        operation["responses"][status]["content"]["application/json"]["schema"]
-                            ["$ref"],
+                        operation["responses"][status]["content"]["application/json"]["schema"]["$ref"],
                         "#/components/schemas/ErrorBody",
                         "{method} {path} does not document {status}"
                     );

@@ -54,6 +54,8 @@ const MAX_CLIENT_MESSAGE_BYTES: usize = 64 * 1024;
 const CONTROL_QUEUE: usize = 64;
 /// A client that accepts nothing for this long is disconnected.
 const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long the answer to a client's Close, or a close to a client that reads nothing, may take.
+const CLOSE_GRACE: Duration = crate::api::ws::CLOSE_GRACE;
 /// Skipped telemetry is reported at most this often.
 const SKIP_REPORT_EVERY: Duration = Duration::from_secs(1);
 /// The `id` of the slow-client warning, so that each one replaces the one before.
@@ -209,6 +211,8 @@ enum Control {
     UnsubscribeParams(Vec<String>),
     /// The requests of one client message, in order.
     Batch(Vec<Control>),
+    /// The client closed: answer its Close and end.
+    Close,
 }
 
 /// A `subscribe` op's entry.
@@ -300,7 +304,7 @@ async fn run_connection(hub: Arc<Hub>, peer: Peer, access: Access, socket: WebSo
                      or services; nothing was changed"
                         .to_owned(),
                 )),
-                Message::Close(_) => break,
+                Message::Close(_) => return true,
                 _ => None,
             };
             if let Some(c) = control
@@ -310,10 +314,16 @@ async fn run_connection(hub: Arc<Hub>, peer: Peer, access: Access, socket: WebSo
                 break;
             }
         }
+        false
     };
-    tokio::select! {
-        () = reading => {}
-        _ = &mut writing => {}
+    let peer_closed = tokio::select! {
+        closed = reading => closed,
+        _ = &mut writing => false,
+    };
+    if peer_closed {
+        // Answer the client's Close (RFC 6455 §5.5.1): the writer flushes the library's echo.
+        let _ = controls_tx.send(Control::Close).await;
+        let _ = tokio::time::timeout(CLOSE_GRACE, &mut writing).await;
     }
     writing.abort();
     drop(guard);

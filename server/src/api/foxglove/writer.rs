@@ -14,8 +14,8 @@ use tokio::sync::mpsc;
 
 use super::channels::Source;
 use super::{
-    Control, ERROR, MAX_SUBSCRIPTIONS, SKIP_REPORT_EVERY, SLOW_CLIENT_STATUS_ID, TICKS_PER_S,
-    WARNING, WRITE_TIMEOUT, params, status,
+    CLOSE_GRACE, Control, ERROR, MAX_SUBSCRIPTIONS, SKIP_REPORT_EVERY, SLOW_CLIENT_STATUS_ID,
+    TICKS_PER_S, WARNING, WRITE_TIMEOUT, params, status,
 };
 use crate::hub::Hub;
 
@@ -132,7 +132,8 @@ impl Writer {
                 },
             };
             if done.is_err() {
-                let _ = sink.close().await;
+                // Bounded: a client that takes nothing takes no close frame either.
+                let _ = tokio::time::timeout(CLOSE_GRACE, sink.close()).await;
                 return;
             }
         }
@@ -140,6 +141,7 @@ impl Writer {
 
     async fn control(&mut self, sink: &mut Sink, c: Control) -> Result<(), Closed> {
         match c {
+            Control::Close => Err(Closed),
             Control::Batch(controls) => {
                 for c in controls {
                     Box::pin(self.control(sink, c)).await?;

@@ -49,12 +49,17 @@ pub const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
 const REPLY_QUEUE: usize = 64;
 /// Writes waiting for the executor on one connection.
 const REQUEST_QUEUE: usize = 32;
-/// Most samples in one telemetry frame (about 1 MB in binary).
-const FRAME_SAMPLES: usize = 4096;
+/// Largest message the server sends, bytes: the default limit of Python's `websockets` (2²⁰),
+/// so that a script with the library's defaults takes every message, the late joiner's
+/// history included.
+pub const MAX_SERVER_MESSAGE_BYTES: usize = 1 << 20;
+/// Most samples in one telemetry frame (740 kB in binary; a JSON frame holds fewer, to stay
+/// within [`MAX_SERVER_MESSAGE_BYTES`]).
+const FRAME_SAMPLES: usize = 2048;
 /// Largest client message accepted, bytes.
 const MAX_CLIENT_MESSAGE_BYTES: usize = 64 * 1024;
 /// How long a connection closed for a broken limit waits for its close frame to go out.
-const CLOSE_GRACE: Duration = Duration::from_millis(500);
+pub(crate) const CLOSE_GRACE: Duration = Duration::from_millis(500);
 
 /// The receiving half of a connection.
 type Stream = futures_util::stream::SplitStream<WebSocket>;

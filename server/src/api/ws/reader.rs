@@ -65,8 +65,9 @@ impl Reader {
         }
     }
 
-    /// Reads until the client goes or breaks a limit; then returns the close frame to send (and
-    /// the stream, to read the client's answer to it).
+    /// Reads until the client goes, closes or breaks a limit; then returns the close frame to
+    /// send (the answer to the client's, or the limit's reason) and the stream, to read the
+    /// client's answer to it.
     pub(super) async fn run(mut self, mut stream: Stream) -> (Option<CloseFrame>, Stream) {
         let idle = self.limits.ws_idle_timeout;
         loop {
@@ -101,7 +102,16 @@ impl Reader {
                         "binary client messages are not accepted; send JSON text",
                     )),
                 )),
-                Ok(Message::Close(_)) | Err(_) => break,
+                Ok(Message::Close(frame)) => {
+                    // The client closes: answer its Close (RFC 6455 §5.5.1) before going. The
+                    // library queues the echo of its code; the writer's close flushes it.
+                    let echo = frame.unwrap_or(CloseFrame {
+                        code: axum::extract::ws::close_code::NORMAL,
+                        reason: "".into(),
+                    });
+                    return (Some(echo), stream);
+                }
+                Err(_) => break,
                 Ok(_) => None, // ping/pong: answered by the library
             };
             if let Some(m) = answer

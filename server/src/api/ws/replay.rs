@@ -266,7 +266,7 @@ impl Playback {
                     .map_err(|_| Ended),
             };
             if done.is_err() {
-                let _ = sink.close().await;
+                let _ = tokio::time::timeout(super::CLOSE_GRACE, sink.close()).await;
                 return;
             }
         }

@@ -15,7 +15,9 @@ use tokio::sync::{mpsc, oneshot, watch};
 use crate::api::limits::ConnectionLimits;
 use crate::hub::TelemetryBatch;
 
-use super::{FRAME_SAMPLES, TICKS_PER_S, WRITE_TIMEOUT, ping_interval};
+use super::{
+    CLOSE_GRACE, FRAME_SAMPLES, MAX_SERVER_MESSAGE_BYTES, TICKS_PER_S, WRITE_TIMEOUT, ping_interval,
+};
 
 pub(super) type Sink = futures_util::stream::SplitSink<WebSocket, Message>;
 
@@ -45,6 +47,24 @@ pub(super) async fn send(sink: &mut Sink, m: Message) -> Result<(), WriteFailed>
     match tokio::time::timeout(WRITE_TIMEOUT, sink.send(m)).await {
         Ok(Ok(())) => Ok(()),
         _ => Err(WriteFailed),
+    }
+}
+
+/// The JSON telemetry message of the first samples of `samples` that fit in
+/// [`MAX_SERVER_MESSAGE_BYTES`] (at least one, at most [`FRAME_SAMPLES`]), and how many it holds.
+fn json_message(samples: &[protocol::TelemetrySample], skipped: u64) -> (String, usize) {
+    let mut n = samples.len().min(FRAME_SAMPLES);
+    loop {
+        let m = ServerMessage::Telemetry {
+            skipped,
+            samples: samples[..n].to_vec(),
+        };
+        let text = serde_json::to_string(&m).unwrap_or_default();
+        if text.len() <= MAX_SERVER_MESSAGE_BYTES || n == 1 {
+            return (text, n);
+        }
+        // Scaled to the size it came to, with a margin for samples longer than these.
+        n = (n * (MAX_SERVER_MESSAGE_BYTES / 10 * 9) / text.len()).clamp(1, n - 1);
     }
 }
 
@@ -147,7 +167,9 @@ impl Writer {
             };
             if written.is_err() {
                 tracing::warn!(who = %self.who, "client takes no data; disconnecting");
-                let _ = sink.close().await;
+                // A client that takes nothing takes no close frame either: the connection ends
+                // when the attempt runs out.
+                let _ = tokio::time::timeout(CLOSE_GRACE, sink.close()).await;
                 return;
             }
         }
@@ -247,12 +269,12 @@ impl Writer {
                 }
             }
             TelemetryFormat::Json => {
-                for (i, chunk) in picked.chunks(FRAME_SAMPLES).enumerate() {
-                    let m = ServerMessage::Telemetry {
-                        skipped: if i == 0 { skipped } else { 0 },
-                        samples: chunk.to_vec(),
-                    };
-                    send_json(sink, &m).await?;
+                let mut rest = &picked[..];
+                let mut skipped = skipped;
+                while !rest.is_empty() {
+                    let (text, n) = json_message(rest, std::mem::take(&mut skipped));
+                    send(sink, Message::Text(text.into())).await?;
+                    rest = &rest[n..];
                 }
             }
         }
