@@ -71,18 +71,31 @@ fn dir_with_index(app: &AppState) -> Option<&PathBuf> {
     }
 }
 
+/// Whether `Accept-Encoding` accepts gzip (RFC 9110 §12.5.3): an explicit `gzip` entry decides
+/// by its weight, else a `*` entry by its; coding names and `q` are case-insensitive, and a
+/// weight of 0 (`q=0`, `q=0.0`, `q=0.000`) refuses.
 fn accepts_gzip(headers: &HeaderMap) -> bool {
-    headers
+    let mut gzip = None;
+    let mut any = None;
+    for entry in headers
         .get_all(header::ACCEPT_ENCODING)
         .iter()
         .filter_map(|v| v.to_str().ok())
         .flat_map(|v| v.split(','))
-        .any(|e| {
-            let mut parts = e.split(';');
-            let name = parts.next().unwrap_or("").trim();
-            let refused = parts.any(|p| p.trim().replace(' ', "") == "q=0");
-            (name == "gzip" || name == "*") && !refused
-        })
+    {
+        let mut parts = entry.split(';');
+        let name = parts.next().unwrap_or("").trim();
+        let weight = parts
+            .filter_map(|p| p.split_once('='))
+            .find(|(k, _)| k.trim().eq_ignore_ascii_case("q"))
+            .map_or(1.0, |(_, q)| q.trim().parse::<f32>().unwrap_or(0.0));
+        if name.eq_ignore_ascii_case("gzip") {
+            gzip = Some(weight);
+        } else if name == "*" {
+            any = Some(weight);
+        }
+    }
+    gzip.or(any).is_some_and(|w| w > 0.0)
 }
 
 fn embedded_response(path: &str, headers: &HeaderMap) -> Option<Response> {
@@ -200,5 +213,16 @@ mod tests {
             HeaderValue::from_static("gzip;q=0, br"),
         );
         assert!(!accepts_gzip(&h));
+        for (accepted, value) in [
+            (false, "GZIP;Q=0.0"),
+            (false, "gzip;q=0.000, *"),
+            (true, "*"),
+            (false, "*;q=0"),
+            (true, "Gzip"),
+            (true, "br;q=1, gzip;q=0.001"),
+        ] {
+            h.insert(header::ACCEPT_ENCODING, HeaderValue::from_static(value));
+            assert_eq!(accepts_gzip(&h), accepted, "{value}");
+        }
     }
 }
