@@ -143,8 +143,11 @@ pub fn merge(parts: &[(String, SavedStudy)]) -> Result<SavedStudy, MergeError> {
         .map(|(_, p)| p.definition.shard.index)
         .collect();
     indices.sort_unstable();
+    // As many shards as there are parts, numbered 1..=count (a count the parts cannot reach
+    // is incomplete, whatever it says).
     let complete = parts.iter().all(|(_, p)| p.definition.shard.count == count)
-        && indices == (1..=count).collect::<Vec<_>>();
+        && usize::try_from(count).is_ok_and(|n| n == parts.len())
+        && indices.iter().copied().eq(1..=count);
     if !complete {
         return Err(MergeError::Incomplete {
             given: parts

@@ -211,6 +211,23 @@ pub enum DriveError {
     /// A limit that is not finite and positive.
     #[error("v_max {0} V is not a finite positive limit")]
     Limit(f32),
+    /// Fault bits that mean nothing.
+    #[error("undefined fault bits {0:#06x}")]
+    Faults(u16),
+    /// A supply voltage that is not finite or is negative.
+    #[error("supply_v {0} V is not a finite, non-negative voltage")]
+    Supply(f32),
+    /// A reserved byte that is not 0.
+    #[error("reserved byte {0} is not 0")]
+    Reserved(usize),
+}
+
+/// The first of `bytes[range]` that is not 0, as an error naming its offset.
+fn reserved_zero(bytes: &[u8], range: std::ops::Range<usize>) -> Result<(), DriveError> {
+    match bytes[range.clone()].iter().position(|b| *b != 0) {
+        Some(i) => Err(DriveError::Reserved(range.start + i)),
+        None => Ok(()),
+    }
 }
 
 fn crc(bytes: &[u8]) -> u32 {
@@ -355,6 +372,8 @@ impl DrivePacket {
     /// Wrong length, magic, version or CRC; then what [`Self::validate`] refuses.
     pub fn decode(bytes: &[u8]) -> Result<Self, DriveError> {
         check_frame(bytes, "drive packet", DRIVE_LEN, DRIVE_MAGIC)?;
+        reserved_zero(bytes, 29..32)?;
+        reserved_zero(bytes, 52..60)?;
         let packet = Self {
             flags: u16::from_le_bytes([bytes[6], bytes[7]]),
             sequence: le_u32(bytes, 8),
@@ -391,15 +410,25 @@ impl DriveAck {
     /// Reads and checks an acknowledgement.
     ///
     /// # Errors
-    /// Wrong length, magic, version or CRC.
+    /// Wrong length, magic, version or CRC; fault bits that mean nothing, a supply voltage
+    /// that is not finite or is negative, a reserved byte that is not 0.
     pub fn decode(bytes: &[u8]) -> Result<Self, DriveError> {
         check_frame(bytes, "drive acknowledgement", ACK_LEN, ACK_MAGIC)?;
-        Ok(Self {
+        reserved_zero(bytes, 20..28)?;
+        let ack = Self {
             faults: u16::from_le_bytes([bytes[6], bytes[7]]),
             sequence: le_u32(bytes, 8),
             supply_v: le_f32(bytes, 12),
             timeouts: le_u32(bytes, 16),
-        })
+        };
+        let defined = faults::AMPLIFIER | faults::UNDERVOLTAGE | faults::TIMED_OUT;
+        if ack.faults & !defined != 0 {
+            return Err(DriveError::Faults(ack.faults & !defined));
+        }
+        if !(ack.supply_v.is_finite() && ack.supply_v >= 0.0) {
+            return Err(DriveError::Supply(ack.supply_v));
+        }
+        Ok(ack)
     }
 }
 

@@ -4,7 +4,7 @@
 
 use controller::flight::FlightState;
 use proptest::prelude::*;
-use protocol::drive::{DriveAck, DrivePacket, flags};
+use protocol::drive::{DriveAck, DriveError, DrivePacket, flags};
 use protocol::record::Code;
 
 fn state() -> impl Strategy<Value = FlightState> {
@@ -76,9 +76,9 @@ proptest! {
 
     #[test]
     fn an_acknowledgement_reads_back_and_any_flipped_bit_is_refused(
-        faults in any::<u16>(),
+        faults in 0u16..8,
         sequence in any::<u32>(),
-        supply in any::<f32>().prop_filter("a number", |v| !v.is_nan()),
+        supply in 0.0f32..1e4,
         timeouts in any::<u32>(),
         bit in 0usize..(32 * 8),
     ) {
@@ -88,5 +88,22 @@ proptest! {
         let mut flipped = bytes;
         flipped[bit / 8] ^= 1 << (bit % 8);
         prop_assert!(DriveAck::decode(&flipped).is_err(), "bit {} flipped was read", bit);
+    }
+
+    #[test]
+    fn an_acknowledgement_with_an_undefined_fault_or_an_impossible_supply_is_refused(
+        faults in 8u16..,
+        supply in any::<f32>().prop_filter("not a voltage", |v| !(v.is_finite() && *v >= 0.0)),
+    ) {
+        let with_faults = DriveAck { faults, sequence: 1, supply_v: 12.0, timeouts: 0 };
+        prop_assert!(
+            matches!(DriveAck::decode(&with_faults.encode()), Err(DriveError::Faults(_))),
+            "faults {:#06x}", faults
+        );
+        let with_supply = DriveAck { faults: 0, sequence: 1, supply_v: supply, timeouts: 0 };
+        prop_assert!(
+            matches!(DriveAck::decode(&with_supply.encode()), Err(DriveError::Supply(_))),
+            "supply {}", supply
+        );
     }
 }

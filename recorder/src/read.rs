@@ -178,11 +178,20 @@ where
     while let Some(event) = reader.next_event() {
         match event {
             Ok(LinearReadEvent::ReadRequest(need)) => {
+                // A length field past any record's limit (a crafted or damaged file) is refused
+                // before its buffer is allocated.
+                if need > RECORD_LENGTH_LIMIT.saturating_add(CHUNK_HEADER_SLACK) {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::InvalidData,
+                        format!("a record asks for {need} bytes, past the {RECORD_LENGTH_LIMIT}-byte limit"),
+                    )
+                    .into());
+                }
                 let n = source.read(reader.insert(need))?;
                 reader.notify_read(n);
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
-                let record = mcap::parse_record(opcode, data)?;
+                let record = parse_record(opcode, data)?;
                 footer |= matches!(record, Record::Footer(_));
                 seen += 1;
                 each(record)?;
@@ -198,6 +207,39 @@ where
 /// Largest record outside a chunk a reader takes, bytes (a recording's attachments are
 /// kilobytes; the events list of a long flight a few megabytes).
 const RECORD_LENGTH_LIMIT: usize = 256 << 20;
+/// A chunk's header beside its records (times, sizes, CRC, the compression's name), bytes.
+const CHUNK_HEADER_SLACK: usize = 1 << 10;
+
+/// `mcap::parse_record`, with the checks it lacks for a body that lies about its lengths: an
+/// attachment whose name and media type leave no room for its CRC is an error, not a panic
+/// (mcap 0.24 slices past the body's end).
+///
+/// # Errors
+/// A record that does not parse.
+pub(crate) fn parse_record(opcode: u8, body: &[u8]) -> Result<Record<'_>, mcap::McapError> {
+    if opcode == mcap::records::op::ATTACHMENT {
+        let length_at = |at: usize| {
+            body.get(at..at + 4)
+                .and_then(|b| b.try_into().ok())
+                .map(|b| u32::from_le_bytes(b) as usize)
+        };
+        // Log and create times, name, media type, data length; then the data and a CRC.
+        let header_len = length_at(16).and_then(|name| {
+            let media_at = 20usize.checked_add(name)?;
+            let media = length_at(media_at)?;
+            media_at.checked_add(4)?.checked_add(media)?.checked_add(8)
+        });
+        let needed = header_len.and_then(|h| h.checked_add(4));
+        if needed.is_none_or(|n| body.len() < n) {
+            return Err(mcap::McapError::RecordTooShort {
+                opcode,
+                len: body.len() as u64,
+                expected: needed.map_or(u64::MAX, |n| n as u64),
+            });
+        }
+    }
+    mcap::parse_record(opcode, body)
+}
 
 /// What [`recover`] copied.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

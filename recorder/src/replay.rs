@@ -22,6 +22,8 @@ use crate::writer::EVENTS_ATTACHMENT;
 /// Largest summary record, chunk or attachment a replay reads, bytes (a recording's chunks are
 /// 4 MiB before compression; anything far larger is not one of Beeline's).
 const RECORD_LIMIT_BYTES: usize = 256 << 20;
+/// Largest uncompressed chunk replayed, bytes (the recorder writes 4-MiB chunks).
+const CHUNK_LIMIT_BYTES: u64 = 256 << 20;
 
 /// Why a recording cannot be replayed.
 #[derive(Debug, thiserror::Error)]
@@ -141,7 +143,7 @@ fn record_at(file: &mut File, offset: u64, length: u64) -> Result<Record<'static
         reason = "body_len is at most the buffer's length, a usize"
     )]
     let body = &body[..body_len as usize];
-    Ok(mcap::read::parse_record(buf[0], body)?.into_owned())
+    Ok(crate::read::parse_record(buf[0], body)?.into_owned())
 }
 
 impl ReplayFile {
@@ -442,6 +444,15 @@ fn each_message(
     channel: u16,
     mut each: impl FnMut(&[u8]) -> Result<bool, ReplayError>,
 ) -> Result<(), ReplayError> {
+    // A chunk that claims more than the file's own 4-MiB chunks by far (a decompression
+    // bomb) is refused before it is inflated.
+    if header.uncompressed_size > CHUNK_LIMIT_BYTES {
+        return Err(mcap::McapError::RecordTooLarge {
+            opcode: mcap::records::op::CHUNK,
+            len: header.uncompressed_size,
+        }
+        .into());
+    }
     for record in mcap::read::ChunkReader::new(header, data)? {
         if let Record::Message { header, data } = record?
             && header.channel_id == channel

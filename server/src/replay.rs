@@ -214,7 +214,7 @@ impl Player {
                 self.state.speed = speed;
             }
             ClientRequest::ReplayStep { ticks } => {
-                if ticks == 0 || ticks.abs() > MAX_REPLAY_STEP_TICKS {
+                if ticks == 0 || ticks.unsigned_abs() > MAX_REPLAY_STEP_TICKS.unsigned_abs() {
                     return Err(invalid(format!(
                         "ticks must be non-zero and at most {MAX_REPLAY_STEP_TICKS} either way, not {ticks}; nothing was changed"
                     )));
@@ -242,7 +242,8 @@ impl Player {
                         "time_s must be within the recording, [{start:.4}, {end:.4}] s, not {time_s}; nothing was changed"
                     )));
                 }
-                self.seek_to(time_s.clamp(start, end), now, &mut played)?;
+                // Within the span (a crafted file may end before it starts: the start then).
+                self.seek_to(time_s.min(end).max(start), now, &mut played)?;
             }
             _ => {
                 return Err(ErrorBody::new(

@@ -77,6 +77,19 @@ async fn a_client_that_closes_gets_the_close_answered_on_both_websockets() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_rate_of_almost_nothing_sends_almost_nothing_and_keeps_the_connection() {
+    let station = start(&test_config(4.0)).await;
+    for query in ["?rate_hz=1e-17&history=false", "?rate_hz=5e-324"] {
+        let mut slow = WsClient::connect(&station, query).await;
+        slow.pump_for(Duration::from_millis(300)).await;
+        assert!(slow.samples.len() <= 1, "{query}: {}", slow.samples.len());
+        let (ok, status) = slow.call(json!({"type": "get_status"})).await;
+        assert!(ok, "{query}: {status}");
+    }
+    station.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn one_websocket_more_than_the_limit_is_refused_with_503() {
     let mut config = test_config(4.0);
     config.server.max_ws_clients = 2;

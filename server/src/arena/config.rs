@@ -150,6 +150,13 @@ impl ArenaSection {
             metres_per_unit: self.metres_per_unit,
             body_offset: from_euler_zyx(roll, pitch, yaw),
         };
+        if !(self.metres_per_unit.is_finite() && self.metres_per_unit > 0.0) {
+            return Err(invalid(
+                "arena.metres_per_unit",
+                self.metres_per_unit,
+                "must be finite and positive (1 for m, 0.001 for mm)",
+            ));
+        }
         convention.validate().map_err(|e| {
             invalid(
                 "arena.axes",
@@ -169,6 +176,14 @@ impl ArenaSection {
             max_rate_rad_s: self.gate_max_rate_rad_s,
             ..GateLimits::default()
         };
+        for (key, value) in [
+            ("arena.gate_max_speed_m_s", self.gate_max_speed_m_s),
+            ("arena.gate_max_rate_rad_s", self.gate_max_rate_rad_s),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(invalid(key, value, "must be finite and positive"));
+            }
+        }
         gate.validate()
             .map_err(|e| invalid("arena.gate", &e, "must be finite and positive"))?;
         Ok(ArenaSettings {

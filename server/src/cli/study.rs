@@ -84,10 +84,17 @@ fn shard(spec: Option<&str>) -> anyhow::Result<Shard> {
     })
 }
 
+/// Longest flight a study flies, s (as `beeline fly --duration`).
+const MAX_MISSION_S: f64 = 3600.0;
+/// Most runs (vehicles) per protocol: a larger study runs as shards, each its own command.
+const MAX_RUNS: usize = 10_000_000;
+/// Most parallel flights.
+const MAX_JOBS: usize = 1024;
+
 fn check_seconds(seconds: Option<f64>, exp: &mut Experiment) -> anyhow::Result<()> {
     if let Some(seconds) = seconds {
-        if !(seconds.is_finite() && seconds > 0.0) {
-            bail!("--seconds must be positive, got {seconds}");
+        if !(seconds.is_finite() && seconds > 0.0 && seconds <= MAX_MISSION_S) {
+            bail!("--seconds must be in (0, {MAX_MISSION_S}], got {seconds}");
         }
         for p in &mut exp.protocols {
             p.mission_s = seconds;
@@ -96,10 +103,48 @@ fn check_seconds(seconds: Option<f64>, exp: &mut Experiment) -> anyhow::Result<(
     Ok(())
 }
 
-fn jobs(jobs: Option<usize>) -> usize {
-    jobs.unwrap_or_else(|| {
-        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
-    })
+/// The study's size within what one command flies, and every seed it flies within u64.
+fn check_size(exp: &Experiment) -> anyhow::Result<()> {
+    for p in &exp.protocols {
+        if !(1..=MAX_RUNS).contains(&p.runs) {
+            bail!(
+                "{}: {} runs; a study flies 1–{MAX_RUNS} per protocol (more as shards)",
+                p.name,
+                p.runs
+            );
+        }
+        if !(p.mission_s.is_finite() && p.mission_s > 0.0 && p.mission_s <= MAX_MISSION_S) {
+            bail!(
+                "{}: {} s of flight; at most {MAX_MISSION_S} s",
+                p.name,
+                p.mission_s
+            );
+        }
+        let last_seed = exp
+            .seed
+            .checked_add(p.seed_offset)
+            .and_then(|s| s.checked_add(p.runs as u64 - 1));
+        if last_seed.is_none() {
+            bail!(
+                "seed {}: the {} runs of {} (seeds from seed + {}) pass 2^64",
+                exp.seed,
+                p.runs,
+                p.name,
+                p.seed_offset
+            );
+        }
+    }
+    Ok(())
+}
+
+fn jobs(jobs: Option<usize>) -> anyhow::Result<usize> {
+    match jobs {
+        Some(n) if !(1..=MAX_JOBS).contains(&n) => {
+            bail!("--jobs must be 1–{MAX_JOBS}, got {n}")
+        }
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)),
+    }
 }
 
 /// Writes a study's files into `out`: `figures/`, `report.md`, `results.json` (its wall time
@@ -238,6 +283,8 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
         }
     }
     check_seconds(args.seconds, &mut exp)?;
+    check_size(&exp)?;
+    let jobs = jobs(args.jobs)?;
     create_dir(&args.out)?;
     let recordings = args.out.join("recordings");
     if args.mcap {
@@ -264,7 +311,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> anyhow::Result<()> {
             }
         }
     };
-    let outcomes = fly_study(&exp, jobs(args.jobs), &sinks);
+    let outcomes = fly_study(&exp, jobs, &sinks);
     if let Some(e) = crate::lock::lock(&mcap_errors).first() {
         bail!("writing the recordings: {e}");
     }
@@ -291,8 +338,10 @@ pub fn run_robustness(args: &RobustnessArgs) -> anyhow::Result<()> {
     exp.shard = shard(args.shard.as_deref())?;
     exp.provenance = provenance(&scenario)?;
     check_seconds(args.seconds, &mut exp)?;
+    check_size(&exp)?;
+    let jobs = jobs(args.jobs)?;
     create_dir(&args.out)?;
-    let outcomes = fly_study(&exp, jobs(args.jobs), &|_| None);
+    let outcomes = fly_study(&exp, jobs, &|_| None);
     let flights_s = started.elapsed().as_secs_f64();
     let results = write_study(&args.out, &exp, &outcomes, started, Some("robustness"))?;
     print_summary(&exp, &outcomes, &results, flights_s, &args.out);
@@ -334,6 +383,10 @@ fn experiment_of(definition: &StudyDefinition) -> anyhow::Result<Experiment> {
                 .with_context(|| format!("outcomes.json: unknown configuration {key:?}"))
         })
         .collect::<anyhow::Result<_>>()?;
+    check_size(&exp).context("outcomes.json")?;
+    d.scenario
+        .validate()
+        .map_err(|e| anyhow::anyhow!("outcomes.json: scenario: {e}"))?;
     if StudyDefinition::of(&d.study, &exp) != *d {
         bail!("outcomes.json describes a study this version of Beeline cannot rebuild");
     }
@@ -383,4 +436,35 @@ pub fn run_merge(args: &MergeArgs) -> anyhow::Result<()> {
     let results = write_study(&args.out, &exp, &merged.outcomes, started, Some(&study))?;
     print_summary(&exp, &merged.outcomes, &results, 0.0, &args.out);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Experiment, MAX_JOBS, check_seconds, check_size, jobs};
+
+    fn study(seed: u64) -> Experiment {
+        Experiment::paper("calm", sim::scenario::Scenario::calm(), seed)
+    }
+
+    #[test]
+    fn a_study_too_long_too_large_or_past_the_last_seed_is_refused_by_its_flag() {
+        let mut exp = study(1);
+        assert!(check_size(&exp).is_ok());
+        for seconds in [1e300, 0.0, -1.0, f64::NAN] {
+            let e = check_seconds(Some(seconds), &mut exp).unwrap_err();
+            assert!(e.to_string().starts_with("--seconds"), "{e}");
+        }
+        let mut huge = study(1);
+        huge.protocols[0].runs = 1 << 40;
+        assert!(check_size(&huge).unwrap_err().to_string().contains("runs"));
+        // The circle's three seeds start at seed + 1000: the last is seed + 1002.
+        let last = study(u64::MAX - 1001);
+        assert!(check_size(&last).unwrap_err().to_string().contains("2^64"));
+        assert!(check_size(&study(u64::MAX - 1002)).is_ok());
+        for n in [0, MAX_JOBS + 1] {
+            let e = jobs(Some(n)).unwrap_err();
+            assert!(e.to_string().starts_with("--jobs"), "{e}");
+        }
+        assert_eq!(jobs(Some(2)).ok(), Some(2));
+    }
 }

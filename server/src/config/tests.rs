@@ -151,7 +151,9 @@ fn the_shipped_arena_configuration_resolves_and_a_bad_key_is_named() {
         ("drive = \"127.0.0.1:9000\"", "arena.drive"),
         ("axes = [\"x\", \"z\", \"y\"]", "arena.axes"),
         ("axes = [\"x\", \"w\", \"z\"]", "arena.axes"),
-        ("gate_max_speed_m_s = -1.0", "arena.gate"),
+        ("gate_max_speed_m_s = -1.0", "arena.gate_max_speed_m_s"),
+        ("gate_max_rate_rad_s = 0.0", "arena.gate_max_rate_rad_s"),
+        ("metres_per_unit = -0.001", "arena.metres_per_unit"),
         ("mocap_sensor = 2147483648", "arena.mocap_sensor"),
     ] {
         let e = ServerConfig::parse(

@@ -263,7 +263,7 @@ impl Writer {
                 if s.tick < sub.next_tick {
                     continue;
                 }
-                sub.next_tick = s.tick + period;
+                sub.next_tick = s.tick.saturating_add(period);
                 let payload = match sub.source {
                     Source::Scene => Some(self.scene.message(s, s.unix_time_ns, &mut sub.scene)),
                     other => other.sample_message(s),

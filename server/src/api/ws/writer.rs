@@ -197,7 +197,7 @@ impl Writer {
         for s in history {
             if s.tick >= self.next_tick {
                 self.picked.push(*s);
-                self.next_tick = s.tick + period;
+                self.next_tick = s.tick.saturating_add(period);
             }
         }
         // Ticks up to the history's last are not sent again; the ones between its samples were
@@ -229,7 +229,7 @@ impl Writer {
         for s in batch {
             if s.tick >= self.next_tick {
                 self.picked.push(*s);
-                self.next_tick = s.tick + period;
+                self.next_tick = s.tick.saturating_add(period);
             }
         }
     }
@@ -242,7 +242,7 @@ impl Writer {
         }
         self.next_tick = self
             .next_tick
-            .max(s.tick + self.period_ticks().unwrap_or(1));
+            .max(s.tick.saturating_add(self.period_ticks().unwrap_or(1)));
         self.last_seen = Some(s.tick);
     }
 
