@@ -19,6 +19,9 @@ use vrpn::{PosQuat, Publisher};
 const MAX_BACKLOG: usize = 256 * 1024;
 /// How long a connect-back may take.
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(2);
+/// Clients served at once, connected or being connected back to: a flood of requests from
+/// spoofed addresses starts no more threads than this.
+const MAX_CLIENTS: usize = 16;
 
 /// One client.
 #[derive(Debug)]
@@ -54,8 +57,10 @@ pub struct VrpnServer {
     listener: TcpListener,
     udp: UdpSocket,
     clients: Vec<Client>,
-    connected_back: mpsc::Receiver<TcpStream>,
-    connect_back: mpsc::Sender<TcpStream>,
+    connected_back: mpsc::Receiver<(SocketAddr, Option<TcpStream>)>,
+    connect_back: mpsc::Sender<(SocketAddr, Option<TcpStream>)>,
+    /// The clients being connected back to (one attempt each, however often they ask).
+    pending: std::collections::HashSet<SocketAddr>,
     counts: ServerCounts,
     scratch: Vec<u8>,
 }
@@ -78,6 +83,7 @@ impl VrpnServer {
             clients: Vec::new(),
             connected_back,
             connect_back,
+            pending: std::collections::HashSet::new(),
             counts: ServerCounts::default(),
             scratch: Vec::with_capacity(4096),
         })
@@ -112,8 +118,11 @@ impl VrpnServer {
                 Err(e) => tracing::debug!("VRPN: a datagram from {from} is not a request: {e}"),
             }
         }
-        while let Ok(tcp) = self.connected_back.try_recv() {
-            if let Ok(peer) = tcp.peer_addr() {
+        while let Ok((addr, tcp)) = self.connected_back.try_recv() {
+            self.pending.remove(&addr);
+            if let Some(tcp) = tcp
+                && let Ok(peer) = tcp.peer_addr()
+            {
                 self.admit(tcp, peer, now);
             }
         }
@@ -131,6 +140,10 @@ impl VrpnServer {
     }
 
     fn admit(&mut self, tcp: TcpStream, peer: SocketAddr, now: Timestamp) {
+        if self.clients.len() >= MAX_CLIENTS {
+            tracing::warn!("VRPN: {MAX_CLIENTS} clients already; {peer} is refused");
+            return;
+        }
         if tcp.set_nonblocking(true).is_err() {
             return;
         }
@@ -150,23 +163,28 @@ impl VrpnServer {
     }
 
     /// VRPN's default mode: connect to the client that asked, off this thread.
-    fn connect_back_to(&self, addr: SocketAddr) {
-        if self.clients.iter().any(|c| c.peer == addr) {
-            return; // a repeated request while connected
+    fn connect_back_to(&mut self, addr: SocketAddr) {
+        if self.pending.contains(&addr) || self.clients.iter().any(|c| c.peer == addr) {
+            return; // a repeated request while connecting or connected
+        }
+        if self.pending.len() + self.clients.len() >= MAX_CLIENTS {
+            tracing::warn!("VRPN: {MAX_CLIENTS} clients already; the request of {addr} is ignored");
+            return;
         }
         let done = self.connect_back.clone();
         let spawned = std::thread::Builder::new()
             .name("vrpn-connect-back".to_owned())
-            .spawn(
-                move || match TcpStream::connect_timeout(&addr, CONNECT_TIMEOUT) {
-                    Ok(tcp) => {
-                        let _ = done.send(tcp);
-                    }
-                    Err(e) => tracing::info!("VRPN: cannot connect back to {addr}: {e}"),
-                },
-            );
-        if let Err(e) = spawned {
-            tracing::warn!("VRPN: cannot start a connect-back: {e}");
+            .spawn(move || {
+                let tcp = TcpStream::connect_timeout(&addr, CONNECT_TIMEOUT)
+                    .inspect_err(|e| tracing::info!("VRPN: cannot connect back to {addr}: {e}"))
+                    .ok();
+                let _ = done.send((addr, tcp));
+            });
+        match spawned {
+            Ok(_) => {
+                self.pending.insert(addr);
+            }
+            Err(e) => tracing::warn!("VRPN: cannot start a connect-back: {e}"),
         }
     }
 
@@ -239,4 +257,47 @@ fn flush(client: &mut Client) -> Result<(), String> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::net::{Ipv4Addr, SocketAddr, TcpListener, UdpSocket};
+    use std::time::{Duration, Instant};
+
+    use super::{MAX_CLIENTS, VrpnServer};
+    use vrpn::message::Timestamp;
+
+    #[test]
+    fn requests_to_be_connected_back_start_at_most_the_client_limit_and_one_each() {
+        let mut server =
+            VrpnServer::bind("Bee", SocketAddr::from((Ipv4Addr::LOCALHOST, 0))).expect("binds");
+        let to = server.local_addr().expect("an address");
+        let asker = UdpSocket::bind((Ipv4Addr::LOCALHOST, 0)).expect("binds");
+        let listeners: Vec<TcpListener> = (0..MAX_CLIENTS + 8)
+            .map(|_| TcpListener::bind((Ipv4Addr::LOCALHOST, 0)).expect("binds"))
+            .collect();
+        for listener in &listeners {
+            let port = listener.local_addr().expect("an address").port();
+            // Each asks three times, as a client does while it waits.
+            for _ in 0..3 {
+                let lob = vrpn::lob::encode(Ipv4Addr::LOCALHOST, port);
+                asker.send_to(&lob, to).expect("sends");
+            }
+        }
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline && server.counts().connections < MAX_CLIENTS as u64 {
+            server.poll(Timestamp::default());
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        for _ in 0..20 {
+            server.poll(Timestamp::default());
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let counts = server.counts();
+        assert_eq!(counts.clients, MAX_CLIENTS, "{counts:?}");
+        assert_eq!(
+            counts.connections, MAX_CLIENTS as u64,
+            "one connection each"
+        );
+    }
 }

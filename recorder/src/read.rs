@@ -23,6 +23,9 @@ pub enum ReadError {
     /// The file cannot be read.
     #[error("reading: {0}")]
     Io(#[from] std::io::Error),
+    /// The record channel is not Beeline's record (another schema or encoding).
+    #[error("{0}")]
+    NotTheRecord(String),
     /// A record message that is not the record.
     #[error("record message {index}: {why}")]
     Record {
@@ -107,12 +110,22 @@ pub fn scan_from(
     mut each: impl FnMut(Item),
 ) -> Result<(usize, bool), ReadError> {
     let mut topics: HashMap<u16, Topic> = HashMap::new();
+    let mut schemas: HashMap<u16, String> = HashMap::new();
     let mut messages = 0;
     let mut records = 0;
     let cut = each_record(source, |record| {
         match record {
+            Record::Schema { header, .. } => {
+                schemas.insert(header.id, header.name);
+            }
             Record::Channel(c) => {
-                topics.insert(c.id, Topic::of(&c.topic));
+                let topic = Topic::of(&c.topic);
+                if matches!(topic, Topic::Record) {
+                    let schema = schemas.get(&c.schema_id).map(String::as_str);
+                    record_channel_is_ours(schema, &c.message_encoding)
+                        .map_err(ReadError::NotTheRecord)?;
+                }
+                topics.insert(c.id, topic);
             }
             Record::Message { header, data } => {
                 match topics.get(&header.channel_id) {
@@ -135,6 +148,23 @@ pub fn scan_from(
         Ok::<(), ReadError>(())
     })?;
     Ok((messages, cut))
+}
+
+/// Whether the record channel carries Beeline's record: its schema and encoding, or what they
+/// are instead (another tool's file on the same topic would decode as garbage).
+///
+/// # Errors
+/// The channel's schema and encoding, and what they should be.
+pub(crate) fn record_channel_is_ours(schema: Option<&str>, encoding: &str) -> Result<(), String> {
+    use crate::channels::RECORD_SCHEMA;
+    if schema == Some(RECORD_SCHEMA) && encoding == "cdr" {
+        return Ok(());
+    }
+    Err(format!(
+        "channel {RECORD_TOPIC} has schema {} in {encoding:?}; a Beeline record is \
+         {RECORD_SCHEMA} in \"cdr\"",
+        schema.map_or_else(|| "none".to_owned(), |s| format!("{s:?}"))
+    ))
 }
 
 /// The channels [`scan_from`] hands on.

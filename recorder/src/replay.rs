@@ -41,6 +41,9 @@ pub enum ReplayError {
          recorded); `beeline recordings recover FILE` writes an indexed copy"
     )]
     NoIndex,
+    /// The record channel is not Beeline's record (another schema or encoding).
+    #[error("{0}")]
+    NotTheRecord(String),
     /// The file holds no per-tick record.
     #[error("the file holds no flight record (channel {RECORD_TOPIC})")]
     Empty,
@@ -163,6 +166,11 @@ impl ReplayFile {
                 .map(|c| c.id)
         };
         let record_channel = channel_of(RECORD_TOPIC).ok_or(ReplayError::Empty)?;
+        if let Some(c) = summary.channels.get(&record_channel) {
+            let schema = c.schema.as_ref().map(|s| s.name.as_str());
+            crate::read::record_channel_is_ours(schema, &c.message_encoding)
+                .map_err(ReplayError::NotTheRecord)?;
+        }
         let chunks = chunks_holding(&summary, Some(record_channel));
         let mut metadata = BTreeMap::new();
         for m in &summary.metadata_indexes {

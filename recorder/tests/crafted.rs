@@ -47,3 +47,33 @@ fn a_chunk_whose_compression_name_claims_four_gigabytes_is_refused_before_it_is_
     let error = recorder::read(&bytes).expect_err("refused");
     assert!(error.to_string().contains("past the"), "{error}");
 }
+
+/// A little-endian u32 length and the bytes of `text`.
+fn string(text: &str) -> Vec<u8> {
+    let mut out = u32::try_from(text.len())
+        .expect("a short string")
+        .to_le_bytes()
+        .to_vec();
+    out.extend_from_slice(text.as_bytes());
+    out
+}
+
+#[test]
+fn a_record_channel_with_another_schema_is_refused_by_name_not_decoded_as_garbage() {
+    let mut schema = 1u16.to_le_bytes().to_vec();
+    schema.extend(string("other_msgs/msg/Thing"));
+    schema.extend(string("ros2msg"));
+    schema.extend(string("float64 x\n"));
+    let mut channel = 1u16.to_le_bytes().to_vec();
+    channel.extend_from_slice(&1u16.to_le_bytes());
+    channel.extend(string("/beeline/record"));
+    channel.extend(string("cdr"));
+    channel.extend_from_slice(&0u32.to_le_bytes()); // no metadata
+    let bytes = file(&[record(0x03, &schema), record(0x04, &channel)]);
+    let error = recorder::read(&bytes).expect_err("refused");
+    let text = error.to_string();
+    assert!(
+        text.contains("other_msgs/msg/Thing") && text.contains("beeline_msgs/msg/Record"),
+        "{text}"
+    );
+}
