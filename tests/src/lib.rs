@@ -166,6 +166,17 @@ pub struct Answer {
     pub headers: axum::http::HeaderMap,
 }
 
+/// The station's router over its hub, with the embedded dashboard and the default limits and
+/// origins, for requests in-process.
+pub fn router(station: &Station) -> axum::Router {
+    server::api::app(
+        station.hub.clone(),
+        server::api::DashboardSource::Embedded,
+        server::api::limits::ConnectionLimits::default(),
+        server::api::origins::AllowedOrigins::default(),
+    )
+}
+
 /// Sends one request through the station's router (in-process, no socket).
 ///
 /// # Panics
@@ -177,12 +188,7 @@ pub async fn request(
     token: Option<&str>,
     body: Option<Vec<u8>>,
 ) -> Answer {
-    let app = server::api::app(
-        station.hub.clone(),
-        server::api::DashboardSource::Embedded,
-        server::api::limits::ConnectionLimits::default(),
-        server::api::origins::AllowedOrigins::default(),
-    );
+    let app = router(station);
     let mut b = Request::builder().method(method).uri(path);
     if let Some(t) = token {
         b = b.header("authorization", format!("Bearer {t}"));

@@ -478,12 +478,7 @@ async fn with_authorization(
     (method, path): (&str, &str),
     authorization: &str,
 ) -> axum::http::StatusCode {
-    let app = server::api::app(
-        station.hub.clone(),
-        server::api::DashboardSource::Embedded,
-        server::api::limits::ConnectionLimits::default(),
-        server::api::origins::AllowedOrigins::default(),
-    );
+    let app = tests::router(station);
     let request = axum::http::Request::builder()
         .method(method)
         .uri(path)
@@ -545,12 +540,7 @@ async fn the_embedded_dashboard_is_served_compressed() {
         return;
     }
     let station = start(&test_config(4.0)).await;
-    let app = server::api::app(
-        station.hub.clone(),
-        server::api::DashboardSource::Embedded,
-        server::api::limits::ConnectionLimits::default(),
-        server::api::origins::AllowedOrigins::default(),
-    );
+    let app = tests::router(&station);
     for (path, content_type) in [
         ("/", "text/html"),
         ("/ui.js", "text/javascript"),

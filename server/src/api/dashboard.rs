@@ -98,8 +98,13 @@ fn accepts_gzip(headers: &HeaderMap) -> bool {
     gzip.or(any).is_some_and(|w| w > 0.0)
 }
 
+/// The dashboard file a URL path names (`/` is the page).
+fn file_path(path: &str) -> &str {
+    if path == "/" { "/index.html" } else { path }
+}
+
 fn embedded_response(path: &str, headers: &HeaderMap) -> Option<Response> {
-    let path = if path == "/" { "/index.html" } else { path };
+    let path = file_path(path);
     let (_, content_type, raw, gz) = ASSETS.iter().find(|a| a.0 == path)?;
     let gzip = accepts_gzip(headers);
     let mut r = if gzip { gz.to_vec() } else { raw.to_vec() }.into_response();
@@ -148,7 +153,7 @@ async fn index(State(app): State<Arc<AppState>>, req: Request) -> Response {
 
 /// Whether the dashboard serves a file at `path`.
 fn has_file(app: &AppState, path: &str) -> bool {
-    let path = if path == "/" { "/index.html" } else { path };
+    let path = file_path(path);
     if let Some(dir) = dir_with_index(app) {
         let relative = path.trim_start_matches('/');
         return !relative.split('/').any(|part| part == "..") && dir.join(relative).is_file();
